@@ -1,0 +1,70 @@
+# HEBI Daisy hexapod: the robot file. Every number is a fact about the robot
+# (../shared/robot/daisy-facts.md); scenario files name this file with `robot: daisy.yaml`.
+# Legs in the paper's order: 1 left front, 2 right front, 3 left middle, 4 right middle,
+# 5 left back, 6 right back. Body frame: x forward, y left, z up.
+name: daisy
+
+geometry:
+  # Leg bases about body z from x, and their distance from the body origin
+  # (the authors' kinematics and HEBI's Daisy kit agree).
+  mount_angle_deg: [30, -30, 90, -90, 150, -150]
+  mount_radius_m: [0.2375, 0.2375, 0.1875, 0.1875, 0.2375, 0.2375]
+  mount_height_m: 0.0
+  # From HEBI's robot_model of the leg (X8-9, X5-HeavyBracket, X8-16, X5 0.325 m twist pi,
+  # X8-9, X5 0.325 m): joint-2 axis 0.1001 m above the leg base, foot 0.0625 m ahead of the
+  # leg's vertical plane; both links 0.325 m (paper Table I; the authors' URDF has 0.3195 m).
+  shoulder_height_m: 0.1001
+  foot_forward_offset_m: 0.0625
+  upper_link_m: 0.325
+  lower_link_m: 0.325
+  foot_radius_m: 0.025
+
+joint_limits:
+  # HEBI module angles, [base, shoulder, elbow] of every leg (the authors' URDF).
+  position_min_rad: [-1.5708, -1.5708, -3.1415]
+  position_max_rad: [1.5708, 1.5708, 3.1415]
+  velocity_max_rad_s: [2.209, 2.209, 2.209]
+  effort_max_nm: [30.0, 30.0, 30.0]
+
+hebi:
+  family: Daisy
+  module_names: [
+    L1_J1_base, L1_J2_shoulder, L1_J3_elbow,
+    L2_J1_base, L2_J2_shoulder, L2_J3_elbow,
+    L3_J1_base, L3_J2_shoulder, L3_J3_elbow,
+    L4_J1_base, L4_J2_shoulder, L4_J3_elbow,
+    L5_J1_base, L5_J2_shoulder, L5_J3_elbow,
+    L6_J1_base, L6_J2_shoulder, L6_J3_elbow,
+  ]
+  actuator_types: [X8-9, X8-16, X8-9]
+  bracket_type: X5-HeavyBracket
+  link_type: X5
+  # HEBI's Daisy kit: strategy 4, position kp 15 / 30 / 15, max output +-10 / +-20 / +-10 N m.
+  control_strategy: 4
+  position_kp: [15.0, 30.0, 15.0]
+  max_output_nm: [10.0, 20.0, 10.0]
+  command_lifetime_s: 0.1
+  feedback_rate_hz: 200.0
+
+masses:
+  # The authors' URDF: body, camera and, per leg from the body out, the joint-1 module,
+  # bracket with joint-2 module, link with joint-3 module, last link.
+  body_kg: 1.8476
+  body_com_m: [-0.0028, -0.0003, 0.0271]
+  camera_kg: 0.564
+  leg_links_kg: [1.2804, 1.4679, 1.58985, 0.2294]
+
+sensors:
+  depth_camera:
+    model: D435i
+    # The authors' URDF: 0.1 m ahead of and 0.3 m above the body origin, pitched down 0.2 rad.
+    position_m: [0.1, 0.0, 0.3]
+    pitch_down_rad: 0.2
+    range_min_m: 0.3
+    range_max_m: 3.0
+    fov_deg: [87.0, 58.0]
+  tracking_camera:
+    model: T265
+    # Not in the sources: assumed just below the D435i, looking ahead.
+    position_m: [0.1, 0.0, 0.25]
+    pitch_down_rad: 0.0

@@ -1,0 +1,27 @@
+# The paper's flat-ground obstacle field (Section V, Table II): boxes of 16 x 9.5 x 8 cm
+# placed at random; every cell more than 0.03 m above the ground is dangerous.
+robot: daisy.yaml
+
+scenario:
+  name: obstacles
+  terrain:
+    kind: boxes
+    course_length_m: 2.0
+    box_size_m: [0.16, 0.095, 0.08]
+    area_m: [2.0, 1.6]
+    boxes_per_m2: 3.0
+
+rates:
+  base_rate_hz: 50
+  foothold_rate_hz: 10
+  map_rate_hz: 2
+
+cpg:
+  gait: tripod
+  stride_m: 0.13
+
+controller:
+  field: height          # potential field from cell heights (Section V)
+  danger_threshold: 0.03 # m above the ground
+  zeta: 0.25
+  eta: 0.05

@@ -1,0 +1,31 @@
+# The paper's stairs (Section V, Table III): 5 irregular steps, 14.5, 14.5, 14.5, 16 and 16 cm,
+# treads of 35 to 52 cm, then the top platform. Average slopes about 17 deg over the first three
+# steps and 26 deg over the last two (these treads give 17.0 and 24.6 deg as rise over tread:
+# 26 deg would need treads below the paper's 35 cm minimum). Cells where the map's gradient
+# exceeds 0.03 are dangerous.
+robot: daisy.yaml
+
+scenario:
+  name: stairs
+  terrain:
+    kind: stairs
+    run_up_m: 0.8
+    step_heights_m: [0.145, 0.145, 0.145, 0.16, 0.16]
+    tread_depths_m: [0.52, 0.45, 0.45, 0.35, 0.35]
+    platform_m: 1.2
+
+rates:
+  base_rate_hz: 50
+  foothold_rate_hz: 10
+  map_rate_hz: 2
+
+cpg:
+  gait: tripod
+  stride_m: 0.13
+  step_height_rad: 0.8   # b: lifts the foot about 0.23 m, clear of a 16 cm step
+
+controller:
+  field: gradient        # potential field from the map's gradient (Eq. 6-7)
+  danger_threshold: 0.03
+  zeta: 0.25
+  eta: 0.05

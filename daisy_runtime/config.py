@@ -1,0 +1,554 @@
+"""The typed, validated schema of every YAML file, and the one place defaults live.
+
+Two kinds of file live in configs/:
+
+* a robot file (`configs/daisy.yaml`): geometry, joint limits, HEBI names and gains, masses and
+  sensor mounts; no defaults, every number is a fact about the robot;
+* a scenario file (`flat.yaml`, `obstacles.yaml`, `stairs.yaml`): names its robot file
+  (`robot:`, relative to the scenario file) and adds loop rates, CPG and controller settings, the
+  elevation map and the terrain. The paper's Table I values are the defaults here.
+
+Names carry their units (`stride_m`, `rate_hz`, `c_x0_deg`). Loading (`load_scenario`,
+`load_robot`) reads with yaml.safe_load (duplicate keys rejected) and raises `ConfigError`
+holding ALL problems found, each naming the file, the key path and what was expected.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Annotated, Any, Literal
+
+import numpy as np
+import yaml
+from pydantic import (
+    BaseModel,
+    BeforeValidator,
+    ConfigDict,
+    Field,
+    ValidationError,
+    field_validator,
+    model_validator,
+)
+
+from daisy_runtime.gaits import GAIT_LAGS
+from daisy_runtime.kinematics import (
+    LegGeometry,
+    actuator_from_paper,
+    elbow_ik,
+    stance_back_end,
+    stance_parameters,
+)
+
+N_LEGS = 6
+JOINTS_PER_LEG = 3
+
+
+def _as_tuple(value: Any) -> Any:
+    return tuple(value) if isinstance(value, list) else value
+
+
+def _n_tuple(item: Any, n: int, **constraints: Any) -> Any:
+    """A YAML list of exactly n items, each validated as `item` with the given bounds."""
+    return Annotated[
+        tuple[Annotated[item, Field(**constraints)], ...],
+        BeforeValidator(_as_tuple),
+        Field(min_length=n, max_length=n),
+    ]
+
+
+PerLeg = _n_tuple(float, N_LEGS)
+PerJoint = _n_tuple(float, JOINTS_PER_LEG)
+PositivePerJoint = _n_tuple(float, JOINTS_PER_LEG, gt=0)
+Vec3 = _n_tuple(float, 3)
+
+
+class Model(BaseModel):
+    """Base of every config section: frozen, strict types, unknown keys rejected."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True, strict=True)
+
+
+# --- robot file -----------------------------------------------------------------------------------
+
+
+class Geometry(Model):
+    """Leg mounts and links (daisy-facts.md; HEBI robot_model for the chain offsets)."""
+
+    mount_angle_deg: _n_tuple(float, N_LEGS, ge=-180, le=180)
+    mount_radius_m: _n_tuple(float, N_LEGS, gt=0, le=1.0)
+    mount_height_m: float = Field(ge=-0.5, le=0.5)
+    shoulder_height_m: float = Field(ge=0, le=0.5)
+    foot_forward_offset_m: float = Field(ge=-0.2, le=0.2)
+    upper_link_m: float = Field(gt=0, le=1.0)
+    lower_link_m: float = Field(gt=0, le=1.0)
+    foot_radius_m: float = Field(gt=0, le=0.1)
+
+    @field_validator("mount_angle_deg")
+    @classmethod
+    def _paper_leg_order(cls, angles: tuple[float, ...]) -> tuple[float, ...]:
+        # Paper order: odd legs (1, 3, 5) on the left (y > 0), even legs on the right.
+        sides = [math.sin(math.radians(g)) for g in angles]
+        bad = [i + 1 for i, s in enumerate(sides) if (s > 0) != (i % 2 == 0) or abs(s) < 1e-6]
+        if bad:
+            raise ValueError(
+                f"legs {bad} are on the wrong side: legs 1, 3, 5 must be mounted on the left "
+                "(angle in (0, 180) deg) and legs 2, 4, 6 on the right (angle in (-180, 0) deg)"
+            )
+        return angles
+
+
+class JointLimits(Model):
+    """Limits in actuator (HEBI module) angles, per joint of a leg: base, shoulder, elbow."""
+
+    position_min_rad: _n_tuple(float, JOINTS_PER_LEG, ge=-math.pi, le=math.pi)
+    position_max_rad: _n_tuple(float, JOINTS_PER_LEG, ge=-math.pi, le=math.pi)
+    velocity_max_rad_s: PositivePerJoint
+    effort_max_nm: PositivePerJoint
+
+    @model_validator(mode="after")
+    def _ordered(self) -> JointLimits:
+        bad = [j for j in range(3) if self.position_min_rad[j] >= self.position_max_rad[j]]
+        if bad:
+            raise ValueError(f"position_min_rad must be below position_max_rad for joints {bad}")
+        return self
+
+
+class Hebi(Model):
+    """Names, module types and gains of HEBI's Daisy kit."""
+
+    family: str = Field(min_length=1)
+    module_names: Annotated[
+        tuple[Annotated[str, Field(min_length=1)], ...],
+        BeforeValidator(_as_tuple),
+        Field(min_length=N_LEGS * JOINTS_PER_LEG, max_length=N_LEGS * JOINTS_PER_LEG),
+    ]
+    actuator_types: Annotated[
+        tuple[Literal["X8-3", "X8-9", "X8-16", "X5-1", "X5-4", "X5-9"], ...],
+        BeforeValidator(_as_tuple),
+        Field(min_length=3, max_length=3),
+    ]
+    bracket_type: Literal["X5-HeavyBracket"]
+    link_type: Literal["X5", "X8"]
+    control_strategy: Literal[1, 2, 3, 4]
+    position_kp: _n_tuple(float, JOINTS_PER_LEG, ge=0)
+    max_output_nm: PositivePerJoint
+    command_lifetime_s: float = Field(gt=0, le=1.0)
+    feedback_rate_hz: float = Field(gt=0, le=1000)
+
+    @field_validator("module_names")
+    @classmethod
+    def _unique(cls, names: tuple[str, ...]) -> tuple[str, ...]:
+        dup = sorted({n for n in names if names.count(n) > 1})
+        if dup:
+            raise ValueError(f"module names must be unique; repeated: {dup}")
+        return names
+
+
+class Masses(Model):
+    """Masses from the authors' URDF (daisy-facts.md)."""
+
+    body_kg: float = Field(gt=0, le=100)
+    body_com_m: Vec3
+    camera_kg: float = Field(ge=0, le=10)
+    leg_links_kg: _n_tuple(float, 4, gt=0, le=20)
+
+
+class DepthCamera(Model):
+    """The D435i: mount in the body frame and its optics."""
+
+    model: Literal["D435i"]
+    position_m: Vec3
+    pitch_down_rad: float = Field(ge=-math.pi / 2, le=math.pi / 2)
+    range_min_m: float = Field(gt=0)
+    range_max_m: float = Field(gt=0, le=20)
+    fov_deg: _n_tuple(float, 2, gt=0, lt=180)
+
+    @model_validator(mode="after")
+    def _range(self) -> DepthCamera:
+        if self.range_min_m >= self.range_max_m:
+            raise ValueError("range_min_m must be below range_max_m")
+        return self
+
+
+class TrackingCamera(Model):
+    """The T265 (or other odometry source) mount in the body frame."""
+
+    model: Literal["T265"]
+    position_m: Vec3
+    pitch_down_rad: float = Field(ge=-math.pi / 2, le=math.pi / 2)
+
+
+class Sensors(Model):
+    depth_camera: DepthCamera
+    tracking_camera: TrackingCamera
+
+
+class Robot(Model):
+    """A robot file."""
+
+    name: str = Field(min_length=1)
+    geometry: Geometry
+    joint_limits: JointLimits
+    hebi: Hebi
+    masses: Masses
+    sensors: Sensors
+
+
+# --- scenario file --------------------------------------------------------------------------------
+
+
+class Rates(Model):
+    """Loop rates; every task rate must divide the base (CPG) rate into whole ticks."""
+
+    base_rate_hz: float = Field(default=50.0, gt=0, le=1000)
+    foothold_rate_hz: float = Field(default=10.0, gt=0)
+    map_rate_hz: float = Field(default=2.0, gt=0)
+
+    @model_validator(mode="after")
+    def _divides(self) -> Rates:
+        problems = []
+        for name in ("foothold_rate_hz", "map_rate_hz"):
+            rate = getattr(self, name)
+            ratio = self.base_rate_hz / rate
+            if rate > self.base_rate_hz or abs(ratio - round(ratio)) > 1e-9:
+                problems.append(
+                    f"{name} = {rate:g} must divide base_rate_hz = {self.base_rate_hz:g} "
+                    "into a whole number of ticks"
+                )
+        if problems:
+            raise ValueError("; ".join(problems))
+        return self
+
+
+class Cpg(Model):
+    """Joint-space CPG settings (Eq. 1-5, Table I, Eq. 15)."""
+
+    gait: Literal[tuple(GAIT_LAGS)] = "tripod"  # type: ignore[valid-type]
+    omega0_rad_s: float = Field(default=1.0, gt=0, le=20)
+    alpha: float = Field(default=0.3, ge=0, le=1e4)
+    beta: float = Field(default=150.0, gt=0, le=1e4)
+    mu: float = Field(default=1.0, gt=0, le=10)
+    coupling: float = Field(default=3.0, ge=0, le=100)
+    oscillator_scale: float = Field(default=10.0, gt=0, le=1000)
+    parameter_tau_s: float = Field(default=0.1, gt=0, le=10)
+    step_height_rad: float = Field(default=0.8, gt=0, le=1.5)  # b
+    stride_m: float = Field(default=0.13, gt=0, le=0.5)  # s
+    c_x0_deg: _n_tuple(float, N_LEGS, ge=-80, le=80) = (-30.0, -30.0, 0.0, 0.0, 15.0, 15.0)
+    c_y0_deg: _n_tuple(float, N_LEGS, ge=-60, le=60) = (0.0,) * N_LEGS
+    # d_i, body-frame y of each grounded foot track (daisy-facts.md)
+    track_y_m: _n_tuple(float, N_LEGS, ge=-1.5, le=1.5) = (
+        0.40145,
+        -0.40145,
+        0.5125,
+        -0.5125,
+        0.32105,
+        -0.32105,
+    )
+
+    @field_validator("track_y_m")
+    @classmethod
+    def _track_sides(cls, ys: tuple[float, ...]) -> tuple[float, ...]:
+        bad = [i + 1 for i, y in enumerate(ys) if (y > 0) != (i % 2 == 0)]
+        if bad:
+            raise ValueError(
+                f"legs {bad}: tracks of legs 1, 3, 5 lie at y > 0 (left), of 2, 4, 6 at y < 0"
+            )
+        return ys
+
+
+class Controller(Model):
+    """High-level vision-based controller (Section IV, Table I)."""
+
+    field: Literal["gradient", "height"]
+    danger_threshold: float = Field(default=0.03, gt=0)  # gradient (1) or height (m)
+    zeta: float = Field(default=0.25, gt=0, le=10)  # gradient step of Eq. 9
+    eta: float = Field(default=0.05, gt=0, le=10)  # Gaussian covariance scale of Eq. 7
+
+
+class ElevationMap(Model):
+    """Robot-centric elevation map."""
+
+    size_m: float = Field(default=3.0, gt=0, le=20)
+    resolution_m: float = Field(default=0.05, gt=0, le=1)
+
+    @model_validator(mode="after")
+    def _whole_cells(self) -> ElevationMap:
+        cells = self.size_m / self.resolution_m
+        if abs(cells - round(cells)) > 1e-6:
+            raise ValueError("size_m must be a whole number of resolution_m cells")
+        return self
+
+
+class FlatTerrain(Model):
+    kind: Literal["flat"]
+    course_length_m: float = Field(gt=0, le=100)
+
+
+class BoxField(Model):
+    """The paper's obstacle experiment: boxes placed at random from the run's seed."""
+
+    kind: Literal["boxes"]
+    course_length_m: float = Field(gt=0, le=100)
+    box_size_m: _n_tuple(float, 3, gt=0, le=1) = (0.16, 0.095, 0.08)
+    area_m: _n_tuple(float, 2, gt=0, le=100)
+    boxes_per_m2: float = Field(gt=0, le=50)
+
+
+class Stairs(Model):
+    """The paper's stairs: irregular steps, then a top platform."""
+
+    kind: Literal["stairs"]
+    run_up_m: float = Field(gt=0, le=10)
+    step_heights_m: Annotated[
+        tuple[Annotated[float, Field(gt=0, le=0.5)], ...],
+        BeforeValidator(_as_tuple),
+        Field(min_length=1, max_length=50),
+    ]
+    tread_depths_m: Annotated[
+        tuple[Annotated[float, Field(gt=0, le=5)], ...],
+        BeforeValidator(_as_tuple),
+        Field(min_length=1, max_length=50),
+    ]
+    platform_m: float = Field(gt=0, le=10)
+
+    @model_validator(mode="after")
+    def _one_tread_per_step(self) -> Stairs:
+        if len(self.tread_depths_m) != len(self.step_heights_m):
+            raise ValueError(
+                f"tread_depths_m has {len(self.tread_depths_m)} entries but step_heights_m has "
+                f"{len(self.step_heights_m)}: one tread per step"
+            )
+        return self
+
+
+class Slope(Model):
+    kind: Literal["slope"]
+    course_length_m: float = Field(gt=0, le=100)
+    angle_deg: float = Field(ge=-45, le=45)
+
+
+Terrain = Annotated[FlatTerrain | BoxField | Stairs | Slope, Field(discriminator="kind")]
+
+
+class ScenarioSettings(Model):
+    name: str = Field(min_length=1)
+    terrain: Terrain
+
+
+class Scenario(Model):
+    """A scenario file with its robot file resolved into `robot`."""
+
+    robot_file: str
+    robot: Robot
+    scenario: ScenarioSettings
+    rates: Rates = Rates()
+    cpg: Cpg = Cpg()
+    controller: Controller
+    map: ElevationMap = ElevationMap()
+
+
+# --- loading --------------------------------------------------------------------------------------
+
+
+class ConfigError(Exception):
+    """A configuration that failed validation; `problems` holds one line per problem."""
+
+    def __init__(self, problems: list[str]):
+        self.problems = problems
+        super().__init__("\n".join(problems))
+
+
+class _UniqueKeyLoader(yaml.SafeLoader):
+    """yaml.SafeLoader that rejects duplicate keys instead of keeping the last one."""
+
+
+def _construct_mapping(loader: _UniqueKeyLoader, node: yaml.MappingNode, deep: bool = False):
+    seen: set[Any] = set()
+    for key_node, _ in node.value:
+        key = loader.construct_object(key_node, deep=deep)
+        if key in seen:
+            raise yaml.constructor.ConstructorError(
+                None, None, f"duplicate key {key!r}", key_node.start_mark
+            )
+        seen.add(key)
+    return loader.construct_mapping(node, deep=deep)
+
+
+_UniqueKeyLoader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _construct_mapping)
+
+
+def _read_yaml(path: Path) -> dict[str, Any]:
+    try:
+        text = path.read_text()
+    except OSError as exc:
+        raise ConfigError([f"{path}: cannot read the file: {exc.strerror}"]) from None
+    try:
+        data = yaml.load(text, Loader=_UniqueKeyLoader)  # noqa: S506 - a SafeLoader subclass
+    except yaml.YAMLError as exc:
+        raise ConfigError([f"{path}: not valid YAML: {exc}"]) from None
+    if not isinstance(data, dict):
+        kind = type(data).__name__
+        raise ConfigError([f"{path}: expected a mapping of keys at the top, got {kind}"])
+    return data
+
+
+def _key_path(loc: tuple[Any, ...]) -> str:
+    out = ""
+    for part in loc:
+        if isinstance(part, int):
+            out += f"[{part}]"
+        elif part in ("flat", "boxes", "stairs", "slope") and out.endswith("terrain"):
+            continue  # the discriminator's branch name is not a key of the file
+        else:
+            out += f".{part}" if out else str(part)
+    return out or "(top level)"
+
+
+def _problems(path: Path, error: ValidationError, prefix: tuple[Any, ...] = ()) -> list[str]:
+    lines = []
+    for err in error.errors(include_url=False):
+        loc = tuple(err["loc"])
+        if prefix and loc[: len(prefix)] == prefix:
+            loc = loc[len(prefix) :]
+        where = _key_path(loc)
+        msg = err["msg"].removeprefix("Value error, ")
+        if err["type"] == "missing":
+            lines.append(f"{path}: {where}: required key is missing")
+        elif err["type"] == "extra_forbidden":
+            lines.append(f"{path}: {where}: unknown key")
+        else:
+            lines.append(f"{path}: {where}: {msg} (got {err['input']!r})")
+    return lines
+
+
+def load_robot(path: str | Path) -> Robot:
+    """Load and validate a robot file; raises ConfigError with every problem."""
+    path = Path(path)
+    data = _read_yaml(path)
+    try:
+        return Robot.model_validate(data)
+    except ValidationError as exc:
+        raise ConfigError(_problems(path, exc)) from None
+
+
+def load_scenario(path: str | Path) -> Scenario:
+    """Load a scenario file and the robot file it names; raises ConfigError with every problem
+    of both files (and of how they fit together)."""
+    path = Path(path)
+    data = _read_yaml(path)
+    problems: list[str] = []
+    robot_ref = data.pop("robot", None)
+    robot_data: Any = None
+    if robot_ref is None:
+        problems.append(f"{path}: robot: required key is missing (the robot file, e.g. daisy.yaml)")
+    elif not isinstance(robot_ref, str):
+        problems.append(f"{path}: robot: expected the path of a robot file, got {robot_ref!r}")
+    else:
+        robot_path = (path.parent / robot_ref).resolve()
+        try:
+            robot_data = _read_yaml(robot_path)
+        except ConfigError as exc:
+            problems.extend(f"{p} (named by {path}: robot)" for p in exc.problems)
+    robot_model: Robot | None = None
+    if robot_data is not None:
+        try:
+            robot_model = Robot.model_validate(robot_data)
+        except ValidationError as exc:
+            problems.extend(_problems(robot_path, exc))
+    # Validate the scenario's own keys even when the robot failed, so every problem is reported.
+    try:
+        scenario = Scenario.model_validate(
+            {**data, "robot_file": str(robot_ref), "robot": robot_model or _placeholder_robot()}
+        )
+    except ValidationError as exc:
+        problems.extend(_problems(path, exc))
+        scenario = None
+    if scenario is not None and robot_model is not None:
+        problems.extend(f"{path}: {p}" for p in check_fit(scenario))
+    if problems:
+        raise ConfigError(problems)
+    assert scenario is not None
+    return scenario
+
+
+def _placeholder_robot() -> Robot:
+    """A structurally valid robot, used only to validate a scenario whose robot file failed."""
+    return Robot.model_construct()
+
+
+def load_config(path: str | Path) -> Scenario | Robot:
+    """Load a scenario file (it has a `robot:` key) or a robot file (it has `geometry:`)."""
+    path = Path(path)
+    data = _read_yaml(path)
+    if "robot" in data:
+        return load_scenario(path)
+    if "geometry" in data:
+        return load_robot(path)
+    raise ConfigError(
+        [
+            f"{path}: (top level): neither a scenario file (needs key 'robot', the robot file) "
+            "nor a robot file (needs key 'geometry')"
+        ]
+    )
+
+
+# --- how scenario and robot fit together ----------------------------------------------------------
+
+
+def check_fit(scenario: Scenario) -> list[str]:
+    """Problems of the scenario on its robot: the CPG's stance must be reachable within limits.
+
+    Checked at the two ends and the middle of every stance stroke, with the elbow IK of Eq. 5 and
+    the robot's joint limits, so a scenario that would command an impossible pose fails before
+    anything starts.
+    """
+    geom = leg_geometry(scenario.robot)
+    cpg = scenario.cpg
+    track = np.asarray(cpg.track_y_m)
+    c_x = np.radians(cpg.c_x0_deg)
+    c_y = np.radians(cpg.c_y0_deg)
+    problems = []
+    v = geom.track_v(track)
+    if np.any(v <= 0):
+        legs = (np.flatnonzero(v <= 0) + 1).tolist()
+        return [f"cpg.track_y_m: legs {legs}: the track must lie outside the leg's joint-1 axis"]
+    u_back = stance_back_end(geom, c_x, cpg.stride_m, track)
+    stance = stance_parameters(geom, u_back, cpg.stride_m, track)
+    lim = scenario.robot.joint_limits
+    lo, hi = np.asarray(lim.position_min_rad), np.asarray(lim.position_max_rad)
+    for frac in (-1.0, 0.0, 1.0):
+        theta1 = stance.c_x + frac * stance.a
+        sol = elbow_ik(geom, theta1, c_y, track)
+        if not sol.reachable.all():
+            legs = (np.flatnonzero(~sol.reachable) + 1).tolist()
+            problems.append(
+                f"cpg: legs {legs}: the stance track (track_y_m, c_x0_deg, stride_m) is out of "
+                "the leg's reach"
+            )
+            break
+        q = actuator_from_paper(geom, np.stack([theta1, c_y, sol.theta3], axis=1))
+        outside = (q < lo) | (q > hi)
+        if outside.any():
+            legs, joints = np.nonzero(outside)
+            pairs = [f"leg {i + 1} joint {j + 1}" for i, j in zip(legs, joints, strict=True)]
+            problems.append(
+                f"cpg: the stance (c_x0_deg, stride_m, track_y_m) leaves the joint limits of "
+                f"{', '.join(pairs)}"
+            )
+            break
+    return problems
+
+
+def leg_geometry(robot: Robot) -> LegGeometry:
+    """The kinematics' LegGeometry from a robot file."""
+    g = robot.geometry
+    return LegGeometry(
+        mount_angle_rad=np.radians(g.mount_angle_deg),
+        mount_radius_m=np.asarray(g.mount_radius_m),
+        mount_height_m=g.mount_height_m,
+        shoulder_height_m=g.shoulder_height_m,
+        foot_forward_offset_m=g.foot_forward_offset_m,
+        upper_link_m=g.upper_link_m,
+        lower_link_m=g.lower_link_m,
+    )

@@ -1,0 +1,100 @@
+"""From a scenario's CPG settings to oscillator gains, parameters and 18 joint commands.
+
+The stance geometry of Fig. 4: the config gives Eq. 15's c_x0, the stride s and the tracks d_i;
+Eq. 11 inverted gives each stroke's back end m_i, and Eq. 10-11 give the a_i that keep the stride
+s on the ground. Joint 3 comes from the elbow IK of Eq. 5 / Eq. 12.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from daisy_runtime.config import Cpg, leg_geometry
+from daisy_runtime.config import Robot as RobotConfig
+from daisy_runtime.cpg import CpgGains, CpgOutput, CpgParameters
+from daisy_runtime.gaits import phase_lags, phase_matrix
+from daisy_runtime.kinematics import (
+    LegGeometry,
+    actuator_from_paper,
+    elbow_ik,
+    stance_back_end,
+    stance_parameters,
+)
+
+
+@dataclass(frozen=True)
+class StanceGeometry:
+    """Where each grounded foot walks, in the track frame (kinematics module). Arrays (6,)."""
+
+    u_back_m: np.ndarray  # m_i: back end of the stance stroke (track u, m, positive backward)
+    stride_m: float  # s
+    track_y_m: np.ndarray  # d_i: body-frame y of the foot track
+
+
+@dataclass(frozen=True)
+class JointCommand:
+    """Joint targets for one tick."""
+
+    theta: np.ndarray  # (6, 3) paper joint angles, rad
+    q: np.ndarray  # (6, 3) HEBI module angles, rad (row = leg, column = joint)
+    reachable: np.ndarray  # (6,) False where the elbow IK had to take the nearest angle
+
+
+def cpg_gains(cfg: Cpg, n_legs: int = 6) -> CpgGains:
+    """Oscillator gains from the scenario's `cpg` section (Table I defaults)."""
+    return CpgGains(
+        omega0_rad_s=cfg.omega0_rad_s,
+        alpha=np.full(n_legs, cfg.alpha),
+        beta=np.full(n_legs, cfg.beta),
+        mu=cfg.mu,
+        coupling=cfg.coupling,
+        phase_matrix=phase_matrix(cfg.gait),
+        parameter_tau_s=cfg.parameter_tau_s,
+        scale=cfg.oscillator_scale,
+    )
+
+
+def nominal_stance(geom: LegGeometry, cfg: Cpg) -> StanceGeometry:
+    """The stance of Eq. 15: the stroke whose centre angle is c_x0 on each track d_i."""
+    track = np.asarray(cfg.track_y_m, dtype=float)
+    u_back = stance_back_end(geom, np.radians(cfg.c_x0_deg), cfg.stride_m, track)
+    return StanceGeometry(u_back_m=u_back, stride_m=cfg.stride_m, track_y_m=track)
+
+
+def stance_cpg_parameters(
+    geom: LegGeometry, stance: StanceGeometry, b_rad: np.ndarray, c_y_rad: np.ndarray
+) -> CpgParameters:
+    """a and c_x of Eq. 10-11 for a stance geometry, with the given b and c_y."""
+    sp = stance_parameters(geom, stance.u_back_m, stance.stride_m, stance.track_y_m)
+    b, c_y = np.asarray(b_rad, dtype=float), np.asarray(c_y_rad, dtype=float)
+    return CpgParameters(a=sp.a, b=b, c_x=sp.c_x, c_y=c_y)
+
+
+def nominal_parameters(robot: RobotConfig, cfg: Cpg) -> CpgParameters:
+    """CPG parameters of the scenario's nominal gait (Eq. 15 and Eq. 10-11)."""
+    geom = leg_geometry(robot)
+    return stance_cpg_parameters(
+        geom,
+        nominal_stance(geom, cfg),
+        b_rad=np.full(6, cfg.step_height_rad),
+        c_y_rad=np.radians(cfg.c_y0_deg),
+    )
+
+
+def initial_phases(gait: str, first_swing_leg: int = 0) -> np.ndarray:
+    """Phases (6,) rad that put the gait in step, with `first_swing_leg`'s group about to lift.
+
+    psi = 0 is the start of swing; the leg groups follow the gait's lags behind it.
+    """
+    lags = phase_lags(gait)
+    return np.mod(-2.0 * np.pi * (lags - lags[first_swing_leg]), 2.0 * np.pi)
+
+
+def joint_command(geom: LegGeometry, out: CpgOutput, track_y_m: np.ndarray) -> JointCommand:
+    """Joint targets from one CPG output: theta1 and the clamped theta2 as they are, theta3 by
+    the elbow IK (Eq. 5; Eq. 12 when track_y_m already holds d_i + Delta Y_i)."""
+    ik = elbow_ik(geom, out.theta1, out.theta2, track_y_m)
+    theta = np.stack([out.theta1, out.theta2, ik.theta3], axis=1)
+    return JointCommand(theta=theta, q=actuator_from_paper(geom, theta), reachable=ik.reachable)

@@ -1,0 +1,1 @@
+"""MuJoCo model of Daisy, terrains and the simulated drivers, installed as `daisy_runtime.sim`."""

@@ -1,0 +1,28 @@
+"""Shared fixtures: the repository's configs and the geometry they describe."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from daisy_runtime.config import Scenario, leg_geometry, load_robot, load_scenario
+from daisy_runtime.kinematics import LegGeometry
+
+REPO = Path(__file__).resolve().parent.parent
+CONFIGS = REPO / "configs"
+
+
+@pytest.fixture(scope="session")
+def stairs() -> Scenario:
+    return load_scenario(CONFIGS / "stairs.yaml")
+
+
+@pytest.fixture(scope="session")
+def robot():
+    return load_robot(CONFIGS / "daisy.yaml")
+
+
+@pytest.fixture(scope="session")
+def geom(robot) -> LegGeometry:
+    return leg_geometry(robot)

@@ -1,0 +1,221 @@
+"""The joint-space CPG (Eq. 1-4, 8, 13): locking, Fig. 3, ground clamp, stance tracks."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from daisy_runtime.cpg import (
+    CpgGains,
+    CpgParameters,
+    CpgState,
+    initial_state,
+    observe,
+    phase_error,
+    step,
+    with_params,
+)
+from daisy_runtime.gaits import GAIT_LAGS, phase_matrix
+from daisy_runtime.kinematics import forward_kinematics
+from daisy_runtime.locomotion import (
+    cpg_gains,
+    initial_phases,
+    joint_command,
+    nominal_parameters,
+)
+
+DT = 0.02  # the 50 Hz base tick
+
+
+def table1_gains(gait: str = "tripod") -> CpgGains:
+    return CpgGains(
+        omega0_rad_s=1.0,
+        alpha=np.full(6, 0.3),
+        beta=np.full(6, 150.0),
+        mu=1.0,
+        coupling=3.0,
+        phase_matrix=phase_matrix(gait),
+        parameter_tau_s=0.1,
+    )
+
+
+def daisy_params() -> CpgParameters:
+    return CpgParameters(
+        a=np.full(6, 0.2),
+        b=np.full(6, 0.8),
+        c_x=np.radians([-30, -30, 0, 0, 15, 15]),
+        c_y=np.zeros(6),
+    )
+
+
+def run(state, targets, gains, seconds):
+    out = None
+    for _ in range(int(round(seconds / DT))):
+        state, out = step(state, targets, gains, DT)
+    return state, out
+
+
+def test_tripod_phase_matrix_is_eq4():
+    dphi = np.abs(phase_matrix("tripod"))
+    a, b = [0, 3, 4], [1, 2, 5]  # A = {1, 4, 5}, B = {2, 3, 6}
+    assert np.allclose(dphi[np.ix_(a, a)], 0) and np.allclose(dphi[np.ix_(b, b)], 0)
+    assert np.allclose(dphi[np.ix_(a, b)], np.pi) and np.allclose(dphi[np.ix_(b, a)], np.pi)
+
+
+@settings(max_examples=8, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1))
+def test_tripod_locks_from_random_states_within_10s(seed):
+    rng = np.random.default_rng(seed)
+    params = daisy_params()
+    theta = np.stack(
+        [params.c_x + rng.uniform(-0.6, 0.6, 6), params.c_y + rng.uniform(-1.2, 1.2, 6)], axis=1
+    )
+    gains = table1_gains()
+    _, out = run(CpgState(theta=theta, params=params), params, gains, 10.0)
+    psi = out.phase
+    inside = [(0, 3), (0, 4), (3, 4), (1, 2), (1, 5), (2, 5)]
+    for i, j in inside:
+        assert abs(np.angle(np.exp(1j * (psi[j] - psi[i])))) < 0.05
+    for i in (0, 3, 4):
+        for j in (1, 2, 5):
+            assert abs(abs(np.angle(np.exp(1j * (psi[j] - psi[i])))) - np.pi) < 0.05
+    np.testing.assert_allclose(out.hamiltonian, 1.0, atol=0.05)
+
+
+@pytest.mark.parametrize("gait", sorted(GAIT_LAGS))
+def test_every_gait_locks_to_its_phase_matrix(gait):
+    rng = np.random.default_rng(1)
+    params = daisy_params()
+    state = initial_state(params, rng.uniform(0, 2 * np.pi, 6))
+    gains = table1_gains(gait)
+    _, out = run(state, params, gains, 10.0)
+    assert np.abs(phase_error(out.phase, gains.phase_matrix)).max() < 0.05
+
+
+def test_without_coupling_the_legs_do_not_lock():
+    # The locking above comes from the Kuramoto term, not from the initial conditions.
+    rng = np.random.default_rng(2)
+    params = daisy_params()
+    gains = table1_gains()
+    gains = CpgGains(**{**gains.__dict__, "coupling": 0.0})
+    state = initial_state(params, rng.uniform(0, 2 * np.pi, 6))
+    _, out = run(state, params, gains, 10.0)
+    assert np.abs(phase_error(out.phase, gains.phase_matrix)).max() > 0.3
+
+
+def fig3_oscillator():
+    """One oscillator in the authors' units (scale 1: a = 2, b = 6 are Fig. 3's numbers)."""
+    gains = CpgGains(
+        omega0_rad_s=1.0,
+        alpha=np.array([0.3]),
+        beta=np.array([150.0]),
+        mu=1.0,
+        coupling=0.0,
+        phase_matrix=np.zeros((1, 1)),
+        parameter_tau_s=0.1,
+        scale=1.0,
+    )
+    first = CpgParameters(
+        a=np.array([2.0]), b=np.array([6.0]), c_x=np.array([0.0]), c_y=np.zeros(1)
+    )
+    second = CpgParameters(
+        a=np.array([1.5]), b=np.array([6.0]), c_x=np.array([2.0]), c_y=np.zeros(1)
+    )
+    return gains, first, second
+
+
+@pytest.mark.parametrize("switch_after_s", np.linspace(12.0, 12.0 + 2 * np.pi, 8, endpoint=False))
+def test_fig3_reaches_the_new_cycle_within_one_period(switch_after_s):
+    gains, first, second = fig3_oscillator()
+    state = CpgState(theta=np.array([[1.9, 0.0]]), params=first)
+    state, out = run(state, first, gains, switch_after_s)
+    assert abs(out.hamiltonian[0] - 1.0) < 0.01, "settled on the first cycle"
+    state = with_params(state, second)  # the sudden switch at t1
+    assert abs(observe(state, gains).hamiltonian[0] - 1.0) > 0.05, "the switch leaves the cycle"
+    period = 2 * np.pi / gains.omega0_rad_s
+    errors = []
+    for _ in range(int(period / DT)):
+        state, out = step(state, second, gains, DT)
+        errors.append(abs(out.hamiltonian[0] - 1.0))
+    # Reached within one period and stays there: the last quarter-period is on the new cycle.
+    tail = errors[-int(period / 4 / DT) :]
+    assert max(tail) < 0.05
+    assert abs(out.theta1[0] - 2.0) <= 1.5 + 0.05  # oscillates about the new c_x = 2
+
+
+def test_parameters_follow_targets_smoothly():
+    gains = table1_gains()
+    params = daisy_params()
+    state = initial_state(params, initial_phases("tripod"))
+    target = CpgParameters(a=params.a * 1.2, b=params.b, c_x=params.c_x + 0.1, c_y=params.c_y)
+    state, _ = step(state, target, gains, DT)
+    moved = state.params.c_x - params.c_x
+    expected = 0.1 * (1 - np.exp(-DT / gains.parameter_tau_s))
+    np.testing.assert_allclose(moved, expected, rtol=1e-9)  # exact first-order lag (Eq. 13 form)
+    state, _ = run(state, target, gains, 1.0)
+    np.testing.assert_allclose(state.params.c_x, target.c_x, atol=1e-4)
+
+
+@settings(max_examples=25, deadline=None)
+@given(
+    seed=st.integers(0, 2**32 - 1),
+    c_y_jump=st.floats(-0.4, 0.4),
+    c_x_jump=st.floats(-0.3, 0.3),
+)
+def test_commanded_theta2_never_below_c_y(seed, c_y_jump, c_x_jump):
+    rng = np.random.default_rng(seed)
+    params = daisy_params()
+    gains = table1_gains()
+    state = CpgState(
+        theta=np.stack([params.c_x, params.c_y], 1) + rng.normal(0, 0.5, (6, 2)), params=params
+    )
+    target = CpgParameters(
+        a=params.a, b=params.b, c_x=params.c_x + c_x_jump, c_y=params.c_y + c_y_jump
+    )
+    for _ in range(100):
+        state, out = step(state, target, gains, DT)
+        assert np.all(out.theta2 >= state.params.c_y)
+        assert np.all(np.isfinite(out.theta1)) and np.all(np.isfinite(out.theta2))
+        # stance exactly where the raw oscillator is below the ground level
+        np.testing.assert_array_equal(out.stance, state.theta[:, 1] <= state.params.c_y)
+
+
+def test_stance_and_remaining_swing_follow_the_phase():
+    gains = table1_gains()
+    params = daisy_params()
+    psi = np.array([0.1, 1.0, 2.0, 3.0, 3.5, 6.0])
+    out = observe(initial_state(params, psi), gains)
+    np.testing.assert_array_equal(out.stance, [False, False, False, False, True, True])
+    np.testing.assert_allclose(
+        out.swing_phase_remaining, [np.pi - 0.1, np.pi - 1, np.pi - 2, np.pi - 3, 0, 0]
+    )
+
+
+def test_stance_feet_track_d_i_and_move_parallel_to_x(stairs, geom):
+    """During stance the FK foot track stays within 2 mm of d_i and moves straight back along x."""
+    gains = cpg_gains(stairs.cpg)
+    params = nominal_parameters(stairs.robot, stairs.cpg)
+    track = np.asarray(stairs.cpg.track_y_m)
+    state = initial_state(params, initial_phases("tripod"))
+    prev_feet, prev_stance = None, None
+    strokes = [[] for _ in range(6)]
+    for _ in range(int(2 * 2 * np.pi / DT)):  # two gait periods
+        state, out = step(state, params, gains, DT)
+        cmd = joint_command(geom, out, track)
+        assert cmd.reachable.all()
+        feet = forward_kinematics(geom, cmd.theta)
+        st_ = out.stance
+        assert np.all(np.abs(feet[st_, 1] - track[st_]) < 0.002)
+        if prev_feet is not None:
+            both = st_ & prev_stance
+            dx = feet[both, 0] - prev_feet[both, 0]
+            dy = feet[both, 1] - prev_feet[both, 1]
+            assert np.all(dx <= 1e-9), "stance feet move backward"
+            assert np.all(np.abs(dy) <= 0.05 * np.abs(dx) + 1e-9), "and parallel to x"
+        for i in np.flatnonzero(st_):
+            strokes[i].append(feet[i, 0])
+        prev_feet, prev_stance = feet, st_
+    for i in range(6):
+        assert max(strokes[i]) - min(strokes[i]) == pytest.approx(stairs.cpg.stride_m, abs=0.002)
