@@ -438,6 +438,9 @@ def load_scenario(path: str | Path) -> Scenario:
     path = Path(path)
     data = _read_yaml(path)
     problems: list[str] = []
+    if "robot_file" in data:  # filled in by the loader; a file must not set it
+        problems.append(f"{path}: robot_file: unknown key (name the robot file with 'robot:')")
+        del data["robot_file"]
     robot_ref = data.pop("robot", None)
     robot_data: Any = None
     if robot_ref is None:
