@@ -135,6 +135,11 @@ SCENARIO_CASES = [
     ),
     ("missing robot file key", lambda s: del_key(s, "robot"), ["robot: required key is missing"]),
     (
+        "the loader's own key",
+        lambda s: set_key(s, "robot_file", "x.yaml"),
+        ["robot_file: unknown key"],
+    ),
+    (
         "robot file does not exist",
         lambda s: set_key(s, "robot", "nowhere.yaml"),
         ["nowhere.yaml", "cannot read", "named by"],
