@@ -1,0 +1,279 @@
+"""The driver interface: the only thing the runtime talks to.
+
+Four devices, each a `Driver` with a lifecycle like ros2_control's hardware components:
+
+    UNCONFIGURED --configure()--> INACTIVE --activate()--> ACTIVE
+         ^                          |  ^                      |
+         +------- shutdown() <------+  +---- deactivate() ----+
+                  (FINALIZED)
+
+Commands are accepted only when ACTIVE. Drivers never raise from their read or write paths:
+they return None / False and record a `Fault`, which the runtime collects with `faults()` and
+turns into a defined safe reaction. Lifecycle calls return False (and record a fault) when the
+transition is not allowed or the device refuses it.
+
+Samples are immutable and time-stamped in seconds on the runtime's clock (`stamp_s`); arrays
+are numpy and never shared with the driver after they are returned. Joint arrays are (18,) in
+module order: leg 1 joints 1-3, leg 2 joints 1-3, ... (the HEBI Daisy kit's order), in HEBI
+module angles (rad), velocities (rad/s) and efforts (N m).
+
+Frames: body frame x forward, y left, z up. Quaternions are (w, x, y, z), rotating body
+vectors into the parent frame (world / odometry). The depth camera reports in its optical frame,
+the RealSense convention: x right, y down, z forward (along the optical axis).
+"""
+
+from __future__ import annotations
+
+import abc
+import enum
+from dataclasses import dataclass, field
+
+import numpy as np
+
+N_JOINTS = 18
+
+
+class LifecycleState(enum.Enum):
+    UNCONFIGURED = "unconfigured"
+    INACTIVE = "inactive"
+    ACTIVE = "active"
+    FINALIZED = "finalized"
+
+
+class FaultSeverity(enum.Enum):
+    WARNING = "warning"  # degraded but usable (a dropped frame, a late sample)
+    ERROR = "error"  # the device cannot be trusted: the runtime must react
+
+
+@dataclass(frozen=True)
+class Fault:
+    """A problem a driver saw, recorded instead of raised."""
+
+    stamp_s: float
+    device: str  # driver name, e.g. "actuators" or "hebi:Daisy/L1_J2_shoulder"
+    code: str  # short machine-readable reason, e.g. "timeout", "not_active", "nan"
+    message: str
+    severity: FaultSeverity = FaultSeverity.ERROR
+
+
+# --- samples -------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class ActuatorCommand:
+    """18 joint targets. NaN in any entry means "not commanded" for that joint and quantity."""
+
+    position_rad: np.ndarray
+    velocity_rad_s: np.ndarray
+    effort_nm: np.ndarray
+
+
+@dataclass(frozen=True)
+class ActuatorFeedback:
+    position_rad: np.ndarray  # (18,)
+    velocity_rad_s: np.ndarray  # (18,)
+    effort_nm: np.ndarray  # (18,)
+    healthy: np.ndarray  # (18,) bool: the module reported and none of its faults is set
+    stamp_s: float
+
+
+@dataclass(frozen=True)
+class ImuSample:
+    orientation_wxyz: np.ndarray  # (4,) body to world
+    angular_velocity_rad_s: np.ndarray  # (3,) body frame
+    linear_acceleration_mps2: np.ndarray  # (3,) body frame, specific force (reads +g at rest)
+    stamp_s: float
+
+
+@dataclass(frozen=True)
+class OdometrySample:
+    position_m: np.ndarray  # (3,) body origin in the odometry frame
+    orientation_wxyz: np.ndarray  # (4,) body to odometry frame
+    covariance: np.ndarray  # (6, 6) pose covariance, (x, y, z, roll, pitch, yaw)
+    confidence: float  # 0 (lost) .. 1 (high), as the T265 reports it
+    stamp_s: float
+
+
+@dataclass(frozen=True)
+class CameraIntrinsics:
+    width: int
+    height: int
+    fx: float
+    fy: float
+    cx: float
+    cy: float
+
+
+@dataclass(frozen=True)
+class DepthFrame:
+    """One depth image. depth_m (height, width) float32 metres along the optical axis, 0 where
+    there is no valid return (out of range, no surface)."""
+
+    depth_m: np.ndarray
+    intrinsics: CameraIntrinsics
+    body_from_camera: np.ndarray  # (4, 4) optical frame to body frame
+    stamp_s: float
+
+    def points(self) -> np.ndarray:
+        """(N, 3) valid points in the camera's optical frame, metres."""
+        k = self.intrinsics
+        v, u = np.nonzero(self.depth_m > 0)
+        z = self.depth_m[v, u].astype(np.float64)
+        return np.stack([(u - k.cx) * z / k.fx, (v - k.cy) * z / k.fy, z], axis=1)
+
+
+# --- drivers -------------------------------------------------------------------------------------
+
+
+@dataclass
+class _FaultLog:
+    entries: list[Fault] = field(default_factory=list)
+    limit: int = 1000  # keep the newest; the count of dropped ones is kept too
+    dropped: int = 0
+
+    def add(self, fault: Fault) -> None:
+        self.entries.append(fault)
+        if len(self.entries) > self.limit:
+            self.entries.pop(0)
+            self.dropped += 1
+
+
+class Driver:
+    """Lifecycle and fault reporting shared by every device driver."""
+
+    def __init__(self, name: str):
+        self.name = name
+        self._state = LifecycleState.UNCONFIGURED
+        self._faults = _FaultLog()
+        self._unread: list[Fault] = []
+
+    @property
+    def state(self) -> LifecycleState:
+        return self._state
+
+    @property
+    def active(self) -> bool:
+        return self._state is LifecycleState.ACTIVE
+
+    def fault(self, stamp_s: float, code: str, message: str, severity=FaultSeverity.ERROR) -> None:
+        """Record a fault (drivers call this instead of raising)."""
+        f = Fault(stamp_s, self.name, code, message, severity)
+        self._faults.add(f)
+        self._unread.append(f)
+
+    def faults(self) -> list[Fault]:
+        """Faults recorded since the last call (newest last)."""
+        out, self._unread = self._unread, []
+        return out
+
+    def fault_history(self) -> list[Fault]:
+        return list(self._faults.entries)
+
+    # Lifecycle: the public calls check the transition, the _on_* hooks do the device's work.
+    def configure(self) -> bool:
+        return self._transition(
+            {LifecycleState.UNCONFIGURED}, LifecycleState.INACTIVE, self._on_configure
+        )
+
+    def activate(self) -> bool:
+        return self._transition({LifecycleState.INACTIVE}, LifecycleState.ACTIVE, self._on_activate)
+
+    def deactivate(self) -> bool:
+        return self._transition(
+            {LifecycleState.ACTIVE}, LifecycleState.INACTIVE, self._on_deactivate
+        )
+
+    def shutdown(self) -> bool:
+        if self._state is LifecycleState.FINALIZED:
+            return True
+        if self._state is LifecycleState.ACTIVE:
+            self.deactivate()
+        ok = self._safe_call(self._on_shutdown)
+        self._state = LifecycleState.FINALIZED
+        return ok
+
+    def _transition(self, allowed, target: LifecycleState, hook) -> bool:
+        if self._state not in allowed:
+            self.fault(
+                float("nan"),
+                "bad_transition",
+                f"cannot go to {target.value} from {self._state.value}",
+            )
+            return False
+        if not self._safe_call(hook):
+            return False
+        self._state = target
+        return True
+
+    def _safe_call(self, hook) -> bool:
+        try:
+            ok = hook()
+        except Exception as exc:  # a vendor SDK may raise anything; report it, never propagate
+            self.fault(float("nan"), "exception", f"{type(exc).__name__}: {exc}")
+            return False
+        return ok is not False
+
+    def _on_configure(self) -> bool | None:
+        return True
+
+    def _on_activate(self) -> bool | None:
+        return True
+
+    def _on_deactivate(self) -> bool | None:
+        return True
+
+    def _on_shutdown(self) -> bool | None:
+        return True
+
+
+class Actuators(Driver):
+    """The 18 joint modules."""
+
+    @abc.abstractmethod
+    def read(self) -> ActuatorFeedback | None:
+        """The newest feedback, or None (and a fault) when there is none to give."""
+
+    def write(self, command: ActuatorCommand) -> bool:
+        """Send a command; refused (False, fault 'not_active') unless ACTIVE."""
+        if not self.active:
+            self.fault(float("nan"), "not_active", f"command refused in state {self.state.value}")
+            return False
+        return self._send(command)
+
+    @abc.abstractmethod
+    def _send(self, command: ActuatorCommand) -> bool:
+        """Device-specific send; called only when ACTIVE."""
+
+
+class Imu(Driver):
+    @abc.abstractmethod
+    def read(self) -> ImuSample | None:
+        """The newest sample, or None."""
+
+
+class Odometry(Driver):
+    @abc.abstractmethod
+    def read(self) -> OdometrySample | None:
+        """The newest pose, or None."""
+
+
+class DepthCamera(Driver):
+    @abc.abstractmethod
+    def read(self) -> DepthFrame | None:
+        """A frame newer than the last one returned, or None when there is none yet."""
+
+
+@dataclass
+class DriverSet:
+    """The drivers one runtime uses. The runtime knows nothing else about the hardware."""
+
+    actuators: Actuators
+    imu: Imu
+    odometry: Odometry
+    depth_camera: DepthCamera | None = None
+
+    def all(self) -> list[Driver]:
+        drivers: list[Driver] = [self.actuators, self.imu, self.odometry]
+        if self.depth_camera is not None:
+            drivers.append(self.depth_camera)
+        return drivers
