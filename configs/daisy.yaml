@@ -24,7 +24,14 @@ joint_limits:
   position_min_rad: [-1.5708, -1.5708, -3.1415]
   position_max_rad: [1.5708, 1.5708, 3.1415]
   velocity_max_rad_s: [2.209, 2.209, 2.209]
-  effort_max_nm: [30.0, 30.0, 30.0]
+  # HEBI peak torques of X8-9, X8-16, X8-9 (the URDF says 30 N m for all three).
+  effort_max_nm: [20.0, 38.0, 20.0]
+
+joint_dynamics:
+  damping_nm_s: [0.1, 0.1, 0.1]   # the authors' URDF
+  friction_nm: [0.2, 0.2, 0.2]    # the authors' URDF
+  # Not in the sources: geared rotor inertia, about (rotor inertia) x (gear ratio)^2.
+  armature_kgm2: [0.05, 0.12, 0.05]
 
 hebi:
   family: Daisy
@@ -40,19 +47,24 @@ hebi:
   bracket_type: X5-HeavyBracket
   link_type: X5
   # HEBI's Daisy kit: strategy 4, position kp 15 / 30 / 15, max output +-10 / +-20 / +-10 N m.
+  # kd is not in the kit's published gains: chosen for a damping ratio near 0.7 on the
+  # simulated joints.
   control_strategy: 4
   position_kp: [15.0, 30.0, 15.0]
+  position_kd: [1.0, 2.0, 1.0]
   max_output_nm: [10.0, 20.0, 10.0]
   command_lifetime_s: 0.1
   feedback_rate_hz: 200.0
 
 masses:
-  # The authors' URDF: body, camera and, per leg from the body out, the joint-1 module,
-  # bracket with joint-2 module, link with joint-3 module, last link.
-  body_kg: 1.8476
-  body_com_m: [-0.0028, -0.0003, 0.0271]
-  camera_kg: 0.564
-  leg_links_kg: [1.2804, 1.4679, 1.58985, 0.2294]
+  # Source chosen: HEBI (its robot_model and kit), not the authors' URDF (29.8 kg, which counts
+  # brackets, cables and batteries differently). Leg segments from robot_model's element masses:
+  # hip = X8-9 0.48 + bracket 0.215, thigh = X8-16 0.5 + link 0.329, shin = X8-9 0.48 + link
+  # 0.329 (2.333 kg a leg). Chassis = the kit's assumed 21 kg minus the six legs.
+  body_kg: 7.0
+  body_com_m: [-0.0028, -0.0003, 0.0271]  # the authors' URDF
+  body_size_m: [0.46, 0.36, 0.10]
+  leg_segments_kg: [0.695, 0.829, 0.809]
 
 sensors:
   depth_camera:

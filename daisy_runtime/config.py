@@ -131,8 +131,9 @@ class Hebi(Model):
     bracket_type: Literal["X5-HeavyBracket"]
     link_type: Literal["X5", "X8"]
     control_strategy: Literal[1, 2, 3, 4]
-    position_kp: _n_tuple(float, JOINTS_PER_LEG, ge=0)
-    max_output_nm: PositivePerJoint
+    position_kp: _n_tuple(float, JOINTS_PER_LEG, ge=0)  # N m / rad
+    position_kd: _n_tuple(float, JOINTS_PER_LEG, ge=0)  # N m s / rad
+    max_output_nm: PositivePerJoint  # limit of the position PID's output (feed-forward excluded)
     command_lifetime_s: float = Field(gt=0, le=1.0)
     feedback_rate_hz: float = Field(gt=0, le=1000)
 
@@ -145,13 +146,29 @@ class Hebi(Model):
         return names
 
 
+class JointDynamics(Model):
+    """Passive joint properties, per joint of a leg (for the simulator)."""
+
+    damping_nm_s: PositivePerJoint  # viscous, N m s / rad (the authors' URDF: 0.1)
+    friction_nm: _n_tuple(float, JOINTS_PER_LEG, ge=0)  # Coulomb (URDF: 0.2)
+    armature_kgm2: PositivePerJoint  # reflected rotor inertia of the geared module
+
+
 class Masses(Model):
-    """Masses from the authors' URDF (daisy-facts.md)."""
+    """Masses and the chassis' shape, for the simulator and the feed-forward efforts.
+
+    Legs: HEBI's robot_model element masses grouped by the body they ride on (hip: X8-9 and
+    bracket; thigh: X8-16 and X5 link; shin: X8-9 and X5 link). Chassis: the rest of the 21 kg
+    HEBI's kit assumes (batteries, computer, cameras included).
+    """
 
     body_kg: float = Field(gt=0, le=100)
     body_com_m: Vec3
-    camera_kg: float = Field(ge=0, le=10)
-    leg_links_kg: _n_tuple(float, 4, gt=0, le=20)
+    body_size_m: _n_tuple(float, 3, gt=0, le=2)  # chassis box (x, y, z) for collisions, inertia
+    leg_segments_kg: _n_tuple(float, 3, gt=0, le=20)  # hip, thigh, shin
+
+    def total_kg(self) -> float:
+        return self.body_kg + N_LEGS * sum(self.leg_segments_kg)
 
 
 class DepthCamera(Model):
@@ -190,6 +207,7 @@ class Robot(Model):
     name: str = Field(min_length=1)
     geometry: Geometry
     joint_limits: JointLimits
+    joint_dynamics: JointDynamics
     hebi: Hebi
     masses: Masses
     sensors: Sensors
@@ -234,8 +252,17 @@ class Cpg(Model):
     parameter_tau_s: float = Field(default=0.1, gt=0, le=10)
     step_height_rad: float = Field(default=0.8, gt=0, le=1.5)  # b
     stride_m: float = Field(default=0.13, gt=0, le=0.5)  # s
-    c_x0_deg: _n_tuple(float, N_LEGS, ge=-80, le=80) = (-30.0, -30.0, 0.0, 0.0, 15.0, 15.0)
+    # Centre of each stroke (deg, paper joint space). Eq. 15 gives -30, -30, 0, 0, 15, 15; read
+    # in this joint space that puts the back feet under the back mounts (x = -0.2 m) and Daisy
+    # tips backward in simulation. Default: the authors' nominal stance (daisy-facts.md: foot x
+    # 0.516, 0.0575, -0.458 m) placed on the tracks d_i.
+    c_x0_deg: _n_tuple(float, N_LEGS, ge=-80, le=80) = (-39.1, -39.1, 0.9, 0.9, 62.5, 62.5)
+    # Eq. 15's c_y0, an offset (deg) on the ground level that stands the body level at
+    # body_height_m (the facts' h); level_stance keeps grounded feet at that height along the
+    # whole stroke (locomotion.level_ground_offset); false is the paper's literal clamp.
     c_y0_deg: _n_tuple(float, N_LEGS, ge=-60, le=60) = (0.0,) * N_LEGS
+    body_height_m: float = Field(default=0.3249, gt=0.05, le=0.7)
+    level_stance: bool = True
     # d_i, body-frame y of each grounded foot track (daisy-facts.md)
     track_y_m: _n_tuple(float, N_LEGS, ge=-1.5, le=1.5) = (
         0.40145,
@@ -336,6 +363,34 @@ class ScenarioSettings(Model):
     terrain: Terrain
 
 
+class Simulation(Model):
+    """How the MuJoCo fakes behave like the hardware (used only with --sim)."""
+
+    timestep_s: float = Field(default=0.002, gt=0, le=0.01)
+    command_latency_s: float = Field(default=0.004, ge=0, le=0.1)  # command to servo
+    feedback_latency_s: float = Field(default=0.002, ge=0, le=0.1)  # measurement to read()
+    imu_rate_hz: float = Field(default=200.0, gt=0, le=2000)
+    imu_gyro_noise_rad_s: float = Field(default=0.005, ge=0)
+    imu_accel_noise_mps2: float = Field(default=0.05, ge=0)
+    odometry_rate_hz: float = Field(default=200.0, gt=0, le=2000)
+    odometry_noise_m: float = Field(default=0.002, ge=0)
+    odometry_drift_per_m: float = Field(default=0.01, ge=0, le=1)  # position drift / distance
+    odometry_yaw_drift_rad_per_m: float = Field(default=0.005, ge=0, le=1)
+    depth_rate_hz: float = Field(default=15.0, gt=0, le=90)
+    depth_width_px: int = Field(default=64, ge=8, le=1280)
+    depth_noise_at_1m_m: float = Field(default=0.002, ge=0, le=0.1)  # sigma(z) = this * z^2
+    foot_friction: float = Field(default=1.0, gt=0, le=5)
+    fall_tilt_deg: float = Field(default=45.0, gt=0, le=90)
+
+
+class Startup(Model):
+    """Soft start and stop, as HEBI's Daisy kit does them."""
+
+    stand_up_s: float = Field(default=3.0, gt=0, le=30)
+    effort_ramp_s: float = Field(default=2.0, ge=0, le=30)
+    sit_down_s: float = Field(default=2.0, gt=0, le=30)
+
+
 class Scenario(Model):
     """A scenario file with its robot file resolved into `robot`."""
 
@@ -346,6 +401,8 @@ class Scenario(Model):
     cpg: Cpg = Cpg()
     controller: Controller
     map: ElevationMap = ElevationMap()
+    startup: Startup = Startup()
+    sim: Simulation = Simulation()
 
 
 # --- loading --------------------------------------------------------------------------------------

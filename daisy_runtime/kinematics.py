@@ -93,6 +93,34 @@ def forward_kinematics(geom: LegGeometry, theta: np.ndarray) -> np.ndarray:
     return np.stack([base[:, 0] - u, base[:, 1] + geom.side * v, z], axis=1)
 
 
+def foot_jacobian(geom: LegGeometry, theta: np.ndarray) -> np.ndarray:
+    """d(foot position, body frame) / d(paper joint angles): (6, 3, 3), row = x, y, z (m/rad)."""
+    theta = np.asarray(theta, dtype=float)
+    t1, t2, t3 = theta[:, 0], theta[:, 1], theta[:, 2]
+    l2, l3 = geom.upper_link_m, geom.lower_link_m
+    rho = horizontal_reach(geom, t2, t3)
+    u, v = foot_track_uv(geom, t1, rho)
+    drho2 = -l2 * np.sin(t2) + l3 * np.sin(t2 + t3)
+    drho3 = l3 * np.sin(t2 + t3)
+    s1, c1 = np.sin(t1), np.cos(t1)
+    side = geom.side
+    jac = np.zeros((theta.shape[0], 3, 3))
+    # x = bx - u, with du/dtheta1 = v and du/drho = sin(theta1)
+    jac[:, 0] = np.stack([-v, -s1 * drho2, -s1 * drho3], axis=1)
+    # y = by + side v, with dv/dtheta1 = -u and dv/drho = cos(theta1)
+    jac[:, 1] = np.stack([side * -u, side * c1 * drho2, side * c1 * drho3], axis=1)
+    # z = const + L2 sin(theta2) - L3 sin(theta2 + theta3)
+    jac[:, 2] = np.stack([np.zeros_like(t1), rho, -l3 * np.cos(t2 + t3)], axis=1)
+    return jac
+
+
+def actuator_jacobian(geom: LegGeometry, theta: np.ndarray) -> np.ndarray:
+    """d(foot position) / d(HEBI module angles) (6, 3, 3) at paper angles theta (6, 3)."""
+    # theta = (side q1 + ..., -side q2, side q3 + pi): a per-joint sign flip
+    signs = np.stack([geom.side, -geom.side, geom.side], axis=1)
+    return foot_jacobian(geom, theta) * signs[:, None, :]
+
+
 # --- inverse kinematics --------------------------------------------------------------------------
 
 
@@ -120,6 +148,39 @@ def elbow_ik(
     reachable = (np.abs(arg) <= 1.0) & (cos1 > 1e-6)
     theta3 = np.pi / 2 + np.arcsin(np.clip(arg, -1.0, 1.0)) - theta2  # Eq. 5 / Eq. 12
     return ElbowSolution(theta3=theta3, reachable=reachable)
+
+
+def leg_plane_ik(geom: LegGeometry, rho: np.ndarray, dz: np.ndarray) -> tuple[np.ndarray, ...]:
+    """theta2, theta3 (6,) rad that put the foot at reach rho and height dz below/above the
+    joint-2 axis (both m, in the leg's vertical plane), elbow bent downward (knee up).
+
+    With phi = theta2 + theta3 - pi the lower link's angle above horizontal, the leg is the
+    planar two-link arm rho = L2 cos theta2 + L3 cos phi, dz = L2 sin theta2 + L3 sin phi.
+    """
+    l2, l3 = geom.upper_link_m, geom.lower_link_m
+    cos_bend = (rho**2 + dz**2 - l2**2 - l3**2) / (2.0 * l2 * l3)
+    bend = np.arccos(np.clip(cos_bend, -1.0, 1.0))  # theta2 - phi
+    theta2 = np.arctan2(dz, rho) + np.arctan2(l3 * np.sin(bend), l2 + l3 * np.cos(bend))
+    return theta2, np.pi - bend
+
+
+def level_stance_c_y(
+    geom: LegGeometry,
+    c_x: np.ndarray,
+    track_y_m: np.ndarray,
+    body_height_m: float,
+    foot_radius_m: float,
+) -> np.ndarray:
+    """The ground level c_y (6,) rad that stands the body at body_height_m over flat ground.
+
+    At the stroke's centre (theta1 = c_x, on the track) every foot then touches the same plane,
+    so the body stands level; Eq. 15's c_y0 is an offset on top of this.
+    """
+    v = geom.track_v(track_y_m)
+    rho = (v - geom.foot_forward_offset_m * np.sin(c_x)) / np.cos(c_x)
+    dz = -body_height_m + foot_radius_m - geom.mount_height_m - geom.shoulder_height_m
+    theta2, _ = leg_plane_ik(geom, rho, np.full_like(rho, dz))
+    return theta2
 
 
 def theta1_for_track_point(geom: LegGeometry, u: np.ndarray, v: np.ndarray) -> np.ndarray:

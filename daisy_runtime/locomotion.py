@@ -19,6 +19,8 @@ from daisy_runtime.kinematics import (
     LegGeometry,
     actuator_from_paper,
     elbow_ik,
+    leg_plane_ik,
+    level_stance_c_y,
     stance_back_end,
     stance_parameters,
 )
@@ -73,13 +75,17 @@ def stance_cpg_parameters(
 
 
 def nominal_parameters(robot: RobotConfig, cfg: Cpg) -> CpgParameters:
-    """CPG parameters of the scenario's nominal gait (Eq. 15 and Eq. 10-11)."""
+    """CPG parameters of the scenario's nominal gait (Eq. 15 and Eq. 10-11), with the ground
+    level c_y that stands the body level at cfg.body_height_m plus Eq. 15's c_y0."""
     geom = leg_geometry(robot)
+    track = np.asarray(cfg.track_y_m, dtype=float)
+    c_x = np.radians(cfg.c_x0_deg)
+    level = level_stance_c_y(geom, c_x, track, cfg.body_height_m, robot.geometry.foot_radius_m)
     return stance_cpg_parameters(
         geom,
         nominal_stance(geom, cfg),
         b_rad=np.full(6, cfg.step_height_rad),
-        c_y_rad=np.radians(cfg.c_y0_deg),
+        c_y_rad=level + np.radians(cfg.c_y0_deg),
     )
 
 
@@ -92,9 +98,53 @@ def initial_phases(gait: str, first_swing_leg: int = 0) -> np.ndarray:
     return np.mod(-2.0 * np.pi * (lags - lags[first_swing_leg]), 2.0 * np.pi)
 
 
-def joint_command(geom: LegGeometry, out: CpgOutput, track_y_m: np.ndarray) -> JointCommand:
-    """Joint targets from one CPG output: theta1 and the clamped theta2 as they are, theta3 by
-    the elbow IK (Eq. 5; Eq. 12 when track_y_m already holds d_i + Delta Y_i)."""
-    ik = elbow_ik(geom, out.theta1, out.theta2, track_y_m)
-    theta = np.stack([out.theta1, out.theta2, ik.theta3], axis=1)
+def level_ground_offset(
+    geom: LegGeometry,
+    theta1: np.ndarray,
+    c_x: np.ndarray,
+    track_y_m: np.ndarray,
+    foot_dz_m: float,
+) -> np.ndarray:
+    """theta2 offset (6,) rad that keeps a grounded foot at one height along the whole stroke.
+
+    With theta2 held at c_y (the ground clamp) the foot's height changes with theta1, because
+    the reach rho = (v - f sin theta1) / cos theta1 does (2 to 4 cm over Daisy's strokes): the
+    body bobs and the stroke's ends leave the ground, shortening the step. The offset is the
+    shoulder angle that reaches foot_dz_m (the foot's height below the joint-2 axis at the
+    stance's body height) at the present reach minus the one at the stroke's centre c_x, so it
+    is zero at the centre and c_y keeps its meaning (ground level, attitude correction).
+    """
+    v = geom.track_v(track_y_m)
+    f = geom.foot_forward_offset_m
+    dz = np.full(len(v), foot_dz_m)
+    now, _ = leg_plane_ik(geom, (v - f * np.sin(theta1)) / np.cos(theta1), dz)
+    centre, _ = leg_plane_ik(geom, (v - f * np.sin(c_x)) / np.cos(c_x), dz)
+    return now - centre
+
+
+def stance_foot_dz(robot: RobotConfig, cfg: Cpg) -> float:
+    """Height (m) of a grounded foot centre relative to the joint-2 axis at cfg.body_height_m."""
+    g = robot.geometry
+    return -cfg.body_height_m + g.foot_radius_m - g.mount_height_m - g.shoulder_height_m
+
+
+def joint_command(
+    geom: LegGeometry,
+    out: CpgOutput,
+    track_y_m: np.ndarray,
+    c_x: np.ndarray | None = None,
+    foot_dz_m: float | None = None,
+) -> JointCommand:
+    """Joint targets from one CPG output: theta1 as it is, the clamped theta2, theta3 by the
+    elbow IK (Eq. 5; Eq. 12 when track_y_m already holds d_i + Delta Y_i).
+
+    With c_x and foot_dz_m given, theta2 also gets `level_ground_offset` (the level-stance
+    option, on by default in config); without, theta2 is the CPG's output untouched, as in the
+    paper.
+    """
+    theta2 = out.theta2
+    if foot_dz_m is not None and c_x is not None:
+        theta2 = theta2 + level_ground_offset(geom, out.theta1, c_x, track_y_m, foot_dz_m)
+    ik = elbow_ik(geom, out.theta1, theta2, track_y_m)
+    theta = np.stack([out.theta1, theta2, ik.theta3], axis=1)
     return JointCommand(theta=theta, q=actuator_from_paper(geom, theta), reachable=ik.reachable)

@@ -2,7 +2,12 @@
 
 from __future__ import annotations
 
-from pathlib import Path
+import os
+
+# MuJoCo picks its OpenGL backend at import: headless machines need EGL (set before any import).
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+from pathlib import Path  # noqa: E402
 
 import pytest
 

@@ -10,7 +10,9 @@ from hebi import robot_model
 
 from daisy_runtime.kinematics import (
     actuator_from_paper,
+    actuator_jacobian,
     elbow_ik,
+    foot_jacobian,
     forward_kinematics,
     paper_from_actuator,
     stance_back_end,
@@ -189,3 +191,24 @@ def test_stance_back_end_inverts_eq11(stairs, geom):
     sp = stance_parameters(geom, m, stairs.cpg.stride_m, track)
     np.testing.assert_allclose(sp.c_x, c_x0, atol=1e-12)
     assert np.all(sp.a > 0)
+
+
+def test_jacobians_match_finite_differences(geom):
+    theta = random_theta(np.random.default_rng(9))
+    eps = 1e-6
+    jac = foot_jacobian(geom, theta)
+    for k in range(3):
+        step = np.zeros(3)
+        step[k] = eps
+        fd = (forward_kinematics(geom, theta + step) - forward_kinematics(geom, theta - step)) / (
+            2 * eps
+        )
+        np.testing.assert_allclose(jac[:, :, k], fd, atol=1e-8)
+    q = actuator_from_paper(geom, theta)
+    jq = actuator_jacobian(geom, theta)
+    for k in range(3):
+        step = np.zeros(3)
+        step[k] = eps
+        plus = forward_kinematics(geom, paper_from_actuator(geom, q + step))
+        minus = forward_kinematics(geom, paper_from_actuator(geom, q - step))
+        np.testing.assert_allclose(jq[:, :, k], (plus - minus) / (2 * eps), atol=1e-8)

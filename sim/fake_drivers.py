@@ -1,0 +1,177 @@
+"""MuJoCo-backed fakes of every driver, behaving like the hardware they stand in for.
+
+- `SimActuators`: HEBI-like group: commands reach the servos after the command latency,
+  feedback arrives at the group's feedback rate after the feedback latency; NaN fields mean
+  "not commanded"; no command for longer than the command lifetime stops the modules.
+- `SimImu`: orientation, angular rate and specific force from MuJoCo's sensors, with noise.
+- `SimOdometry`: a T265-like pose: ground truth plus white noise and a drift that grows with the
+  distance walked (position random walk and yaw bias per metre), covariance growing with it.
+- `SimDepthCamera`: D435i depth frames rendered by ray casting at the camera's frame rate.
+
+Timestamps are the simulation clock. The runtime never sees MuJoCo: only these drivers.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from daisy_runtime.drivers.interface import (
+    ActuatorCommand,
+    ActuatorFeedback,
+    Actuators,
+    DepthCamera,
+    DepthFrame,
+    DriverSet,
+    FaultSeverity,
+    Imu,
+    ImuSample,
+    Odometry,
+    OdometrySample,
+)
+from daisy_runtime.sim.world import SimWorld
+
+
+class SimActuators(Actuators):
+    def __init__(self, world: SimWorld, name: str = "actuators"):
+        super().__init__(name)
+        self.world = world
+        self._last_stamp = None
+
+    def read(self) -> ActuatorFeedback | None:
+        now = self.world.time_s
+        sample = self.world.feedback.latest(now)
+        if sample is None:
+            self.fault(now, "no_feedback", "no feedback received yet", FaultSeverity.WARNING)
+            return None
+        pos, vel, eff, stamp = sample
+        return ActuatorFeedback(
+            position_rad=pos.copy(),
+            velocity_rad_s=vel.copy(),
+            effort_nm=eff.copy(),
+            healthy=np.ones(18, dtype=bool),
+            stamp_s=stamp,
+        )
+
+    def _send(self, command: ActuatorCommand) -> bool:
+        self.world.submit(command, self.world.time_s)
+        return True
+
+
+class SimImu(Imu):
+    def __init__(self, world: SimWorld, name: str = "imu"):
+        super().__init__(name)
+        self.world = world
+        sim = world.scenario.sim
+        self._gyro_sigma = sim.imu_gyro_noise_rad_s
+        self._acc_sigma = sim.imu_accel_noise_mps2
+        self._rng = np.random.default_rng(world.rng.integers(2**63))
+
+    def read(self) -> ImuSample | None:
+        now = self.world.time_s
+        sample = self.world.imu.latest(now)
+        if sample is None:
+            self.fault(now, "no_sample", "no IMU sample yet", FaultSeverity.WARNING)
+            return None
+        quat, gyro, acc, stamp = sample
+        return ImuSample(
+            orientation_wxyz=quat.copy(),
+            angular_velocity_rad_s=gyro + self._rng.normal(0.0, self._gyro_sigma, 3),
+            linear_acceleration_mps2=acc + self._rng.normal(0.0, self._acc_sigma, 3),
+            stamp_s=stamp,
+        )
+
+
+def _yaw_quat(yaw: float) -> np.ndarray:
+    return np.array([np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2)])
+
+
+def _quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    w1, x1, y1, z1 = a
+    w2, x2, y2, z2 = b
+    return np.array(
+        [
+            w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2,
+            w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
+            w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
+            w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2,
+        ]
+    )
+
+
+class SimOdometry(Odometry):
+    """Odometry frame = the world frame at the start; drift accumulates with distance."""
+
+    def __init__(self, world: SimWorld, name: str = "odometry"):
+        super().__init__(name)
+        self.world = world
+        sim = world.scenario.sim
+        self._noise = sim.odometry_noise_m
+        self._drift_per_m = sim.odometry_drift_per_m
+        self._yaw_per_m = sim.odometry_yaw_drift_rad_per_m
+        self._rng = np.random.default_rng(world.rng.integers(2**63))
+        self._yaw_bias = self._rng.normal(0.0, 1.0) * self._yaw_per_m  # rad per metre walked
+        self._drift = np.zeros(3)
+        self._yaw = 0.0
+        self._travel = 0.0
+        self._last_true = None
+        self._last_stamp = None
+
+    def read(self) -> OdometrySample | None:
+        now = self.world.time_s
+        sample = self.world.odometry.latest(now)
+        if sample is None:
+            self.fault(now, "no_pose", "no odometry pose yet", FaultSeverity.WARNING)
+            return None
+        pos, quat, stamp = sample
+        if self._last_stamp != stamp:
+            if self._last_true is not None:
+                step = float(np.linalg.norm(pos[:2] - self._last_true[:2]))
+                self._travel += step
+                self._drift += self._rng.normal(0.0, self._drift_per_m * np.sqrt(step + 1e-12), 3)
+                self._yaw += self._yaw_bias * step
+            self._last_true, self._last_stamp = pos.copy(), stamp
+        sigma_p = self._noise + self._drift_per_m * self._travel
+        sigma_yaw = 1e-3 + self._yaw_per_m * self._travel
+        cov = np.diag([sigma_p**2] * 3 + [1e-6, 1e-6, sigma_yaw**2])
+        c, s = np.cos(self._yaw), np.sin(self._yaw)
+        drifted = np.array([c * pos[0] - s * pos[1], s * pos[0] + c * pos[1], pos[2]])
+        return OdometrySample(
+            position_m=drifted + self._drift + self._rng.normal(0.0, self._noise, 3),
+            orientation_wxyz=_quat_mul(_yaw_quat(self._yaw), quat),
+            covariance=cov,
+            confidence=1.0,
+            stamp_s=stamp,
+        )
+
+
+class SimDepthCamera(DepthCamera):
+    def __init__(self, world: SimWorld, intrinsics, name: str = "depth_camera"):
+        super().__init__(name)
+        self.world = world
+        self.intrinsics = intrinsics
+        self._body_from_camera = world.body_from_camera()
+        self._last_stamp = None
+
+    def read(self) -> DepthFrame | None:
+        sample = self.world.depth.latest(self.world.time_s)
+        if sample is None or sample[1] == self._last_stamp:
+            return None
+        depth, stamp = sample
+        self._last_stamp = stamp
+        return DepthFrame(
+            depth_m=depth,
+            intrinsics=self.intrinsics,
+            body_from_camera=self._body_from_camera.copy(),
+            stamp_s=stamp,
+        )
+
+
+def sim_drivers(world: SimWorld, depth_intrinsics=None) -> DriverSet:
+    """The DriverSet the runtime uses in simulation."""
+    camera = SimDepthCamera(world, depth_intrinsics) if depth_intrinsics is not None else None
+    return DriverSet(
+        actuators=SimActuators(world),
+        imu=SimImu(world),
+        odometry=SimOdometry(world),
+        depth_camera=camera,
+    )

@@ -1,0 +1,254 @@
+"""The simulated world: MuJoCo physics of Daisy on a terrain, HEBI-like servos, sensor channels.
+
+`SimWorld.step_to(t)` advances the physics to time t in fixed steps. At every physics step the
+18 servos apply HEBI's strategy-4 law on the newest command that has reached them:
+
+    tau = clip(kp (q* - q) + kd (qd* - qd), +-max_output) + tau_ff,   clipped to +-peak torque
+
+with NaN fields meaning "not commanded" (as in a HEBI command), and zero torque once the command
+lifetime has expired (the modules stop). Measurements are pushed into channels at their rates and
+become readable after their latency, as over the robot's network.
+
+Ground truth for scoring (never for the controller): body pose, foot touchdowns classified
+against the terrain's dangerous ground, chassis contacts and falls.
+"""
+
+from __future__ import annotations
+
+import collections
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from daisy_runtime.config import Scenario
+from daisy_runtime.drivers.interface import ActuatorCommand
+from daisy_runtime.sim.model import BASE_BODY, CAMERA, build_model
+
+_EPS = 1e-9
+
+
+@dataclass(frozen=True)
+class Touchdown:
+    """A foot landing: where, when, and whether the ground there is dangerous."""
+
+    time_s: float
+    leg: int  # 0..5
+    position_m: np.ndarray  # foot centre, world frame
+    dangerous: bool
+
+
+class Channel:
+    """Samples that become readable `latency_s` after they were taken."""
+
+    def __init__(self, latency_s: float, maxlen: int = 64):
+        self.latency_s = latency_s
+        self._queue: collections.deque = collections.deque(maxlen=maxlen)
+        self._latest = None
+
+    def push(self, stamp_s: float, sample) -> None:
+        self._queue.append((stamp_s + self.latency_s, sample))
+
+    def latest(self, now_s: float):
+        """The newest sample visible at now_s (or the last one seen), None before the first."""
+        while self._queue and self._queue[0][0] <= now_s + _EPS:
+            self._latest = self._queue.popleft()[1]
+        return self._latest
+
+
+class SimWorld:
+    """Physics, servos and measurement channels for one scenario on one terrain."""
+
+    def __init__(self, scenario: Scenario, terrain, seed: int, depth_renderer_factory=None):
+        self.scenario = scenario
+        self.terrain = terrain
+        self.rng = np.random.default_rng(seed)
+        self.model = build_model(scenario, terrain.mjcf)
+        self.data = mujoco.MjData(self.model)
+        mujoco.mj_resetDataKeyframe(self.model, self.data, 0)
+        mujoco.mj_forward(self.model, self.data)
+        m = self.model
+        robot = scenario.robot
+        names = robot.hebi.module_names
+        jids = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, n) for n in names]
+        self._qadr = np.array([m.jnt_qposadr[j] for j in jids])
+        self._vadr = np.array([m.jnt_dofadr[j] for j in jids])
+        aids = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_ACTUATOR, n) for n in names]
+        if aids != list(range(18)):
+            raise RuntimeError("sim model: actuators are not in HEBI module order")
+        tile = lambda v: np.tile(np.asarray(v, dtype=float), 6)  # noqa: E731 - per joint kind
+        self.kp = tile(robot.hebi.position_kp)
+        self.kd = tile(robot.hebi.position_kd)
+        self.max_output = tile(robot.hebi.max_output_nm)
+        self.peak = tile(robot.joint_limits.effort_max_nm)
+        self.command_lifetime_s = robot.hebi.command_lifetime_s
+        sim = scenario.sim
+        self._pending: collections.deque = collections.deque()
+        self._cmd_pos = np.full(18, np.nan)
+        self._cmd_vel = np.full(18, np.nan)
+        self._cmd_eff = np.full(18, np.nan)
+        self._cmd_time = -np.inf
+        self.command_latency_s = sim.command_latency_s
+        self.feedback = Channel(sim.feedback_latency_s)
+        self.imu = Channel(sim.feedback_latency_s)
+        self.odometry = Channel(sim.feedback_latency_s)
+        self.depth = Channel(0.0, maxlen=4)
+        self._periods = {
+            "feedback": 1.0 / robot.hebi.feedback_rate_hz,
+            "imu": 1.0 / sim.imu_rate_hz,
+            "odometry": 1.0 / sim.odometry_rate_hz,
+            "depth": 1.0 / sim.depth_rate_hz,
+        }
+        self._next = dict.fromkeys(self._periods, 0.0)
+        self._depth = depth_renderer_factory(self.model) if depth_renderer_factory else None
+        if self._depth is None:
+            del self._periods["depth"]
+        self._base = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, BASE_BODY)
+        self._cam = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_CAMERA, CAMERA)
+        feet = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, f"L{i + 1}_foot") for i in range(6)]
+        self._foot_geoms = np.array(feet)
+        self._foot_sites = [
+            mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, f"L{i + 1}_foot") for i in range(6)
+        ]
+        self._chassis = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "chassis")
+        self._in_contact = np.zeros(6, dtype=bool)
+        self._air_since = np.zeros(6)
+        self.touchdowns: list[Touchdown] = []
+        self.chassis_contact = False
+        self._sensor = {
+            name: m.sensor_adr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SENSOR, name)]
+            for name in ("imu_quat", "imu_gyro", "imu_acc")
+        }
+        self._sample(force=True)
+
+    # --- time and commands ----------------------------------------------------------------------
+
+    @property
+    def time_s(self) -> float:
+        return float(self.data.time)
+
+    def submit(self, command: ActuatorCommand, stamp_s: float) -> None:
+        """A command sent at stamp_s; it reaches the servos command_latency_s later."""
+        self._pending.append(
+            (
+                stamp_s + self.command_latency_s,
+                np.array(command.position_rad, dtype=float),
+                np.array(command.velocity_rad_s, dtype=float),
+                np.array(command.effort_nm, dtype=float),
+            )
+        )
+
+    def step_to(self, t_s: float) -> None:
+        """Advance the physics in whole steps until time t_s."""
+        dt = self.model.opt.timestep
+        while self.data.time < t_s - 0.5 * dt:
+            self._step()
+
+    def _step(self) -> None:
+        d = self.data
+        now = d.time
+        while self._pending and self._pending[0][0] <= now + _EPS:
+            _, self._cmd_pos, self._cmd_vel, self._cmd_eff = self._pending.popleft()
+            self._cmd_time = now
+        d.ctrl[:] = self.servo_torque(now)
+        mujoco.mj_step(self.model, d)
+        self._track_contacts()
+        self._sample()
+
+    def servo_torque(self, now_s: float) -> np.ndarray:
+        """HEBI strategy-4 servo law on the current command (18,) N m."""
+        if now_s - self._cmd_time > self.command_lifetime_s:
+            return np.zeros(18)  # command lifetime expired: the modules stop driving
+        q = self.data.qpos[self._qadr]
+        qd = self.data.qvel[self._vadr]
+        pos_err = np.where(np.isnan(self._cmd_pos), 0.0, self._cmd_pos - q)
+        kd_term = np.where(np.isnan(self._cmd_vel), -qd, self._cmd_vel - qd)
+        pid = np.clip(self.kp * pos_err + self.kd * kd_term, -self.max_output, self.max_output)
+        pid = np.where(np.isnan(self._cmd_pos) & np.isnan(self._cmd_vel), 0.0, pid)
+        tau = pid + np.where(np.isnan(self._cmd_eff), 0.0, self._cmd_eff)
+        return np.clip(tau, -self.peak, self.peak)
+
+    # --- measurements ---------------------------------------------------------------------------
+
+    def _sample(self, force: bool = False) -> None:
+        now = self.data.time
+        for name, period in self._periods.items():
+            if force or now >= self._next[name] - _EPS:
+                self._next[name] = now + period if force else self._next[name] + period
+                getattr(self, f"_sample_{name}")(now)
+
+    def _sample_feedback(self, now: float) -> None:
+        d = self.data
+        self.feedback.push(
+            now,
+            (
+                d.qpos[self._qadr].copy(),
+                d.qvel[self._vadr].copy(),
+                d.actuator_force.copy(),
+                now,
+            ),
+        )
+
+    def _sample_imu(self, now: float) -> None:
+        s = self._sensor
+        sd = self.data.sensordata
+        quat = sd[s["imu_quat"] : s["imu_quat"] + 4].copy()
+        gyro = sd[s["imu_gyro"] : s["imu_gyro"] + 3].copy()
+        acc = sd[s["imu_acc"] : s["imu_acc"] + 3].copy()
+        self.imu.push(now, (quat, gyro, acc, now))
+
+    def _sample_odometry(self, now: float) -> None:
+        pos, quat = self.body_pose()
+        self.odometry.push(now, (pos, quat, now))
+
+    def _sample_depth(self, now: float) -> None:
+        self.depth.push(now, (self._depth.render(self.data, self.rng), now))
+
+    # --- ground truth ---------------------------------------------------------------------------
+
+    def body_pose(self) -> tuple[np.ndarray, np.ndarray]:
+        """Body origin (3,) m and orientation (w, x, y, z), world frame."""
+        return self.data.xpos[self._base].copy(), self.data.xquat[self._base].copy()
+
+    def body_from_camera(self) -> np.ndarray:
+        """(4, 4) optical frame (x right, y down, z forward) to body frame."""
+        m = self.model
+        t = np.eye(4)
+        # camera in body: cam_pos/cam_quat are relative to the parent body
+        rot = np.zeros(9)
+        mujoco.mju_quat2Mat(rot, m.cam_quat[self._cam])
+        # MuJoCo camera axes (x right, y up, -z forward) to optical (x right, y down, z forward)
+        t[:3, :3] = rot.reshape(3, 3) @ np.diag([1.0, -1.0, -1.0])
+        t[:3, 3] = m.cam_pos[self._cam]
+        return t
+
+    def foot_positions(self) -> np.ndarray:
+        return np.array([self.data.site_xpos[s] for s in self._foot_sites])
+
+    def _track_contacts(self) -> None:
+        d = self.data
+        n = d.ncon
+        now = d.time
+        touching = np.zeros(6, dtype=bool)
+        if n:
+            pairs = d.contact.geom[:n]
+            for k, g in enumerate(self._foot_geoms):
+                touching[k] = bool(np.any(pairs == g))
+            if np.any(pairs == self._chassis):
+                self.chassis_contact = True
+        landed = touching & ~self._in_contact & (now - self._air_since > 0.05)
+        for leg in np.flatnonzero(landed):
+            p = d.site_xpos[self._foot_sites[leg]].copy()
+            danger = bool(self.terrain.dangerous(np.array([p[0]]), np.array([p[1]]))[0])
+            self.touchdowns.append(Touchdown(now, int(leg), p, danger))
+        lifted = ~touching & self._in_contact
+        self._air_since[lifted] = now
+        self._in_contact = touching
+
+    def tilt_deg(self) -> float:
+        """Angle between the body's z axis and the world's vertical (deg)."""
+        zz = self.data.xmat[self._base][8]
+        return float(np.degrees(np.arccos(np.clip(zz, -1.0, 1.0))))
+
+    def fallen(self) -> bool:
+        return self.chassis_contact or self.tilt_deg() > self.scenario.sim.fall_tilt_deg
