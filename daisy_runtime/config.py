@@ -377,8 +377,10 @@ class Simulation(Model):
     odometry_drift_per_m: float = Field(default=0.01, ge=0, le=1)  # position drift / distance
     odometry_yaw_drift_rad_per_m: float = Field(default=0.005, ge=0, le=1)
     depth_rate_hz: float = Field(default=15.0, gt=0, le=90)
-    depth_width_px: int = Field(default=64, ge=8, le=1280)
-    depth_noise_at_1m_m: float = Field(default=0.002, ge=0, le=0.1)  # sigma(z) = this * z^2
+    depth_height_px: int = Field(default=52, ge=8, le=720)  # width follows from the 87 deg fov
+    # sigma(z) = this * z^2: stereo error z^2 * subpixel / (f * baseline) for the D435i's
+    # 0.08 px, 50 mm, f = 447 px at 848 px wide
+    depth_noise_at_1m_m: float = Field(default=0.0036, ge=0, le=0.1)
     foot_friction: float = Field(default=1.0, gt=0, le=5)
     fall_tilt_deg: float = Field(default=45.0, gt=0, le=90)
 

@@ -1,0 +1,202 @@
+"""The 50 Hz task: stand up, walk on the CPG, sit down; every tick ends in one gated command.
+
+Phases, as HEBI's Daisy kit does its soft start:
+
+    STAND_UP  interpolate (smoothstep) from the present pose to the gait's first pose,
+              feed-forward efforts ramping in over `effort_ramp_s`
+    WALK      integrate the CPG toward the high-level controller's latest targets (an
+              immutable snapshot, replaced by reference), elbow IK, level ground clamp
+    SIT_DOWN  interpolate from the last command to the rest pose
+    DONE      nothing more is sent; the runtime deactivates the drivers
+
+Feed-forward efforts carry the body's weight on the grounded feet (`statics`), computed from
+the measured joint angles, shared between tripods around each hand-over.
+"""
+
+from __future__ import annotations
+
+import enum
+import logging
+from dataclasses import dataclass
+
+import numpy as np
+
+from daisy_runtime.command_gate import CommandGate
+from daisy_runtime.config import Scenario, leg_geometry
+from daisy_runtime.cpg import CpgParameters, initial_state, observe, step
+from daisy_runtime.drivers.interface import ActuatorCommand, DriverSet
+from daisy_runtime.kinematics import (
+    actuator_from_paper,
+    elbow_ik,
+    forward_kinematics,
+    level_stance_c_y,
+    paper_from_actuator,
+)
+from daisy_runtime.locomotion import (
+    cpg_gains,
+    initial_phases,
+    joint_command,
+    nominal_parameters,
+    stance_foot_dz,
+)
+from daisy_runtime.statics import (
+    GRAVITY_MPS2,
+    feed_forward_efforts,
+    load_share,
+    support_forces,
+)
+from daisy_runtime.summary import RunSummary
+
+log = logging.getLogger(__name__)
+
+LOAD_BAND_RAD = 0.1  # half-width of the load hand-over around the ground level (theta2 - c_y)
+
+
+class Phase(enum.Enum):
+    STAND_UP = "stand_up"
+    WALK = "walk"
+    SIT_DOWN = "sit_down"
+    DONE = "done"
+
+
+@dataclass(frozen=True)
+class GaitTargets:
+    """What the high-level controller hands to this task: CPG parameter targets and tracks."""
+
+    params: CpgParameters
+    track_y_m: np.ndarray  # d_i + Delta Y_i, body-frame y of each foot track (m)
+
+
+def smoothstep(x: float) -> float:
+    x = min(max(x, 0.0), 1.0)
+    return x * x * (3.0 - 2.0 * x)
+
+
+class GaitTask:
+    """Owns the CPG state and the command path to the actuators."""
+
+    def __init__(self, scenario: Scenario, drivers: DriverSet, summary: RunSummary):
+        self.scenario = scenario
+        self.drivers = drivers
+        self.summary = summary
+        robot = scenario.robot
+        self.geom = leg_geometry(robot)
+        self.gains = cpg_gains(scenario.cpg)
+        self.dt = 1.0 / scenario.rates.base_rate_hz
+        params = nominal_parameters(robot, scenario.cpg)
+        self.targets = GaitTargets(params=params, track_y_m=np.asarray(scenario.cpg.track_y_m))
+        self.state = initial_state(params, initial_phases(scenario.cpg.gait))
+        self.foot_dz = stance_foot_dz(robot, scenario.cpg) if scenario.cpg.level_stance else None
+        lim = robot.joint_limits
+        self.gate = CommandGate(
+            np.tile(lim.position_min_rad, 6),
+            np.tile(lim.position_max_rad, 6),
+            robot.hebi.module_names,
+        )
+        self.weight_n = robot.masses.total_kg() * GRAVITY_MPS2
+        self.com_xy = np.asarray(robot.masses.body_com_m[:2])
+        self.thigh_kg, self.shin_kg = robot.masses.leg_segments_kg[1:]
+        st = scenario.startup
+        self.stand_up_s, self.sit_down_s, self.ramp_s = (
+            st.stand_up_s,
+            st.sit_down_s,
+            st.effort_ramp_s,
+        )
+        self.phase = Phase.STAND_UP
+        self._phase_start_s: float | None = None
+        self._from_q: np.ndarray | None = None
+        self._last_q: np.ndarray | None = None
+        self._stop_requested = False
+        self._first_tick_s = 0.0
+        self.first_pose_q = self._cpg_pose(self.state).reshape(-1)
+        self.rest_q = self._rest_pose().reshape(-1)
+
+    # --- poses -----------------------------------------------------------------------------------
+
+    def _cpg_pose(self, state) -> np.ndarray:
+        out = observe(state, self.gains)
+        c_x = state.params.c_x
+        return joint_command(self.geom, out, self.targets.track_y_m, c_x, self.foot_dz).q
+
+    def _rest_pose(self) -> np.ndarray:
+        """Feet at the stroke centres, body lowered until the chassis almost sits (m)."""
+        robot = self.scenario.robot
+        rest_height = 0.5 * robot.masses.body_size_m[2] + 0.05
+        p = self.targets.params
+        c_y = level_stance_c_y(
+            self.geom, p.c_x, self.targets.track_y_m, rest_height, robot.geometry.foot_radius_m
+        )
+        theta3 = elbow_ik(self.geom, p.c_x, c_y, self.targets.track_y_m).theta3
+        return actuator_from_paper(self.geom, np.stack([p.c_x, c_y, theta3], axis=1))
+
+    # --- control -----------------------------------------------------------------------------------
+
+    def request_stop(self) -> None:
+        """Finish walking and sit down (the robot's answer to Ctrl-C, SIGTERM, duration end)."""
+        self._stop_requested = True
+
+    def set_targets(self, targets: GaitTargets) -> None:
+        """Replace the targets (called by the high-level controller; a reference swap)."""
+        self.targets = targets
+
+    @property
+    def done(self) -> bool:
+        return self.phase is Phase.DONE
+
+    def run(self, t_s: float) -> None:
+        act = self.drivers.actuators
+        fb = act.read()
+        imu = self.drivers.imu.read()
+        if fb is None:
+            return  # nothing measured yet: send nothing (the modules stay idle)
+        if self._phase_start_s is None:  # first feedback: start from the present pose
+            self._phase_start_s, self._from_q = t_s, fb.position_rad.copy()
+            self._first_tick_s = t_s
+        elapsed = t_s - self._phase_start_s
+        share = np.ones(6)
+        if self.phase is Phase.STAND_UP:
+            a = smoothstep(elapsed / self.stand_up_s)
+            q = self._from_q + a * (self.first_pose_q - self._from_q)
+            if elapsed >= self.stand_up_s:
+                self._enter(Phase.WALK, t_s, q)
+                self.summary.start_walking(t_s)
+        elif self.phase is Phase.WALK:
+            self.state, out = step(self.state, self.targets.params, self.gains, self.dt)
+            cmd = joint_command(
+                self.geom, out, self.targets.track_y_m, self.state.params.c_x, self.foot_dz
+            )
+            q = cmd.q.reshape(-1)
+            share = load_share(self.state.theta[:, 1], self.state.params.c_y, LOAD_BAND_RAD)
+            self.summary.on_tick(t_s, imu)
+            if self._stop_requested:
+                self._enter(Phase.SIT_DOWN, t_s, q)
+        elif self.phase is Phase.SIT_DOWN:
+            a = smoothstep(elapsed / self.sit_down_s)
+            q = self._from_q + a * (self.rest_q - self._from_q)
+            if elapsed >= self.sit_down_s:
+                self._enter(Phase.DONE, t_s, q)
+        else:
+            return
+        if self.phase is Phase.STAND_UP and self._stop_requested:
+            self._enter(Phase.SIT_DOWN, t_s, q)
+        safe = self.gate.check(q, t_s)
+        self.summary.nan_commands = self.gate.counts.nan_commands
+        self.summary.limit_violations = self.gate.counts.limit_violations
+        if safe is None:
+            return
+        ramp = smoothstep((t_s - self._first_tick_s) / self.ramp_s) if self.ramp_s > 0 else 1.0
+        effort = ramp * self._feed_forward(fb.position_rad, share)
+        velocity = np.zeros(18) if self._last_q is None else (safe - self._last_q) / self.dt
+        self._last_q = safe
+        act.write(ActuatorCommand(position_rad=safe, velocity_rad_s=velocity, effort_nm=effort))
+
+    def _enter(self, phase: Phase, t_s: float, q: np.ndarray) -> None:
+        log.info("t=%.2f s: %s -> %s", t_s, self.phase.value, phase.value)
+        self.phase, self._phase_start_s, self._from_q = phase, t_s, np.array(q, dtype=float)
+
+    def _feed_forward(self, q_measured: np.ndarray, share: np.ndarray) -> np.ndarray:
+        theta = paper_from_actuator(self.geom, q_measured.reshape(6, 3))
+        feet = forward_kinematics(self.geom, theta)
+        forces = support_forces(feet[:, :2], share, self.com_xy, self.weight_n)
+        tau = feed_forward_efforts(self.geom, theta, forces, self.thigh_kg, self.shin_kg)
+        return tau.reshape(-1)

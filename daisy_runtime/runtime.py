@@ -1,0 +1,185 @@
+"""The runtime: configuration, drivers and tasks wired together, on either clock.
+
+    start    configure and activate every driver (a refusal stops here, drivers shut down)
+    run      the scheduler runs the tasks: the gait task at the base rate, the supervisor
+             (faults, falls, goal, duration) and the progress line at 1 Hz
+    stop     the gait task sits the robot down; then drivers are deactivated and shut down
+
+Two clocks, the same tasks: `run_stepped` advances simulated time one base tick at a time
+(the caller's `advance` steps the physics there first) on one thread, deterministic;
+`run_realtime` gives each task its own thread at absolute deadlines on the wall clock.
+The runtime never imports a simulator: it sees only the `DriverSet` and an `Observer`.
+"""
+
+from __future__ import annotations
+
+import logging
+import sys
+import threading
+import time
+from collections.abc import Callable
+
+from daisy_runtime.config import Scenario
+from daisy_runtime.drivers.interface import DriverSet, FaultSeverity
+from daisy_runtime.gait_task import GaitTask, Phase
+from daisy_runtime.scheduler import Scheduler, TaskSpec
+from daisy_runtime.summary import Observer, RunSummary
+
+log = logging.getLogger(__name__)
+
+SUPERVISOR_RATE_HZ = 10.0
+PROGRESS_RATE_HZ = 1.0
+
+
+class StartupError(RuntimeError):
+    """A driver refused to configure or activate; the message lists its faults."""
+
+
+class Runtime:
+    def __init__(
+        self,
+        scenario: Scenario,
+        drivers: DriverSet,
+        observer: Observer,
+        controller: str,
+        seed: int,
+        progress: bool = True,
+    ):
+        if controller != "open-loop":
+            raise ValueError(
+                f"controller {controller!r} is not available yet: only 'open-loop' is built"
+            )
+        self.scenario = scenario
+        self.drivers = drivers
+        self.observer = observer
+        self.summary = RunSummary(
+            scenario=scenario.scenario.name, controller=controller, seed=seed, observer=observer
+        )
+        self.gait = GaitTask(scenario, drivers, self.summary)
+        self.progress = progress
+        self.duration_s = float("inf")
+        self._wall_start = 0.0
+        self._last_print = 0.0
+        self._stopped_by: str | None = None
+        self.scheduler = Scheduler(
+            scenario.rates.base_rate_hz,
+            [
+                TaskSpec("cpg", scenario.rates.base_rate_hz, self.gait.run),
+                TaskSpec("supervisor", SUPERVISOR_RATE_HZ, self._supervise),
+                TaskSpec("progress", PROGRESS_RATE_HZ, self._progress),
+            ],
+        )
+
+    # --- lifecycle ---------------------------------------------------------------------------------
+
+    def start(self) -> None:
+        for step in ("configure", "activate"):
+            for driver in self.drivers.all():
+                if not getattr(driver, step)():
+                    faults = "; ".join(f"{f.code}: {f.message}" for f in driver.faults())
+                    self.shutdown()
+                    raise StartupError(f"{driver.name} refused to {step}: {faults}")
+
+    def shutdown(self) -> None:
+        for driver in self.drivers.all():
+            driver.shutdown()
+
+    def request_stop(self, reason: str) -> None:
+        if self._stopped_by is None:
+            self._stopped_by = reason
+            log.info("stop requested: %s", reason)
+        self.gait.request_stop()
+
+    @property
+    def finished(self) -> bool:
+        return self.gait.done or self.summary.fell
+
+    # --- tasks ---------------------------------------------------------------------------------------
+
+    def _supervise(self, t_s: float) -> None:
+        for driver in self.drivers.all():
+            for fault in driver.faults():
+                level = logging.ERROR if fault.severity is FaultSeverity.ERROR else logging.WARNING
+                log.log(level, "t=%.2f s: %s %s: %s", t_s, fault.device, fault.code, fault.message)
+                if fault.severity is FaultSeverity.ERROR and self.gait.phase is not Phase.DONE:
+                    self.request_stop(f"fault {fault.device}/{fault.code}")
+        if self.observer.fallen() and self.gait.phase is Phase.WALK:
+            self.summary.fell = True
+            self.request_stop("fall")
+        if self.summary.time_to_goal_s is not None:
+            self.request_stop("goal reached")
+        if t_s >= self.duration_s:
+            self.request_stop("duration")
+
+    def _progress(self, t_s: float) -> None:
+        if not self.progress:
+            return
+        wall = time.perf_counter()
+        if wall - self._last_print < 0.5 and not self.gait.done:
+            return
+        self._last_print = wall
+        dist, _ = self.summary.progress()
+        rtf = t_s / max(wall - self._wall_start, 1e-9)
+        print(
+            f"sim {t_s:7.1f} s  {rtf:6.1f}x real time  distance {dist:6.3f} m  "
+            f"[{self.gait.phase.value}]",
+            file=sys.stderr,
+            flush=True,
+        )
+
+    # --- clocks --------------------------------------------------------------------------------------
+
+    def run_stepped(self, duration_s: float, advance: Callable[[float], None]) -> dict:
+        """Stepped clock: deterministic, as fast as the machine allows."""
+        self.duration_s = duration_s
+        self._wall_start = time.perf_counter()
+        self.start()
+        try:
+            limit = int(round((duration_s + self._tail_s()) * self.scenario.rates.base_rate_hz))
+            self.scheduler.run_stepped(limit, advance=advance, stop=lambda: self.finished)
+        finally:
+            self.shutdown()
+        return self._finish(self.scheduler.now_s)
+
+    def run_realtime(self, duration_s: float, stop_event: threading.Event | None = None) -> dict:
+        """Real time: one thread per task at absolute deadlines (the robot, the viewer)."""
+        self.duration_s = duration_s
+        self._wall_start = time.perf_counter()
+        self.start()
+        stop_event = stop_event or threading.Event()
+        watcher = threading.Thread(target=self._watch, args=(stop_event,), daemon=True)
+        watcher.start()
+        try:
+            self.scheduler.run_realtime(duration_s + self._tail_s(), stop_event=stop_event)
+        finally:
+            stop_event.set()
+            self.shutdown()
+        return self._finish(self.scheduler.now_s)
+
+    def _watch(self, stop_event: threading.Event) -> None:
+        while not stop_event.is_set():
+            if self.finished:
+                stop_event.set()
+            stop_event.wait(0.05)
+
+    def _tail_s(self) -> float:
+        return self.scenario.startup.sit_down_s + 1.0
+
+    def _finish(self, sim_time_s: float) -> dict:
+        self.summary.sim_time_s = sim_time_s
+        self.summary.wall_time_s = time.perf_counter() - self._wall_start
+        self.summary.loops = {
+            s.name: {
+                k: v
+                for k, v in s.as_dict().items()
+                if k in ("rate_hz", "ticks", "overruns", "lateness_p99_ms", "exec_p99_ms")
+            }
+            for s in self.scheduler.stats()
+        }
+        self._progress_final()
+        return self.summary.as_dict()
+
+    def _progress_final(self) -> None:
+        if self.progress:
+            self._last_print = 0.0
+            self._progress(self.scheduler.now_s)

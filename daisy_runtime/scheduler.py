@@ -1,0 +1,321 @@
+"""Fixed-rate scheduler: a base tick and tasks whose rates divide it into whole ticks.
+
+Tick k is scheduled at t_s = k / base_rate_hz seconds (computed from k, never accumulated). A
+task of rate r runs every divisor = base_rate_hz / r ticks (a whole number), at the ticks with
+k % divisor == 0, called with that tick's t_s. The tick counter persists, so a later run continues
+the grid. `run_stepped` is single threaded and deterministic; `run_realtime` gives every task its
+own thread, waking at absolute deadlines t_start + (k - k0) / base_rate_hz on the injected clock
+(never "sleep one period after finishing": nothing drifts, and no task delays another).
+
+Overrun policy (real time). An invocation still running when its next deadline passes is an
+overrun. If it missed only that one deadline, the next invocation starts as soon as the late one
+returns (late: its lateness records by how much). If it missed two or more deadlines, all the
+missed ticks are skipped (counted in `skipped`, never run in a burst to catch up) and the task
+resumes at the next grid point in the future: the schedule stays on the absolute grid. In stepped
+mode an overrun is an invocation whose execution time exceeded the task's period (reported for
+benchmarks; nothing is skipped).
+
+Measurements: lateness = actual start - scheduled deadline (ms, on the injected clock; 0 in
+stepped mode); exec = duration of `run` (ms, `time.perf_counter`). Percentiles are taken over the
+last 100 000 invocations of each task. An invocation that raises is recorded in `errors()`, not in
+the statistics.
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+_RATE_TOL = 1e-9  # relative tolerance on base_rate / rate being a whole number
+_RING = 100_000  # samples kept per task for the percentiles
+_POLL_S = 0.005  # s, how often run_realtime looks at the caller's stop_event
+_EPS = 1e-9  # slack, in periods, when counting grid points
+
+
+@dataclass(frozen=True)
+class TaskSpec:
+    """A periodic task: `run(t_s)` is called at `rate_hz` (Hz) with the tick's scheduled time t_s
+    (seconds on the scheduler's clock)."""
+
+    name: str
+    rate_hz: float
+    run: Callable[[float], None]
+
+
+@dataclass(frozen=True)
+class TaskStats:
+    """A snapshot of one task's statistics. Times in milliseconds; 0.0 while ticks == 0."""
+
+    name: str
+    rate_hz: float
+    ticks: int  # invocations completed
+    overruns: int  # invocations that outlived their period (see the module docstring)
+    skipped: int  # ticks not run because of overruns (real time only)
+    lateness_p50_ms: float
+    lateness_p99_ms: float
+    lateness_max_ms: float
+    exec_p50_ms: float
+    exec_p99_ms: float
+    exec_max_ms: float
+
+    def as_dict(self) -> dict[str, float | int]:
+        """JSON-ready mapping of every field except `name`."""
+        d = asdict(self)
+        del d["name"]
+        return d
+
+
+class _Recorder:
+    """One task's counters and ring buffers of lateness and execution time (ms)."""
+
+    def __init__(self) -> None:
+        self.lock = threading.Lock()
+        self.ms = np.zeros((2, _RING))  # rows: lateness, exec
+        self.ticks = self.overruns = self.skipped = 0
+
+    def add(self, lateness_s: float, exec_s: float, overrun: bool, skipped: int) -> None:
+        with self.lock:
+            self.ms[:, self.ticks % _RING] = lateness_s * 1e3, exec_s * 1e3
+            self.ticks += 1
+            self.overruns += int(overrun)
+            self.skipped += skipped
+
+    def snapshot(self, spec: TaskSpec) -> TaskStats:
+        with self.lock:
+            ms = self.ms[:, : min(self.ticks, _RING)].copy()
+            counts = self.ticks, self.overruns, self.skipped
+        summary = np.zeros((2, 3))  # [p50, p99, max] per row
+        if ms.size:
+            summary[:, :2] = np.percentile(ms, [50.0, 99.0], axis=1).T
+            summary[:, 2] = ms.max(axis=1)
+        return TaskStats(spec.name, float(spec.rate_hz), *counts, *map(float, summary.ravel()))
+
+
+def _divisor(spec: TaskSpec, base_rate_hz: float) -> int:
+    rate = float(spec.rate_hz)
+    ratio = base_rate_hz / rate if math.isfinite(rate) and rate > 0.0 else math.nan
+    n = round(ratio) if math.isfinite(ratio) else 0
+    if n < 1 or abs(ratio - n) > _RATE_TOL * n:
+        raise ValueError(
+            f"task {spec.name!r}: rate {spec.rate_hz} Hz must be positive, at most the base rate "
+            f"{base_rate_hz} Hz and divide it into a whole number of ticks"
+        )
+    return n
+
+
+def _is_set(stop: threading.Event, stop_event: threading.Event | None) -> bool:
+    return stop.is_set() or (stop_event is not None and stop_event.is_set())
+
+
+class Scheduler:
+    """Runs `tasks` on the grid of a `base_rate_hz` (Hz) tick, stepped or in real time."""
+
+    def __init__(self, base_rate_hz: float, tasks: Sequence[TaskSpec]) -> None:
+        base = float(base_rate_hz)
+        if not (math.isfinite(base) and base > 0.0):
+            raise ValueError(f"base rate {base_rate_hz} Hz must be positive")
+        self._base = base
+        self._tasks = tuple(tasks)
+        self._div: dict[str, int] = {}
+        for spec in self._tasks:
+            if spec.name in self._div:
+                raise ValueError(f"duplicate task name {spec.name!r}")
+            self._div[spec.name] = _divisor(spec, base)
+        self._rec = {spec.name: _Recorder() for spec in self._tasks}
+        self._errors: list[tuple[str, BaseException]] = []
+        self._lock = threading.Lock()  # guards _errors and _running
+        self._running = False
+        self._tick = 0  # index of the next base tick
+        self._now_s = 0.0
+        self._rt: tuple[Callable[[], float], float, float] | None = None  # clock, start, t0_s
+
+    @property
+    def tick_period_s(self) -> float:
+        """Base tick period (s)."""
+        return 1.0 / self._base
+
+    def divisor(self, name: str) -> int:
+        """Base ticks per period of task `name`."""
+        if name not in self._div:
+            raise KeyError(f"no task named {name!r}")
+        return self._div[name]
+
+    @property
+    def now_s(self) -> float:
+        """Scheduled time (s) of the last tick run (stepped), or elapsed time (s) in real time."""
+        rt = self._rt
+        if rt is not None:
+            clock, t_start, t0_s = rt
+            return t0_s + (clock() - t_start)
+        return self._now_s
+
+    def stats(self) -> list[TaskStats]:
+        """A snapshot per task, in the given order; safe to call while running."""
+        return [self._rec[spec.name].snapshot(spec) for spec in self._tasks]
+
+    def errors(self) -> list[tuple[str, BaseException]]:
+        """(task name, exception) for every invocation that raised, oldest first."""
+        with self._lock:
+            return list(self._errors)
+
+    def run_stepped(
+        self,
+        n_ticks: int,
+        advance: Callable[[float], None] | None = None,
+        stop: Callable[[], bool] | None = None,
+    ) -> int:
+        """Run `n_ticks` base ticks on a stepped clock and return how many ran.
+
+        Per tick k (continuing the scheduler's counter): `stop()` is checked first (True ends the
+        run), then `advance(t_s)` with t_s = k / base_rate_hz (s), then every task due at k, in
+        order. A task that raises is recorded in `errors()` and the exception propagates.
+        """
+        if n_ticks < 0:
+            raise ValueError(f"n_ticks must be >= 0, got {n_ticks}")
+        self._enter()
+        try:
+            due = [(spec, self._div[spec.name], self._rec[spec.name]) for spec in self._tasks]
+            for ran in range(n_ticks):
+                if stop is not None and stop():
+                    return ran
+                k = self._tick
+                t_s = k / self._base
+                if advance is not None:
+                    advance(t_s)
+                self._tick, self._now_s = k + 1, t_s
+                for spec, div, rec in due:
+                    if k % div:
+                        continue
+                    t0 = time.perf_counter()
+                    try:
+                        spec.run(t_s)
+                    except BaseException as exc:
+                        self._record_error(spec.name, exc)
+                        raise
+                    exec_s = time.perf_counter() - t0
+                    rec.add(0.0, exec_s, exec_s > div / self._base, 0)
+            return n_ticks
+        finally:
+            self._exit()
+
+    def run_realtime(
+        self,
+        duration_s: float | None,
+        stop_event: threading.Event | None = None,
+        clock: Callable[[], float] = time.monotonic,
+        sleep: Callable[[float], object] | None = None,
+        join_timeout_s: float = 1.0,
+    ) -> None:
+        """Run every task in its own thread at absolute deadlines until `duration_s` (s, on
+        `clock`) has elapsed or `stop_event` is set.
+
+        Deadlines at or after `duration_s` are not run; an invocation in progress finishes.
+        `sleep(timeout_s)` waits between deadlines (default: an internal `threading.Event.wait`,
+        woken at once on stop; inject it with `clock` to run on virtual time). Threads are joined
+        within `join_timeout_s` (s) of being told to stop, else RuntimeError naming them. A task's
+        exception is recorded, stops all tasks and is re-raised here after joining.
+        """
+        if duration_s is not None and not duration_s >= 0.0:
+            raise ValueError(f"duration_s must be >= 0 or None, got {duration_s}")
+        self._enter()
+        try:
+            # a fresh event per run: a thread left over from an earlier run stays stopped
+            stop = threading.Event()
+            n_errors = len(self.errors())
+            tick0, t_start = self._tick, clock()
+            t_end = None if duration_s is None else t_start + duration_s
+            self._rt = (clock, t_start, tick0 / self._base)
+            wait = stop.wait if sleep is None else sleep
+            grid = (tick0, t_start, t_end, clock, wait, stop, stop_event)
+            threads = {threading.Thread(target=self._task_loop, args=(spec, grid), daemon=True,
+                                        name=f"scheduler-{spec.name}"): spec.name
+                       for spec in self._tasks}  # fmt: skip
+            for th in threads:
+                th.start()
+            natural = False  # the threads reached duration_s by themselves
+            try:
+                while any(th.is_alive() for th in threads):
+                    if _is_set(stop, stop_event) or (
+                        t_end is not None and clock() >= t_end + join_timeout_s
+                    ):
+                        break
+                    stop.wait(_POLL_S)
+                else:
+                    natural = duration_s is not None and not _is_set(stop, stop_event)
+            finally:
+                stop.set()
+                limit = time.monotonic() + join_timeout_s
+                for th in threads:
+                    th.join(max(0.0, limit - time.monotonic()))
+                elapsed = clock() - t_start
+                self._rt = None
+                self._now_s = tick0 / self._base + elapsed
+                if natural:  # every tick before duration_s
+                    self._tick = tick0 + math.ceil(duration_s * self._base - _EPS)
+                else:  # every tick up to now may have run
+                    self._tick = tick0 + math.floor(elapsed * self._base + _EPS) + 1
+        finally:
+            self._exit()
+        failed = self.errors()[n_errors:]
+        stuck = [name for th, name in threads.items() if th.is_alive()]
+        if stuck:
+            raise RuntimeError(
+                f"task thread(s) did not stop within {join_timeout_s} s: {', '.join(stuck)}"
+            ) from (failed[0][1] if failed else None)
+        if failed:
+            raise failed[0][1]
+
+    def _task_loop(self, spec: TaskSpec, grid: tuple) -> None:
+        """One task's thread; grid = (tick0, t_start, t_end, clock, sleep, stop, stop_event)."""
+        tick0, t_start, t_end, clock, sleep, stop, stop_event = grid
+        base, div, rec = self._base, self._div[spec.name], self._rec[spec.name]
+        period = div / base
+        j = -(-tick0 // div) * div  # first tick of this task's grid at or after tick0
+        while not _is_set(stop, stop_event):
+            deadline = t_start + (j - tick0) / base
+            if t_end is not None and deadline >= t_end:
+                return
+            now = clock()
+            while now < deadline:
+                sleep(deadline - now)
+                if _is_set(stop, stop_event):
+                    return
+                now = clock()
+            t0 = time.perf_counter()
+            try:
+                spec.run(j / base)
+            except BaseException as exc:
+                self._record_error(spec.name, exc)
+                stop.set()
+                return
+            exec_s = time.perf_counter() - t0
+            # grid points after `deadline` that passed while running
+            missed = max(0, math.ceil((clock() - deadline) / period - _EPS) - 1)
+            skipped = 0
+            if missed >= 2:
+                skipped = missed
+                if t_end is not None:  # only ticks inside the run count as skipped
+                    in_run = math.ceil((t_end - deadline) / period - _EPS) - 1
+                    skipped = min(missed, max(0, in_run))
+                j += missed * div
+            rec.add(now - deadline, exec_s, missed >= 1, skipped)
+            j += div
+
+    def _record_error(self, name: str, exc: BaseException) -> None:
+        with self._lock:
+            self._errors.append((name, exc))
+
+    def _enter(self) -> None:
+        with self._lock:
+            if self._running:
+                raise RuntimeError("the scheduler is already running")
+            self._running = True
+
+    def _exit(self) -> None:
+        with self._lock:
+            self._running = False

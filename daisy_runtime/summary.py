@@ -1,0 +1,146 @@
+"""The run summary: what a run achieved, as the JSON `daisy-run --summary` writes.
+
+Robot-side numbers come from the drivers (IMU acceleration, the command gate's counts). Course
+numbers (distance, heading, falls, touchdowns, the goal) come from an `Observer`: in simulation
+the world's ground truth, on the robot the odometry (which knows no touchdowns and no goal).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Protocol
+
+import numpy as np
+
+from daisy_runtime.drivers.interface import ImuSample
+
+GRAVITY = np.array([0.0, 0.0, -9.81])
+
+
+class Observer(Protocol):
+    """Where the body is and what its feet did, from whatever knows best."""
+
+    def body_pose(self) -> tuple[np.ndarray, np.ndarray]:
+        """Body origin (3,) m and orientation (w, x, y, z) in a fixed world/odometry frame."""
+
+    def fallen(self) -> bool:
+        """Body touched the ground or tilted past the limit."""
+
+    def touchdown_counts(self) -> tuple[int, int]:
+        """(touchdowns, failed footholds) so far; (0, 0) where nobody can tell."""
+
+    def goal(self) -> tuple[float | None, tuple[tuple[str, float], ...]]:
+        """Goal x (m, start frame) and stage ends ((name, x), ...); None when there is none."""
+
+
+def quat_to_matrix(q: np.ndarray) -> np.ndarray:
+    """(3, 3) rotation from a (w, x, y, z) unit quaternion."""
+    w, x, y, z = q
+    return np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+        ]
+    )
+
+
+def yaw_of(q: np.ndarray) -> float:
+    w, x, y, z = q
+    return math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+
+
+def body_acceleration(imu: ImuSample) -> float:
+    """|acceleration| of the body (m/s^2): specific force rotated to the world, plus gravity."""
+    f_world = quat_to_matrix(imu.orientation_wxyz) @ imu.linear_acceleration_mps2
+    return float(np.linalg.norm(f_world + GRAVITY))
+
+
+@dataclass
+class RunSummary:
+    """Accumulates a run; `as_dict` gives the JSON summary (keys documented in README)."""
+
+    scenario: str
+    controller: str
+    seed: int
+    observer: Observer
+    acc_samples: list[float] = field(default_factory=list)
+    nan_commands: int = 0
+    limit_violations: int = 0
+    walking_since_s: float | None = None
+    time_to_goal_s: float | None = None
+    stage_times_s: dict[str, float] = field(default_factory=dict)
+    fell: bool = False
+    sim_time_s: float = 0.0
+    wall_time_s: float = 0.0
+    loops: dict[str, dict] = field(default_factory=dict)
+    _start_pos: np.ndarray | None = None
+    _start_yaw: float = 0.0
+    _touchdowns_at_walk: tuple[int, int] = (0, 0)
+
+    def start_walking(self, t_s: float) -> None:
+        pos, quat = self.observer.body_pose()
+        self._start_pos, self._start_yaw = pos.copy(), yaw_of(quat)
+        self.walking_since_s = t_s
+        self._touchdowns_at_walk = self.observer.touchdown_counts()
+
+    def on_tick(self, t_s: float, imu: ImuSample | None) -> None:
+        """Called by the 50 Hz task while walking: acceleration, goal and stages, falls."""
+        if self.walking_since_s is None:
+            return
+        if imu is not None:
+            self.acc_samples.append(body_acceleration(imu))
+        if self.observer.fallen():
+            self.fell = True
+        goal_x, stages = self.observer.goal()
+        x = self.progress()[0]
+        for name, end_x in stages:
+            if name not in self.stage_times_s and x >= end_x:
+                self.stage_times_s[name] = t_s - self.walking_since_s
+        if goal_x is not None and self.time_to_goal_s is None and x >= goal_x and not self.fell:
+            self.time_to_goal_s = t_s - self.walking_since_s
+
+    def progress(self) -> tuple[float, float]:
+        """(distance along the start heading (m), heading change (deg)) since walking began."""
+        if self._start_pos is None:
+            return 0.0, 0.0
+        pos, quat = self.observer.body_pose()
+        heading = np.array([math.cos(self._start_yaw), math.sin(self._start_yaw)])
+        dist = float((pos[:2] - self._start_pos[:2]) @ heading)
+        drift = math.degrees(math.remainder(yaw_of(quat) - self._start_yaw, 2 * math.pi))
+        return dist, drift
+
+    @property
+    def success(self) -> bool:
+        return self.time_to_goal_s is not None and not self.fell
+
+    def as_dict(self) -> dict:
+        dist, drift = self.progress()
+        touchdowns, failed = self.observer.touchdown_counts()
+        t0, f0 = self._touchdowns_at_walk
+        acc = np.asarray(self.acc_samples) if self.acc_samples else np.zeros(1)
+        return {
+            "scenario": self.scenario,
+            "controller": self.controller,
+            "seed": self.seed,
+            "sim_time_s": round(self.sim_time_s, 6),
+            "wall_time_s": round(self.wall_time_s, 3),
+            "real_time_factor": round(self.sim_time_s / self.wall_time_s, 3)
+            if self.wall_time_s > 0
+            else None,
+            "distance_m": dist,
+            "heading_drift_deg": drift,
+            "fell": self.fell,
+            "success": self.success,
+            "time_to_goal_s": self.time_to_goal_s,
+            "stage_times_s": dict(self.stage_times_s),
+            "touchdowns": touchdowns - t0,
+            "failed_footholds": failed - f0,
+            "body_acc_mean_mps2": float(acc.mean()),
+            "body_acc_std_mps2": float(acc.std()),
+            "body_acc_peak_mps2": float(acc.max()),
+            "nan_commands": self.nan_commands,
+            "limit_violations": self.limit_violations,
+            "loops": self.loops,
+        }

@@ -1,0 +1,72 @@
+"""Everything `daisy-run --sim` needs, built from a scenario: world, drivers and observer.
+
+The entry point wires these into the runtime; the runtime itself never imports the simulator.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from daisy_runtime.config import Scenario
+from daisy_runtime.drivers.interface import DriverSet
+from daisy_runtime.sim.depth_camera import DepthCameraSpec, RayCastDepth
+from daisy_runtime.sim.fake_drivers import sim_drivers
+from daisy_runtime.sim.model import BASE_BODY, CAMERA
+from daisy_runtime.sim.terrain import Terrain, build_terrain
+from daisy_runtime.sim.world import SimWorld
+
+
+class SimObserver:
+    """Ground truth for the run summary (the controller never sees it)."""
+
+    def __init__(self, world: SimWorld, terrain: Terrain):
+        self.world = world
+        self.terrain = terrain
+
+    def body_pose(self) -> tuple[np.ndarray, np.ndarray]:
+        return self.world.body_pose()
+
+    def fallen(self) -> bool:
+        return self.world.fallen()
+
+    def touchdown_counts(self) -> tuple[int, int]:
+        tds = self.world.touchdowns
+        return len(tds), sum(td.dangerous for td in tds)
+
+    def goal(self) -> tuple[float | None, tuple[tuple[str, float], ...]]:
+        return self.terrain.goal_x_m, tuple((s.name, s.end_x_m) for s in self.terrain.stages)
+
+
+@dataclass
+class SimBackend:
+    world: SimWorld
+    terrain: Terrain
+    drivers: DriverSet
+    observer: SimObserver
+
+
+def depth_spec(scenario: Scenario) -> DepthCameraSpec:
+    cam = scenario.robot.sensors.depth_camera
+    sim = scenario.sim
+    return DepthCameraSpec.d435i(
+        height=sim.depth_height_px,
+        noise_sigma_at_1m_m=sim.depth_noise_at_1m_m,
+        range_min_m=cam.range_min_m,
+        range_max_m=cam.range_max_m,
+    )
+
+
+def make_sim(scenario: Scenario, seed: int, depth_camera: bool = True) -> SimBackend:
+    """The simulated robot on the scenario's terrain (the box field is drawn from `seed`)."""
+    terrain = build_terrain(
+        scenario.scenario.terrain, seed, foot_radius_m=scenario.robot.geometry.foot_radius_m
+    )
+    spec = depth_spec(scenario) if depth_camera else None
+    factory = (
+        (lambda model: RayCastDepth(model, CAMERA, spec, exclude_body=BASE_BODY)) if spec else None
+    )
+    world = SimWorld(scenario, terrain, seed, depth_renderer_factory=factory)
+    drivers = sim_drivers(world, spec.intrinsics() if spec else None)
+    return SimBackend(world, terrain, drivers, SimObserver(world, terrain))
