@@ -5,7 +5,7 @@ scenario:
   name: flat
   terrain:
     kind: flat
-    course_length_m: 2.0
+    course_length_m: 3.0
 
 rates:
   base_rate_hz: 50     # CPG and joint commands

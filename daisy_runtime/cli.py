@@ -6,6 +6,10 @@ Exit status: 0 success, 1 a dry run found a problem, 2 a bad configuration or ba
 from __future__ import annotations
 
 import argparse
+import json
+import logging
+import os
+import signal
 import sys
 from pathlib import Path
 
@@ -13,6 +17,7 @@ import yaml
 
 from daisy_runtime.config import ConfigError, Robot, Scenario, load_config, load_scenario
 from daisy_runtime.dry_run import dry_run, format_report, report_ok
+from daisy_runtime.runtime import Runtime, StartupError
 
 EXIT_OK = 0
 EXIT_CHECK_FAILED = 1
@@ -46,20 +51,54 @@ def build_parser() -> argparse.ArgumentParser:
         help="integrate the open-loop CPG and elbow IK on the scenario (no robot, no physics) "
         "and report joint ranges, speeds and limit violations",
     )
+    mode.add_argument(
+        "--sim",
+        action="store_true",
+        help="run on the MuJoCo simulation of Daisy (fake drivers, same controller code)",
+    )
+    view = parser.add_mutually_exclusive_group()
+    view.add_argument(
+        "--headless",
+        action="store_true",
+        help="no window; stepped clock, as fast as the machine allows (the default without a "
+        "display)",
+    )
+    view.add_argument(
+        "--viewer",
+        action="store_true",
+        help="open MuJoCo's viewer and run in real time (needs a display)",
+    )
     parser.add_argument(
         "--duration",
         metavar="S",
         type=float,
-        default=20.0,
-        help="simulated seconds for --dry-run (default 20)",
+        default=None,
+        help="seconds to run: stand up and walk for S seconds, then sit down (--sim default "
+        "120; the run also ends at the goal or a fall); simulated seconds for --dry-run "
+        "(default 20)",
     )
     parser.add_argument(
         "--seed",
         metavar="N",
         type=int,
         default=None,
-        help="for --dry-run: start the oscillators from random states drawn with this seed",
+        help="--sim: seed of the terrain (box field) and sensor noise (default 0); --dry-run: "
+        "start the oscillators from random states drawn with this seed",
     )
+    parser.add_argument(
+        "--controller",
+        choices=("open-loop", "adaptive"),
+        default="open-loop",
+        help="open-loop: the paper's baseline CPG; adaptive: foothold and body pose correction",
+    )
+    parser.add_argument(
+        "--summary",
+        metavar="PATH",
+        type=Path,
+        default=None,
+        help="--sim: write the run summary as JSON to PATH",
+    )
+    parser.add_argument("-v", "--verbose", action="store_true", help="log at INFO level")
     return parser
 
 
@@ -77,8 +116,12 @@ def resolved_yaml(cfg: Scenario | Robot) -> str:
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
-    if args.duration <= 0:
+    if args.duration is not None and args.duration <= 0:
         parser.error(f"--duration must be positive, got {args.duration}")
+    logging.basicConfig(
+        level=logging.INFO if args.verbose else logging.WARNING,
+        format="%(levelname)s %(name)s: %(message)s",
+    )
 
     if args.check_config is not None:
         try:
@@ -97,19 +140,63 @@ def main(argv: list[str] | None = None) -> int:
         _print_problems(exc)
         return EXIT_BAD_CONFIG
 
+    if args.sim:
+        return run_sim(parser, args, scenario)
+
     if args.dry_run:
-        report = dry_run(scenario, args.duration, seed=args.seed)
+        report = dry_run(scenario, args.duration or 20.0, seed=args.seed)
         print(format_report(str(config_path), report))
         if not report_ok(report):
             print("daisy-run: dry run found problems (see above)", file=sys.stderr)
             return EXIT_CHECK_FAILED
         return EXIT_OK
 
-    parser.error(
-        "nothing to run yet: the simulator (--sim) and the robot drivers are not built; "
-        "use --check-config FILE or --dry-run"
-    )
+    parser.error("the robot drivers are not built yet: use --sim, --dry-run or --check-config FILE")
     return EXIT_BAD_CONFIG  # parser.error exits; kept for type checkers
+
+
+def run_sim(parser: argparse.ArgumentParser, args: argparse.Namespace, scenario: Scenario) -> int:
+    """daisy-run --sim: the runtime on the MuJoCo fakes (the entry point wires the simulator)."""
+    if args.controller != "open-loop":
+        parser.error("--controller adaptive is not built yet; use --controller open-loop")
+    viewer = args.viewer
+    if viewer and not os.environ.get("DISPLAY") and not os.environ.get("WAYLAND_DISPLAY"):
+        parser.error("--viewer needs a display (DISPLAY is not set); use --headless")
+    os.environ.setdefault("MUJOCO_GL", "glfw" if viewer else "egl")
+    from daisy_runtime.sim.launch import make_sim, run_realtime
+
+    seed = 0 if args.seed is None else args.seed
+    backend = make_sim(scenario, seed)
+    runtime = Runtime(scenario, backend.drivers, backend.observer, args.controller, seed)
+    duration = 120.0 if args.duration is None else args.duration
+    previous = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)}
+
+    def on_signal(signum, frame):  # first Ctrl-C / SIGTERM: sit down; the second: stop now
+        if runtime.gait.phase.value in ("sit_down", "done"):
+            signal.signal(signum, previous[signum])
+        runtime.request_stop(signal.Signals(signum).name)
+
+    for sig in previous:
+        signal.signal(sig, on_signal)
+    try:
+        if viewer:
+            summary = run_realtime(runtime, backend, duration, viewer=True)
+        else:
+            summary = runtime.run_stepped(duration, backend.world.step_to)
+    except StartupError as exc:
+        print(f"daisy-run: start-up failed: {exc}", file=sys.stderr)
+        return EXIT_CHECK_FAILED
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+    if args.summary is not None:
+        args.summary.write_text(json.dumps(summary, indent=2) + "\n")
+    print(
+        f"{summary['scenario']}: {summary['distance_m']:.3f} m in {summary['sim_time_s']:.1f} s "
+        f"simulated ({summary['real_time_factor']}x real time), fell={summary['fell']}, "
+        f"success={summary['success']}, failed footholds={summary['failed_footholds']}"
+    )
+    return EXIT_OK
 
 
 if __name__ == "__main__":

@@ -366,7 +366,7 @@ class ScenarioSettings(Model):
 class Simulation(Model):
     """How the MuJoCo fakes behave like the hardware (used only with --sim)."""
 
-    timestep_s: float = Field(default=0.002, gt=0, le=0.01)
+    timestep_s: float = Field(default=0.005, gt=0, le=0.01)
     command_latency_s: float = Field(default=0.004, ge=0, le=0.1)  # command to servo
     feedback_latency_s: float = Field(default=0.002, ge=0, le=0.1)  # measurement to read()
     imu_rate_hz: float = Field(default=200.0, gt=0, le=2000)
@@ -376,7 +376,7 @@ class Simulation(Model):
     odometry_noise_m: float = Field(default=0.002, ge=0)
     odometry_drift_per_m: float = Field(default=0.01, ge=0, le=1)  # position drift / distance
     odometry_yaw_drift_rad_per_m: float = Field(default=0.005, ge=0, le=1)
-    depth_rate_hz: float = Field(default=15.0, gt=0, le=90)
+    depth_rate_hz: float = Field(default=6.0, gt=0, le=90)  # a D435i mode: 6, 15, 30, 60, 90
     depth_height_px: int = Field(default=52, ge=8, le=720)  # width follows from the 87 deg fov
     # sigma(z) = this * z^2: stereo error z^2 * subpixel / (f * baseline) for the D435i's
     # 0.08 px, 50 mm, f = 447 px at 848 px wide

@@ -111,7 +111,7 @@ class GaitTask:
         self.first_pose_q = self._cpg_pose(self.state).reshape(-1)
         self.rest_q = self._rest_pose().reshape(-1)
 
-    # --- poses -----------------------------------------------------------------------------------
+    # --- poses ---
 
     def _cpg_pose(self, state) -> np.ndarray:
         out = observe(state, self.gains)
@@ -129,7 +129,7 @@ class GaitTask:
         theta3 = elbow_ik(self.geom, p.c_x, c_y, self.targets.track_y_m).theta3
         return actuator_from_paper(self.geom, np.stack([p.c_x, c_y, theta3], axis=1))
 
-    # --- control -----------------------------------------------------------------------------------
+    # --- control ---
 
     def request_stop(self) -> None:
         """Finish walking and sit down (the robot's answer to Ctrl-C, SIGTERM, duration end)."""

@@ -29,6 +29,7 @@ is zero (tested).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -47,12 +48,17 @@ class LegGeometry:
     upper_link_m: float  # L2, joint 2 to joint 3
     lower_link_m: float  # L3, joint 3 to the foot centre
 
-    @property
+    @cached_property
     def side(self) -> np.ndarray:
         """+1 for left legs (mount angle in (0, pi)), -1 for right legs."""
         return np.where(np.sin(self.mount_angle_rad) > 0.0, 1.0, -1.0)
 
-    @property
+    @cached_property
+    def joint_signs(self) -> np.ndarray:
+        """(6, 3) d theta / d q: the sign between paper and HEBI angles of each joint."""
+        return np.stack([self.side, -self.side, self.side], axis=1)
+
+    @cached_property
     def base_xy_m(self) -> np.ndarray:
         """(6, 2) joint-1 axis positions in the body frame."""
         g = self.mount_angle_rad
@@ -84,13 +90,16 @@ def forward_kinematics(geom: LegGeometry, theta: np.ndarray) -> np.ndarray:
     t1, t2, t3 = theta[:, 0], theta[:, 1], theta[:, 2]
     u, v = foot_track_uv(geom, t1, horizontal_reach(geom, t2, t3))
     base = geom.base_xy_m
-    z = (
+    feet = np.empty((theta.shape[0], 3))
+    feet[:, 0] = base[:, 0] - u
+    feet[:, 1] = base[:, 1] + geom.side * v
+    feet[:, 2] = (
         geom.mount_height_m
         + geom.shoulder_height_m
         + geom.upper_link_m * np.sin(t2)
         - geom.lower_link_m * np.sin(t2 + t3)
     )
-    return np.stack([base[:, 0] - u, base[:, 1] + geom.side * v, z], axis=1)
+    return feet
 
 
 def foot_jacobian(geom: LegGeometry, theta: np.ndarray) -> np.ndarray:
@@ -104,21 +113,20 @@ def foot_jacobian(geom: LegGeometry, theta: np.ndarray) -> np.ndarray:
     drho3 = l3 * np.sin(t2 + t3)
     s1, c1 = np.sin(t1), np.cos(t1)
     side = geom.side
-    jac = np.zeros((theta.shape[0], 3, 3))
+    jac = np.empty((theta.shape[0], 3, 3))
     # x = bx - u, with du/dtheta1 = v and du/drho = sin(theta1)
-    jac[:, 0] = np.stack([-v, -s1 * drho2, -s1 * drho3], axis=1)
+    jac[:, 0, 0], jac[:, 0, 1], jac[:, 0, 2] = -v, -s1 * drho2, -s1 * drho3
     # y = by + side v, with dv/dtheta1 = -u and dv/drho = cos(theta1)
-    jac[:, 1] = np.stack([side * -u, side * c1 * drho2, side * c1 * drho3], axis=1)
+    jac[:, 1, 0], jac[:, 1, 1], jac[:, 1, 2] = -side * u, side * c1 * drho2, side * c1 * drho3
     # z = const + L2 sin(theta2) - L3 sin(theta2 + theta3)
-    jac[:, 2] = np.stack([np.zeros_like(t1), rho, -l3 * np.cos(t2 + t3)], axis=1)
+    jac[:, 2, 0], jac[:, 2, 1], jac[:, 2, 2] = 0.0, rho, -l3 * np.cos(t2 + t3)
     return jac
 
 
 def actuator_jacobian(geom: LegGeometry, theta: np.ndarray) -> np.ndarray:
     """d(foot position) / d(HEBI module angles) (6, 3, 3) at paper angles theta (6, 3)."""
     # theta = (side q1 + ..., -side q2, side q3 + pi): a per-joint sign flip
-    signs = np.stack([geom.side, -geom.side, geom.side], axis=1)
-    return foot_jacobian(geom, theta) * signs[:, None, :]
+    return foot_jacobian(geom, theta) * geom.joint_signs[:, None, :]
 
 
 # --- inverse kinematics --------------------------------------------------------------------------

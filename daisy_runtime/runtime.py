@@ -70,7 +70,7 @@ class Runtime:
             ],
         )
 
-    # --- lifecycle ---------------------------------------------------------------------------------
+    # --- lifecycle ---
 
     def start(self) -> None:
         for step in ("configure", "activate"):
@@ -94,7 +94,7 @@ class Runtime:
     def finished(self) -> bool:
         return self.gait.done or self.summary.fell
 
-    # --- tasks ---------------------------------------------------------------------------------------
+    # --- tasks ---
 
     def _supervise(self, t_s: float) -> None:
         for driver in self.drivers.all():
@@ -103,6 +103,8 @@ class Runtime:
                 log.log(level, "t=%.2f s: %s %s: %s", t_s, fault.device, fault.code, fault.message)
                 if fault.severity is FaultSeverity.ERROR and self.gait.phase is not Phase.DONE:
                     self.request_stop(f"fault {fault.device}/{fault.code}")
+        if self.gait.phase is Phase.WALK:
+            self.summary.on_supervise(t_s)
         if self.observer.fallen() and self.gait.phase is Phase.WALK:
             self.summary.fell = True
             self.request_stop("fall")
@@ -127,7 +129,7 @@ class Runtime:
             flush=True,
         )
 
-    # --- clocks --------------------------------------------------------------------------------------
+    # --- clocks ---
 
     def run_stepped(self, duration_s: float, advance: Callable[[float], None]) -> dict:
         """Stepped clock: deterministic, as fast as the machine allows."""

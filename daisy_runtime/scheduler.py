@@ -62,6 +62,7 @@ class TaskStats:
     exec_p50_ms: float
     exec_p99_ms: float
     exec_max_ms: float
+    exec_total_s: float = 0.0  # sum of all invocations' execution times (for benchmarks)
 
     def as_dict(self) -> dict[str, float | int]:
         """JSON-ready mapping of every field except `name`."""
@@ -77,10 +78,12 @@ class _Recorder:
         self.lock = threading.Lock()
         self.ms = np.zeros((2, _RING))  # rows: lateness, exec
         self.ticks = self.overruns = self.skipped = 0
+        self.exec_total_s = 0.0
 
     def add(self, lateness_s: float, exec_s: float, overrun: bool, skipped: int) -> None:
         with self.lock:
             self.ms[:, self.ticks % _RING] = lateness_s * 1e3, exec_s * 1e3
+            self.exec_total_s += exec_s
             self.ticks += 1
             self.overruns += int(overrun)
             self.skipped += skipped
@@ -89,11 +92,14 @@ class _Recorder:
         with self.lock:
             ms = self.ms[:, : min(self.ticks, _RING)].copy()
             counts = self.ticks, self.overruns, self.skipped
+            total = self.exec_total_s
         summary = np.zeros((2, 3))  # [p50, p99, max] per row
         if ms.size:
             summary[:, :2] = np.percentile(ms, [50.0, 99.0], axis=1).T
             summary[:, 2] = ms.max(axis=1)
-        return TaskStats(spec.name, float(spec.rate_hz), *counts, *map(float, summary.ravel()))
+        return TaskStats(
+            spec.name, float(spec.rate_hz), *counts, *map(float, summary.ravel()), total
+        )
 
 
 def _divisor(spec: TaskSpec, base_rate_hz: float) -> int:

@@ -46,7 +46,7 @@ def support_forces(
         f = ad.T @ np.linalg.solve(gram, b)
     except np.linalg.LinAlgError:  # fewer than three loaded feet, or collinear ones
         f = ad.T @ (np.linalg.pinv(gram) @ b)
-    if np.any(f < 0) or not np.isclose(f.sum(), weight_n):
+    if np.any(f < 0) or abs(f.sum() - weight_n) > 1e-6 * weight_n:
         f = np.clip(f, 0.0, None)
         total = f.sum()
         f = f * (weight_n / total) if total > 0 else share * (weight_n / share.sum())
@@ -77,7 +77,7 @@ def feed_forward_efforts(
     dz_foot3 = -geom.lower_link_m * np.cos(t2 + t3)  # d z_foot / d theta3
     dv2 = GRAVITY_MPS2 * (thigh_kg * 0.5 * dz_elbow + shin_kg * 0.5 * (dz_elbow + dz_foot2))
     dv3 = GRAVITY_MPS2 * shin_kg * 0.5 * dz_foot3
-    signs = np.stack([geom.side, -geom.side, geom.side], axis=1)  # d theta / d q
+    signs = geom.joint_signs  # d theta / d q
     tau[:, 1] += dv2 * signs[:, 1]
     tau[:, 2] += dv3 * signs[:, 2]
     return tau

@@ -86,11 +86,15 @@ class RunSummary:
         self._touchdowns_at_walk = self.observer.touchdown_counts()
 
     def on_tick(self, t_s: float, imu: ImuSample | None) -> None:
-        """Called by the 50 Hz task while walking: acceleration, goal and stages, falls."""
+        """Called by the 50 Hz task while walking: the body acceleration (sampled at 50 Hz as
+        in the paper's Table III)."""
+        if self.walking_since_s is not None and imu is not None:
+            self.acc_samples.append(body_acceleration(imu))
+
+    def on_supervise(self, t_s: float) -> None:
+        """Called by the supervisor (10 Hz) while walking: goal and stage times, falls."""
         if self.walking_since_s is None:
             return
-        if imu is not None:
-            self.acc_samples.append(body_acceleration(imu))
         if self.observer.fallen():
             self.fell = True
         goal_x, stages = self.observer.goal()

@@ -113,7 +113,7 @@ class SimOdometry(Odometry):
         self._drift = np.zeros(3)
         self._yaw = 0.0
         self._travel = 0.0
-        self._last_true = None
+        self._last_true = world.body_pose()[0]  # drift accumulates along the path from here
         self._last_stamp = None
 
     def read(self) -> OdometrySample | None:
@@ -124,11 +124,10 @@ class SimOdometry(Odometry):
             return None
         pos, quat, stamp = sample
         if self._last_stamp != stamp:
-            if self._last_true is not None:
-                step = float(np.linalg.norm(pos[:2] - self._last_true[:2]))
-                self._travel += step
-                self._drift += self._rng.normal(0.0, self._drift_per_m * np.sqrt(step + 1e-12), 3)
-                self._yaw += self._yaw_bias * step
+            step = float(np.linalg.norm(pos[:2] - self._last_true[:2]))
+            self._travel += step
+            self._drift += self._rng.normal(0.0, self._drift_per_m * np.sqrt(step + 1e-12), 3)
+            self._yaw += self._yaw_bias * step
             self._last_true, self._last_stamp = pos.copy(), stamp
         sigma_p = self._noise + self._drift_per_m * self._travel
         sigma_yaw = 1e-3 + self._yaw_per_m * self._travel

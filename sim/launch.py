@@ -70,3 +70,48 @@ def make_sim(scenario: Scenario, seed: int, depth_camera: bool = True) -> SimBac
     world = SimWorld(scenario, terrain, seed, depth_renderer_factory=factory)
     drivers = sim_drivers(world, spec.intrinsics() if spec else None)
     return SimBackend(world, terrain, drivers, SimObserver(world, terrain))
+
+
+def run_realtime(runtime, backend: SimBackend, duration_s: float, viewer: bool = False) -> dict:
+    """Real-time clock: the physics follows the wall clock in its own thread (with MuJoCo's
+    passive viewer when `viewer`), the runtime's tasks run in theirs at absolute deadlines."""
+    import threading
+    import time
+
+    world = backend.world
+    stop = threading.Event()
+    failure: list[BaseException] = []
+
+    def physics() -> None:
+        try:
+            handle = None
+            if viewer:
+                import mujoco.viewer
+
+                handle = mujoco.viewer.launch_passive(world.model, world.data)
+            start = time.perf_counter() - world.time_s
+            while not stop.is_set():
+                world.step_to(time.perf_counter() - start)
+                if handle is not None:
+                    if not handle.is_running():
+                        runtime.request_stop("viewer closed")
+                        handle = None
+                    else:
+                        handle.sync()
+                stop.wait(0.002)
+            if handle is not None:
+                handle.close()
+        except BaseException as exc:  # report in the caller's thread
+            failure.append(exc)
+            stop.set()
+
+    thread = threading.Thread(target=physics, name="physics", daemon=True)
+    thread.start()
+    try:
+        summary = runtime.run_realtime(duration_s, stop_event=stop)
+    finally:
+        stop.set()
+        thread.join(timeout=5.0)
+    if failure:
+        raise RuntimeError(f"physics thread failed: {failure[0]!r}") from failure[0]
+    return summary

@@ -34,7 +34,7 @@ IMU_SITE = "imu"
 
 
 def _f(values) -> str:
-    return " ".join(f"{float(v):.6g}" for v in np.atleast_1d(values))
+    return " ".join(f"{float(v):.10g}" for v in np.atleast_1d(values))
 
 
 def home_pose(scenario: Scenario) -> tuple[np.ndarray, float]:
@@ -75,23 +75,24 @@ def robot_mjcf(robot: Robot, home_q: np.ndarray, home_height_m: float, sim_frict
         legs.append(f"""
       <body name="L{i + 1}_hip" pos="{_f([bx, by, g.mount_height_m])}" euler="0 0 {gamma:.9f}">
         <joint name="{n1}" class="base"/>
-        <geom class="visual" type="cylinder" size="0.045 0.04" pos="0 0 0.02" mass="{seg[0]:.6g}"/>
-        <body name="L{i + 1}_thigh" pos="0 0 {g.shoulder_height_m:.6g}">
+        <geom class="visual" type="cylinder" size="0.045 0.04" pos="0 0 0.02" mass="{seg[0]:.10g}"/>
+        <body name="L{i + 1}_thigh" pos="0 0 {g.shoulder_height_m:.10g}">
           <joint name="{n2}" class="shoulder" axis="{axis2}"/>
           <geom class="visual" type="cylinder" size="0.045 0.04" euler="1.5708 0 0"
-                mass="{0.5 * seg[1]:.6g}"/>
-          <geom class="visual" type="capsule" fromto="0 0 0 {g.upper_link_m:.6g} 0 0"
-                size="0.02" mass="{0.5 * seg[1]:.6g}"/>
-          <body name="L{i + 1}_shin" pos="{g.upper_link_m:.6g} 0 0">
+                mass="{0.5 * seg[1]:.10g}"/>
+          <geom class="visual" type="capsule" fromto="0 0 0 {g.upper_link_m:.10g} 0 0"
+                size="0.02" mass="{0.5 * seg[1]:.10g}"/>
+          <body name="L{i + 1}_shin" pos="{g.upper_link_m:.10g} 0 0">
             <joint name="{n3}" class="elbow" axis="{axis3}"/>
             <geom class="visual" type="cylinder" size="0.045 0.04" euler="1.5708 0 0"
-                  mass="{0.5 * seg[2]:.6g}"/>
-            <geom class="visual" type="capsule" fromto="0 0 0 {g.lower_link_m:.6g} {foot_y:.6g} 0"
-                  size="0.02" mass="{0.5 * seg[2]:.6g}"/>
-            <geom class="collision" type="capsule" size="0.02"
-                  fromto="0.05 {0.15 * foot_y:.6g} 0 {g.lower_link_m - 0.06:.6g} {foot_y:.6g} 0"/>
-            <geom name="L{i + 1}_foot" class="foot" pos="{g.lower_link_m:.6g} {foot_y:.6g} 0"/>
-            <site name="L{i + 1}_foot" pos="{g.lower_link_m:.6g} {foot_y:.6g} 0" size="0.01"/>
+                  mass="{0.5 * seg[2]:.10g}"/>
+            <geom class="visual" type="capsule" fromto="0 0 0 {g.lower_link_m:.10g} {foot_y:.10g} 0"
+                  size="0.02" mass="{0.5 * seg[2]:.10g}"/>
+            <geom class="collision" type="capsule" size="0.02" fromto="0.05 {0.15 * foot_y:.10g}
+                  0 {g.lower_link_m - 0.06:.10g} {foot_y:.10g} 0"/>
+            <geom name="L{i + 1}_foot" class="foot" pos="{g.lower_link_m:.10g} {foot_y:.10g} 0"/>
+            <site name="L{i + 1}_foot" pos="{g.lower_link_m:.10g} {foot_y:.10g} 0"
+                  size="{g.foot_radius_m + 0.005:.10g}"/>
           </body>
         </body>
       </body>""")
@@ -101,9 +102,9 @@ def robot_mjcf(robot: Robot, home_q: np.ndarray, home_height_m: float, sim_frict
     ]
     joint_defaults = "\n".join(
         f"""      <default class="{kind}">
-        <joint range="{lo:.6g} {hi:.6g}" damping="{d.damping_nm_s[j]:.6g}"
-               frictionloss="{d.friction_nm[j]:.6g}" armature="{d.armature_kgm2[j]:.6g}"/>
-        <motor ctrlrange="{-lim.effort_max_nm[j]:.6g} {lim.effort_max_nm[j]:.6g}"/>
+        <joint range="{lo:.10g} {hi:.10g}" damping="{d.damping_nm_s[j]:.10g}"
+               frictionloss="{d.friction_nm[j]:.10g}" armature="{d.armature_kgm2[j]:.10g}"/>
+        <motor ctrlrange="{-lim.effort_max_nm[j]:.10g} {lim.effort_max_nm[j]:.10g}"/>
       </default>"""
         for kind, lo, hi, d, j in joints
     )
@@ -114,6 +115,11 @@ def robot_mjcf(robot: Robot, home_q: np.ndarray, home_height_m: float, sim_frict
         for j in range(3)
     )
     home_qpos = _f([0, 0, home_height_m, 1, 0, 0, 0, *home_q.reshape(-1)])
+    # Contact detection for scoring: touch sensors sum the normal force inside each site.
+    touch_sensors = "\n".join(
+        [f'    <touch name="L{i + 1}_touch" site="L{i + 1}_foot"/>' for i in range(6)]
+        + ['    <touch name="chassis_touch" site="chassis"/>']
+    )
     bs = np.asarray(m.body_size_m) / 2
     return f"""<mujoco model="daisy">
   <compiler angle="radian" autolimits="true" inertiafromgeom="true"/>
@@ -132,22 +138,23 @@ def robot_mjcf(robot: Robot, home_q: np.ndarray, home_height_m: float, sim_frict
               rgba="0.4 0.4 0.4 0.3"/>
       </default>
       <default class="foot">
-        <geom type="sphere" size="{g.foot_radius_m:.6g}" group="3" contype="0" conaffinity="1"
-              condim="3" friction="{sim_friction:.6g} 0.005 0.0001" density="0"
+        <geom type="sphere" size="{g.foot_radius_m:.10g}" group="3" contype="0" conaffinity="1"
+              condim="3" friction="{sim_friction:.10g} 0.005 0.0001" density="0"
               rgba="0.1 0.1 0.1 1"/>
       </default>
     </default>
   </default>
   <worldbody>
-    <body name="{BASE_BODY}" childclass="daisy" pos="0 0 {home_height_m:.6g}">
+    <body name="{BASE_BODY}" childclass="daisy" pos="0 0 {home_height_m:.10g}">
       <freejoint name="root"/>
       <geom name="chassis" class="collision" type="box" size="{_f(bs)}"
-            pos="{_f(m.body_com_m)}" mass="{m.body_kg:.6g}"/>
+            pos="{_f(m.body_com_m)}" mass="{m.body_kg:.10g}"/>
       <geom class="visual" type="box" size="{_f(bs * [1, 1, 0.9])}" pos="{_f(m.body_com_m)}"
             mass="0"/>
       <site name="{IMU_SITE}" pos="0 0 0"/>
+      <site name="chassis" type="box" size="{_f(bs + 0.005)}" pos="{_f(m.body_com_m)}"/>
       <camera name="{CAMERA}" pos="{_f(cam.position_m)}" xyaxes="{cam_axes}"
-              fovy="{cam.fov_deg[1]:.6g}"/>
+              fovy="{cam.fov_deg[1]:.10g}"/>
       <geom class="visual" type="box" size="0.0125 0.045 0.0125" pos="{_f(cam.position_m)}"
             rgba="0.2 0.2 0.2 1"/>{"".join(legs)}
     </body>
@@ -159,6 +166,7 @@ def robot_mjcf(robot: Robot, home_q: np.ndarray, home_height_m: float, sim_frict
     <framequat name="imu_quat" objtype="site" objname="{IMU_SITE}"/>
     <gyro name="imu_gyro" site="{IMU_SITE}"/>
     <accelerometer name="imu_acc" site="{IMU_SITE}"/>
+{touch_sensors}
   </sensor>
   <keyframe>
     <key name="home" qpos="{home_qpos}"/>
@@ -171,7 +179,7 @@ def scene_mjcf(terrain_geoms: str, timestep_s: float) -> str:
     """The scene: includes daisy.xml, adds light, the terrain class and the terrain's geoms."""
     return f"""<mujoco model="daisy scene">
   <include file="{ROBOT_FILE}"/>
-  <option timestep="{timestep_s:.6g}" integrator="implicitfast"/>
+  <option timestep="{timestep_s:.10g}" integrator="implicitfast"/>
   <statistic center="0.5 0 0.3" extent="2.5"/>
   <visual>
     <headlight diffuse="0.6 0.6 0.6" ambient="0.3 0.3 0.3" specular="0 0 0"/>

@@ -9,8 +9,9 @@ with NaN fields meaning "not commanded" (as in a HEBI command), and zero torque 
 lifetime has expired (the modules stop). Measurements are pushed into channels at their rates and
 become readable after their latency, as over the robot's network.
 
-Ground truth for scoring (never for the controller): body pose, foot touchdowns classified
-against the terrain's dangerous ground, chassis contacts and falls.
+Ground truth for scoring (never for the controller): body pose, foot touchdowns (MuJoCo touch
+sensors on the feet) classified against the terrain's dangerous ground, chassis contacts and
+falls.
 """
 
 from __future__ import annotations
@@ -88,6 +89,7 @@ class SimWorld:
         self._cmd_vel = np.full(18, np.nan)
         self._cmd_eff = np.full(18, np.nan)
         self._cmd_time = -np.inf
+        self._apply(self._cmd_pos, self._cmd_vel, self._cmd_eff)
         self.command_latency_s = sim.command_latency_s
         self.feedback = Channel(sim.feedback_latency_s)
         self.imu = Channel(sim.feedback_latency_s)
@@ -105,12 +107,16 @@ class SimWorld:
             del self._periods["depth"]
         self._base = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, BASE_BODY)
         self._cam = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_CAMERA, CAMERA)
-        feet = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, f"L{i + 1}_foot") for i in range(6)]
-        self._foot_geoms = np.array(feet)
         self._foot_sites = [
             mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, f"L{i + 1}_foot") for i in range(6)
         ]
-        self._chassis = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "chassis")
+        touch = [
+            m.sensor_adr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SENSOR, n)]
+            for n in [f"L{i + 1}_touch" for i in range(6)] + ["chassis_touch"]
+        ]
+        if touch != list(range(touch[0], touch[0] + 7)):
+            raise RuntimeError("sim model: touch sensors are not contiguous")
+        self._touch_adr = touch[0]
         self._in_contact = np.zeros(6, dtype=bool)
         self._air_since = np.zeros(6)
         self.touchdowns: list[Touchdown] = []
@@ -148,12 +154,23 @@ class SimWorld:
         d = self.data
         now = d.time
         while self._pending and self._pending[0][0] <= now + _EPS:
-            _, self._cmd_pos, self._cmd_vel, self._cmd_eff = self._pending.popleft()
+            self._apply(*self._pending.popleft()[1:])
             self._cmd_time = now
         d.ctrl[:] = self.servo_torque(now)
         mujoco.mj_step(self.model, d)
         self._track_contacts()
-        self._sample()
+        if d.time >= self._next_sample - _EPS:
+            self._sample()
+
+    def _apply(self, pos: np.ndarray, vel: np.ndarray, eff: np.ndarray) -> None:
+        """A command reaches the servos: NaN fields are "not commanded", as in a HEBI command."""
+        self._cmd_pos, self._cmd_vel, self._cmd_eff = pos, vel, eff
+        no_pos, no_vel = np.isnan(pos), np.isnan(vel)
+        self._kp_on = np.where(no_pos, 0.0, self.kp)  # no position target, no P term
+        self._pos_target = np.where(no_pos, 0.0, pos)
+        self._vel_target = np.where(no_vel, 0.0, vel)
+        self._pid_on = ~(no_pos & no_vel)
+        self._ff = np.where(np.isnan(eff), 0.0, eff)
 
     def servo_torque(self, now_s: float) -> np.ndarray:
         """HEBI strategy-4 servo law on the current command (18,) N m."""
@@ -161,12 +178,9 @@ class SimWorld:
             return np.zeros(18)  # command lifetime expired: the modules stop driving
         q = self.data.qpos[self._qadr]
         qd = self.data.qvel[self._vadr]
-        pos_err = np.where(np.isnan(self._cmd_pos), 0.0, self._cmd_pos - q)
-        kd_term = np.where(np.isnan(self._cmd_vel), -qd, self._cmd_vel - qd)
-        pid = np.clip(self.kp * pos_err + self.kd * kd_term, -self.max_output, self.max_output)
-        pid = np.where(np.isnan(self._cmd_pos) & np.isnan(self._cmd_vel), 0.0, pid)
-        tau = pid + np.where(np.isnan(self._cmd_eff), 0.0, self._cmd_eff)
-        return np.clip(tau, -self.peak, self.peak)
+        pid = self._kp_on * (self._pos_target - q) + self.kd * (self._vel_target - qd)
+        pid = np.clip(pid, -self.max_output, self.max_output) * self._pid_on
+        return np.clip(pid + self._ff, -self.peak, self.peak)
 
     # --- measurements ---------------------------------------------------------------------------
 
@@ -176,17 +190,13 @@ class SimWorld:
             if force or now >= self._next[name] - _EPS:
                 self._next[name] = now + period if force else self._next[name] + period
                 getattr(self, f"_sample_{name}")(now)
+        self._next_sample = min(self._next.values())
 
     def _sample_feedback(self, now: float) -> None:
         d = self.data
+        # fancy indexing already copies
         self.feedback.push(
-            now,
-            (
-                d.qpos[self._qadr].copy(),
-                d.qvel[self._vadr].copy(),
-                d.actuator_force.copy(),
-                now,
-            ),
+            now, (d.qpos[self._qadr], d.qvel[self._vadr], d.actuator_force.copy(), now)
         )
 
     def _sample_imu(self, now: float) -> None:
@@ -227,15 +237,13 @@ class SimWorld:
 
     def _track_contacts(self) -> None:
         d = self.data
-        n = d.ncon
         now = d.time
-        touching = np.zeros(6, dtype=bool)
-        if n:
-            pairs = d.contact.geom[:n]
-            for k, g in enumerate(self._foot_geoms):
-                touching[k] = bool(np.any(pairs == g))
-            if np.any(pairs == self._chassis):
-                self.chassis_contact = True
+        force = d.sensordata[self._touch_adr : self._touch_adr + 7]  # six feet, then the chassis
+        touching = force[:6] > 0.0
+        if force[6] > 0.0:
+            self.chassis_contact = True
+        if np.array_equal(touching, self._in_contact):
+            return
         landed = touching & ~self._in_contact & (now - self._air_since > 0.05)
         for leg in np.flatnonzero(landed):
             p = d.site_xpos[self._foot_sites[leg]].copy()

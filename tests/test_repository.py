@@ -34,15 +34,34 @@ def test_vendor_sdks_only_in_drivers_and_sim():
     assert not offenders, offenders
 
 
-def test_algorithms_do_not_import_drivers_or_sim():
-    offenders = [
-        f"{path.relative_to(REPO)}"
-        for path in (REPO / "daisy_runtime").rglob("*.py")
-        for node in ast.walk(ast.parse(path.read_text()))
-        if isinstance(node, ast.ImportFrom)
-        and node.module
-        and node.module.startswith(("daisy_runtime.drivers", "daisy_runtime.sim"))
-    ]
+ALGORITHMS = {"kinematics", "gaits", "cpg", "locomotion", "statics", "config", "dry_run"}
+
+
+def project_imports(path):
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.ImportFrom) and node.module:
+            yield node.module
+        elif isinstance(node, ast.Import):
+            yield from (alias.name for alias in node.names)
+
+
+def test_layers_point_down_only():
+    """Algorithms import no driver or simulator; the runtime sees only the driver interface;
+    only the entry point (cli) wires the simulator in."""
+    offenders = []
+    for path in (REPO / "daisy_runtime").glob("*.py"):
+        for module in project_imports(path):
+            if path.stem in ALGORITHMS and module.startswith(
+                ("daisy_runtime.drivers", "daisy_runtime.sim")
+            ):
+                offenders.append(f"{path.name} (an algorithm) imports {module}")
+            elif (
+                module.startswith("daisy_runtime.drivers")
+                and module != "daisy_runtime.drivers.interface"
+            ):
+                offenders.append(f"{path.name} imports the driver {module}")
+            elif module.startswith("daisy_runtime.sim") and path.stem not in ("cli", "bench"):
+                offenders.append(f"{path.name} imports the simulator {module}")
     assert not offenders, offenders
 
 

@@ -1,0 +1,223 @@
+"""Daisy walking in simulation through the runtime, and fakes that behave like the hardware."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from daisy_runtime.cli import main
+from daisy_runtime.config import load_scenario
+from daisy_runtime.drivers.interface import ActuatorCommand, LifecycleState
+from daisy_runtime.runtime import Runtime
+from daisy_runtime.sim.launch import make_sim, run_realtime
+
+from .conftest import CONFIGS
+
+VOLATILE = {"wall_time_s", "real_time_factor", "loops"}
+
+
+def run_flat(duration_s: float, seed: int = 0, scenario=None):
+    scenario = scenario or load_scenario(CONFIGS / "flat.yaml")
+    backend = make_sim(scenario, seed)
+    runtime = Runtime(
+        scenario, backend.drivers, backend.observer, "open-loop", seed, progress=False
+    )
+    return runtime.run_stepped(duration_s, backend.world.step_to), backend, runtime
+
+
+@pytest.fixture(scope="module")
+def flat60():
+    return run_flat(60.0)
+
+
+def test_flat_60s_walks_straight_at_the_predicted_speed(flat60):
+    summary, _, runtime = flat60
+    cfg = runtime.scenario
+    assert not summary["fell"]
+    # Tripod, duty factor 1/2: each half period one tripod strokes s on the ground, so the body
+    # moves 2 s per period 2 pi / omega_0.
+    walked_s = 60.0 - cfg.startup.stand_up_s
+    predicted = 2 * cfg.cpg.stride_m * cfg.cpg.omega0_rad_s / (2 * math.pi) * walked_s
+    assert summary["distance_m"] == pytest.approx(predicted, rel=0.25)
+    assert abs(summary["heading_drift_deg"]) < 5.0
+    assert summary["nan_commands"] == 0 and summary["limit_violations"] == 0
+    assert summary["failed_footholds"] == 0  # nothing dangerous on flat ground
+    # every foot lands once per period
+    periods = walked_s * cfg.cpg.omega0_rad_s / (2 * math.pi)
+    assert summary["touchdowns"] == pytest.approx(6 * periods, abs=8)
+
+
+def test_summary_has_every_documented_key(flat60):
+    summary, _, _ = flat60
+    keys = {
+        "scenario",
+        "controller",
+        "seed",
+        "sim_time_s",
+        "wall_time_s",
+        "real_time_factor",
+        "distance_m",
+        "heading_drift_deg",
+        "fell",
+        "success",
+        "time_to_goal_s",
+        "stage_times_s",
+        "touchdowns",
+        "failed_footholds",
+        "body_acc_mean_mps2",
+        "body_acc_std_mps2",
+        "body_acc_peak_mps2",
+        "nan_commands",
+        "limit_violations",
+        "loops",
+    }
+    assert keys <= summary.keys()
+    for loop in ("cpg", "supervisor", "progress"):
+        assert {"rate_hz", "ticks", "overruns", "lateness_p99_ms", "exec_p99_ms"} <= summary[
+            "loops"
+        ][loop].keys()
+    assert summary["loops"]["cpg"]["ticks"] == pytest.approx(50 * summary["sim_time_s"], abs=2)
+    assert summary["loops"]["supervisor"]["ticks"] == pytest.approx(
+        10 * summary["sim_time_s"], abs=2
+    )
+    json.dumps(summary)
+
+
+def test_stepped_runs_are_deterministic():
+    a, *_ = run_flat(8.0, seed=5)
+    b, *_ = run_flat(8.0, seed=5)
+    c, *_ = run_flat(8.0, seed=6)
+    strip = lambda s: {k: v for k, v in s.items() if k not in VOLATILE}  # noqa: E731
+    assert strip(a) == strip(b)
+    assert strip(a) != strip(c)  # the seed drives sensor noise
+
+
+def test_run_sits_down_and_releases_the_drivers(flat60):
+    _, backend, runtime = flat60
+    assert runtime.gait.phase.value == "done"
+    assert all(d.state is LifecycleState.FINALIZED for d in backend.drivers.all())
+    z = backend.world.body_pose()[0][2]
+    assert z < 0.2, "sat down: the body was lowered before the drivers let go"
+
+
+def test_actuators_accept_commands_only_when_active():
+    scenario = load_scenario(CONFIGS / "flat.yaml")
+    backend = make_sim(scenario, 0)
+    act = backend.drivers.actuators
+    cmd = ActuatorCommand(np.zeros(18), np.zeros(18), np.zeros(18))
+    assert not act.write(cmd)
+    assert act.faults()[-1].code == "not_active"
+    assert act.configure() and act.activate()
+    assert act.write(cmd)
+    assert not act.activate()  # already active: a refused transition, reported
+    assert act.faults()[-1].code == "bad_transition"
+
+
+def test_command_latency_lifetime_and_feedback_rate():
+    scenario = load_scenario(CONFIGS / "flat.yaml")
+    backend = make_sim(scenario, 0, depth_camera=False)
+    world, act = backend.world, backend.drivers.actuators
+    act.configure(), act.activate()
+    world.step_to(0.1)
+    q = world.data.qpos[7:].copy()
+    target = q.copy()
+    target[1] += 0.3  # leg 1 shoulder
+    act.write(ActuatorCommand(target, np.full(18, np.nan), np.full(18, np.nan)))
+    sent = world.time_s
+    latency = scenario.sim.command_latency_s
+    world.step_to(sent + latency - 0.0015)
+    assert np.all(world.servo_torque(world.time_s) == 0.0), "not arrived yet: nothing driven"
+    world.step_to(sent + latency + 0.006)
+    assert world.servo_torque(world.time_s)[1] > 0, "arrived: the shoulder drives to its target"
+    world.step_to(sent + scenario.robot.hebi.command_lifetime_s + 0.02)
+    assert np.all(world.servo_torque(world.time_s) == 0.0), "lifetime expired: modules stop"
+    stamps = set()
+    for _ in range(40):
+        world.step_to(world.time_s + world.model.opt.timestep)
+        stamps.add(act.read().stamp_s)
+    rate = (len(stamps) - 1) / (max(stamps) - min(stamps))
+    assert rate == pytest.approx(scenario.robot.hebi.feedback_rate_hz, rel=0.25)
+    assert world.time_s - act.read().stamp_s >= scenario.sim.feedback_latency_s - 1e-9
+
+
+def test_imu_at_rest_reads_gravity_and_odometry_drifts_with_distance(flat60):
+    scenario = load_scenario(CONFIGS / "flat.yaml")
+    _, walked, _ = flat60  # sat down: the body rests on the ground
+    walked.world.step_to(walked.world.time_s + 0.5)
+    imu = walked.drivers.imu.read()
+    assert np.linalg.norm(imu.linear_acceleration_mps2) == pytest.approx(9.81, abs=0.3)
+    from daisy_runtime.summary import body_acceleration
+
+    assert body_acceleration(imu) < 0.3  # gravity removed through the orientation
+    odo = walked.drivers.odometry.read()
+    true_pos, _ = walked.world.body_pose()
+    err = np.linalg.norm(odo.position_m[:2] - true_pos[:2])
+    assert 0 < err < 0.1 * np.linalg.norm(true_pos[:2]) + 0.02
+    assert odo.covariance[0, 0] > scenario.sim.odometry_noise_m**2  # grew with distance
+
+
+def test_depth_frames_see_the_ground_at_the_camera_rate():
+    scenario = load_scenario(CONFIGS / "flat.yaml")
+    backend = make_sim(scenario, 0)
+    cam = backend.drivers.depth_camera
+    cam.configure(), cam.activate()
+    frames = []
+    for k in range(1, 101):  # 2 s at 50 Hz
+        backend.world.step_to(k * 0.02)
+        frame = cam.read()
+        if frame is not None:
+            frames.append(frame)
+    assert len(frames) == pytest.approx(2.0 * scenario.sim.depth_rate_hz, abs=1)
+    frame = frames[-1]
+    pts = frame.points()
+    # Pitched down 0.2 rad with a 58 deg vertical fov, the upper part of the image looks past
+    # 3 m (no return); the lower part sees the ground (and, at its corners, the front legs
+    # closer than the 0.3 m minimum range).
+    valid_rows = (frame.depth_m > 0).mean(axis=1)
+    assert valid_rows[:5].max() == 0.0 and valid_rows[-20:].mean() > 0.5
+    pos, quat = backend.world.body_pose()
+    from daisy_runtime.summary import quat_to_matrix
+
+    body = pts @ frame.body_from_camera[:3, :3].T + frame.body_from_camera[:3, 3]
+    world = body @ quat_to_matrix(quat).T + pos
+    # ground at z = 0 (feet excepted: a few rays may hit the front legs)
+    assert np.median(np.abs(world[:, 2])) < 0.01
+    assert np.all(pts[:, 2] >= scenario.robot.sensors.depth_camera.range_min_m)
+
+
+def test_realtime_clock_runs_the_same_tasks():
+    scenario = load_scenario(CONFIGS / "flat.yaml")
+    scenario = scenario.model_copy(
+        update={
+            "startup": scenario.startup.model_copy(update={"stand_up_s": 0.5, "sit_down_s": 0.5})
+        }
+    )
+    backend = make_sim(scenario, 0, depth_camera=False)
+    runtime = Runtime(scenario, backend.drivers, backend.observer, "open-loop", 0, progress=False)
+    summary = run_realtime(runtime, backend, duration_s=1.5)
+    assert not summary["fell"]
+    cpg = summary["loops"]["cpg"]
+    # real time: about 50 ticks per simulated second, and the physics kept up with the wall
+    assert cpg["ticks"] == pytest.approx(50 * summary["wall_time_s"], rel=0.2)
+    assert summary["sim_time_s"] == pytest.approx(summary["wall_time_s"], rel=0.2)
+    assert runtime.gait.phase.value == "done"
+
+
+def test_cli_sim_writes_the_summary(tmp_path, capsys):
+    path = tmp_path / "s.json"
+    assert (
+        main(["--sim", "--headless", "--duration", "5", "--seed", "2", "--summary", str(path)]) == 0
+    )
+    summary = json.loads(path.read_text())
+    assert summary["scenario"] == "flat" and summary["seed"] == 2 and not summary["fell"]
+    assert "flat:" in capsys.readouterr().out
+
+
+def test_cli_adaptive_is_refused_until_built(capsys):
+    with pytest.raises(SystemExit) as info:
+        main(["--sim", "--controller", "adaptive", "--duration", "1"])
+    assert info.value.code == 2
+    assert "not built yet" in capsys.readouterr().err
