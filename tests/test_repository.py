@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import ast
+import json
 import subprocess
 import sys
 import zipfile
@@ -105,11 +106,13 @@ def test_readme_opens_with_the_two_commands_and_ci_runs_the_second():
     assert "# 2. run the tests" in ci, ".ci/run must run README's test command"
 
 
-def test_readme_main_command_runs(capsys):
+def test_readme_main_command_runs(tmp_path, monkeypatch):
     first, _ = readme_commands()
     argv = first.split("daisy-run", 1)[1].split()
+    monkeypatch.chdir(tmp_path)  # the summary lands here
     assert main(argv) == 0
-    assert "position limit violations: 0" in capsys.readouterr().out
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["scenario"] == "flat" and not summary["fell"] and summary["distance_m"] > 1.0
 
 
 def test_fig3_tool_writes_a_png(tmp_path, capsys):
@@ -125,3 +128,16 @@ def test_fig3_tool_writes_a_png(tmp_path, capsys):
         capsys.readouterr().out.split("new cycle (|H - 1| < 0.05 from then on) ")[1].split()[0]
     )
     assert settle < 2 * 3.1416, "Fig. 3: the new cycle is reached within one period"
+
+
+def test_export_mjcf_tool_writes_loadable_files(tmp_path):
+    import mujoco
+
+    sys.path.insert(0, str(REPO / "tools"))
+    try:
+        import export_mjcf
+    finally:
+        sys.path.pop(0)
+    assert export_mjcf.main(["--config", str(REPO / "configs" / "stairs.yaml"), "--out", str(tmp_path)]) == 0
+    model = mujoco.MjModel.from_xml_path(str(tmp_path / "scene.xml"))
+    assert model.nu == 18 and model.ngeom > 20
