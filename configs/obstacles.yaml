@@ -23,5 +23,4 @@ cpg:
 controller:
   field: height          # potential field from cell heights (Section V)
   danger_threshold: 0.03 # m above the ground
-  zeta: 0.25
-  eta: 0.05
+  eta_m2: 0.05           # Eq. 7 (Table I)

@@ -27,5 +27,4 @@ cpg:
 controller:
   field: gradient        # potential field from the map's gradient (Eq. 6-7)
   danger_threshold: 0.03
-  zeta: 0.25
-  eta: 0.05
+  eta_m2: 0.05           # Eq. 7 (Table I)

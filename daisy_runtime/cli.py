@@ -157,8 +157,6 @@ def main(argv: list[str] | None = None) -> int:
 
 def run_sim(parser: argparse.ArgumentParser, args: argparse.Namespace, scenario: Scenario) -> int:
     """daisy-run --sim: the runtime on the MuJoCo fakes (the entry point wires the simulator)."""
-    if args.controller != "open-loop":
-        parser.error("--controller adaptive is not built yet; use --controller open-loop")
     viewer = args.viewer
     if viewer and not os.environ.get("DISPLAY") and not os.environ.get("WAYLAND_DISPLAY"):
         parser.error("--viewer needs a display (DISPLAY is not set); use --headless")

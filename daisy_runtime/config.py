@@ -284,13 +284,47 @@ class Cpg(Model):
         return ys
 
 
+class Attitude(Model):
+    """IMU attitude correction through c_y (the paper's IV-D, [20])."""
+
+    enabled: bool = True
+    rate_per_s: float = Field(default=1.0, ge=0, le=50)
+    restore_per_s: float = Field(default=0.1, ge=0, le=50)
+    limit_deg: float = Field(default=12.0, gt=0, le=45)
+    # level: roll and pitch to zero; map_slope: pitch matched to the mapped ground's slope
+    pitch_target: Literal["level", "map_slope"] = "level"
+
+
 class Controller(Model):
     """High-level vision-based controller (Section IV, Table I)."""
 
-    field: Literal["gradient", "height"]
+    field: str = Field(min_length=1)  # a potential field registered by name (Eq. 6-7)
     danger_threshold: float = Field(default=0.03, gt=0)  # gradient (1) or height (m)
-    zeta: float = Field(default=0.25, gt=0, le=10)  # gradient step of Eq. 9
-    eta: float = Field(default=0.05, gt=0, le=10)  # Gaussian covariance scale of Eq. 7
+    # Eq. 9's step. The paper's zeta = 0.25 is in its code's units; with P in 1/m^2 (Eq. 7 in
+    # metres) the step has units m^4.
+    zeta_m4: float = Field(default=1e-4, gt=0, le=1)
+    eta_m2: float = Field(default=0.05, gt=0, le=10)  # Eq. 7: sigma^2 = eta / g
+    unknown_danger: float = Field(default=0.0, ge=0, le=100)  # g of never-seen cells
+    max_step_m: float = Field(default=0.02, gt=0, le=0.2)  # per foothold and tick
+    max_offset_m: _n_tuple(float, 2, gt=0, le=0.5) = (0.12, 0.08)  # |dX|, |dY| per swing
+    prediction_samples: int = Field(default=16, ge=4, le=200)
+    converged_step_m: float = Field(default=0.003, gt=0, le=0.1)
+    # corrections stop once a swing passes this fraction of its flight (the paper: footholds
+    # converge within the first half of the swing), so nothing moves just before touchdown
+    correct_until_swing: float = Field(default=0.7, gt=0, le=1)
+    body_margin_m: float = Field(default=0.03, ge=0, le=0.3)  # Eq. 14: CoM inside by this
+    body_shift_max_m: float = Field(default=0.10, ge=0, le=0.5)
+    body_shift_rate_mps: float = Field(default=0.05, gt=0, le=1)
+    attitude: Attitude = Attitude()
+
+    @field_validator("field")
+    @classmethod
+    def _registered(cls, name: str) -> str:
+        from daisy_runtime.potential_field import DANGER_FIELDS
+
+        if name not in DANGER_FIELDS:
+            raise ValueError(f"unknown field {name!r}; registered fields: {sorted(DANGER_FIELDS)}")
+        return name
 
 
 class ElevationMap(Model):

@@ -17,10 +17,11 @@ from __future__ import annotations
 
 import enum
 import logging
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
+from daisy_runtime.attitude import AttitudeGains, attitude_step, roll_pitch
 from daisy_runtime.command_gate import CommandGate
 from daisy_runtime.config import Scenario, leg_geometry
 from daisy_runtime.cpg import CpgParameters, initial_state, observe, step
@@ -29,14 +30,18 @@ from daisy_runtime.kinematics import (
     actuator_from_paper,
     elbow_ik,
     forward_kinematics,
+    horizontal_reach,
     level_stance_c_y,
     paper_from_actuator,
 )
 from daisy_runtime.locomotion import (
+    StanceGeometry,
     cpg_gains,
     initial_phases,
     joint_command,
     nominal_parameters,
+    nominal_stance,
+    stance_cpg_parameters,
     stance_foot_dz,
 )
 from daisy_runtime.statics import (
@@ -61,10 +66,19 @@ class Phase(enum.Enum):
 
 @dataclass(frozen=True)
 class GaitTargets:
-    """What the high-level controller hands to this task: CPG parameter targets and tracks."""
+    """What the high-level controller hands to this task (an immutable snapshot).
 
-    params: CpgParameters
-    track_y_m: np.ndarray  # d_i + Delta Y_i, body-frame y of each foot track (m)
+    Foothold corrections are per swing: `dx_m`, `dy_m` (body frame, m) apply to leg i only while
+    `swing_id[i]` matches the swing the leg is in (a leg's corrections are reset at the start
+    of each flight phase, Section IV-C); a grounded leg keeps the offsets it landed with.
+    `body_shift_m` (Eq. 14) moves the body forward over all feet.
+    """
+
+    dx_m: np.ndarray = field(default_factory=lambda: np.zeros(6))
+    dy_m: np.ndarray = field(default_factory=lambda: np.zeros(6))
+    swing_id: np.ndarray = field(default_factory=lambda: np.zeros(6, dtype=int))
+    body_shift_m: float = 0.0
+    pitch_target_rad: float = 0.0  # attitude target (the adaptive controller only)
 
 
 def smoothstep(x: float) -> float:
@@ -75,18 +89,24 @@ def smoothstep(x: float) -> float:
 class GaitTask:
     """Owns the CPG state and the command path to the actuators."""
 
-    def __init__(self, scenario: Scenario, drivers: DriverSet, summary: RunSummary):
+    def __init__(
+        self, scenario: Scenario, drivers: DriverSet, summary: RunSummary, adaptive: bool = False
+    ):
         self.scenario = scenario
         self.drivers = drivers
         self.summary = summary
-        robot = scenario.robot
+        self.adaptive = adaptive
+        robot, cpg = scenario.robot, scenario.cpg
         self.geom = leg_geometry(robot)
-        self.gains = cpg_gains(scenario.cpg)
+        self.gains = cpg_gains(cpg)
         self.dt = 1.0 / scenario.rates.base_rate_hz
-        params = nominal_parameters(robot, scenario.cpg)
-        self.targets = GaitTargets(params=params, track_y_m=np.asarray(scenario.cpg.track_y_m))
-        self.state = initial_state(params, initial_phases(scenario.cpg.gait))
-        self.foot_dz = stance_foot_dz(robot, scenario.cpg) if scenario.cpg.level_stance else None
+        self.nominal = nominal_stance(self.geom, cpg)
+        self.nominal_params = nominal_parameters(robot, cpg)
+        self.targets = GaitTargets()
+        self.state = initial_state(self.nominal_params, initial_phases(cpg.gait))
+        self.foot_dz = stance_foot_dz(robot, cpg) if cpg.level_stance else None
+        # Tripod, duty factor 1/2: each half period one tripod strokes s on the ground.
+        self.speed_mps = 2.0 * cpg.stride_m * cpg.omega0_rad_s / (2.0 * np.pi)
         lim = robot.joint_limits
         self.gate = CommandGate(
             np.tile(lim.position_min_rad, 6),
@@ -102,7 +122,24 @@ class GaitTask:
             st.sit_down_s,
             st.effort_ramp_s,
         )
+        att = scenario.controller.attitude
+        self.attitude_on = adaptive and att.enabled
+        self.attitude_gains = AttitudeGains(
+            att.rate_per_s, att.restore_per_s, float(np.radians(att.limit_deg))
+        )
+        self.c_y_offset = np.zeros(6)
+        self.attitude_held = 0  # ticks with some leg's c_y correction at its limit
         self.phase = Phase.STAND_UP
+        self.swing_id = np.zeros(6, dtype=int)  # swings started, per leg
+        self._landed_dx = np.zeros(6)  # offsets each grounded leg landed with
+        self._landed_dy = np.zeros(6)
+        self.active_dx = np.zeros(6)
+        self.active_dy = np.zeros(6)
+        self._params_key: tuple | None = None
+        self._cpg_targets = self.nominal_params
+        self.last_output = None
+        self.last_feedback = None
+        self._stance = observe(self.state, self.gains).stance
         self._phase_start_s: float | None = None
         self._from_q: np.ndarray | None = None
         self._last_q: np.ndarray | None = None
@@ -111,23 +148,86 @@ class GaitTask:
         self.first_pose_q = self._cpg_pose(self.state).reshape(-1)
         self.rest_q = self._rest_pose().reshape(-1)
 
+    @property
+    def walking(self) -> bool:
+        return self.phase is Phase.WALK
+
+    @property
+    def track_now(self) -> np.ndarray:
+        """The foot tracks d_i + dY_i in use now (body-frame y, m)."""
+        return self.nominal.track_y_m + self.active_dy
+
     # --- poses ---
 
     def _cpg_pose(self, state) -> np.ndarray:
         out = observe(state, self.gains)
         c_x = state.params.c_x
-        return joint_command(self.geom, out, self.targets.track_y_m, c_x, self.foot_dz).q
+        return joint_command(self.geom, out, self.nominal.track_y_m, c_x, self.foot_dz).q
 
     def _rest_pose(self) -> np.ndarray:
         """Feet at the stroke centres, body lowered until the chassis almost sits (m)."""
         robot = self.scenario.robot
         rest_height = 0.5 * robot.masses.body_size_m[2] + 0.05
-        p = self.targets.params
-        c_y = level_stance_c_y(
-            self.geom, p.c_x, self.targets.track_y_m, rest_height, robot.geometry.foot_radius_m
-        )
-        theta3 = elbow_ik(self.geom, p.c_x, c_y, self.targets.track_y_m).theta3
+        p, track = self.nominal_params, self.nominal.track_y_m
+        c_y = level_stance_c_y(self.geom, p.c_x, track, rest_height, robot.geometry.foot_radius_m)
+        theta3 = elbow_ik(self.geom, p.c_x, c_y, track).theta3
         return actuator_from_paper(self.geom, np.stack([p.c_x, c_y, theta3], axis=1))
+
+    # --- the controller's corrections, turned into CPG parameter targets ---
+
+    def _offsets(self, stance: np.ndarray) -> None:
+        """Per-leg foothold offsets in force this tick, with the resets and latches of IV-C."""
+        lifted = ~stance & self._stance
+        landed = stance & ~self._stance
+        self.swing_id[lifted] += 1
+        t = self.targets
+        mine = t.swing_id == self.swing_id
+        swing_dx = np.where(mine, t.dx_m, 0.0)
+        swing_dy = np.where(mine, t.dy_m, 0.0)
+        self._landed_dx = np.where(landed, swing_dx, self._landed_dx)
+        self._landed_dy = np.where(landed, swing_dy, self._landed_dy)
+        self.active_dx = np.where(stance, self._landed_dx, swing_dx)
+        self.active_dy = np.where(stance, self._landed_dy, swing_dy)
+        self._stance = stance
+
+    def _targets_now(self) -> CpgParameters:
+        """c_x and a (Eq. 10-11) for the offsets in force; c_y with the attitude correction."""
+        key = (
+            self.active_dx.tobytes(),
+            self.active_dy.tobytes(),
+            self.targets.body_shift_m,
+            self.c_y_offset.tobytes(),
+        )
+        if key != self._params_key:
+            n = self.nominal
+            moved = StanceGeometry(
+                u_back_m=n.u_back_m - self.active_dx + self.targets.body_shift_m,
+                stride_m=n.stride_m,
+                track_y_m=n.track_y_m + self.active_dy,
+            )
+            p = stance_cpg_parameters(
+                self.geom, moved, self.nominal_params.b, self.nominal_params.c_y + self.c_y_offset
+            )
+            self._cpg_targets = p
+            self._params_key = key
+        return self._cpg_targets
+
+    def _attitude(self, imu, theta: np.ndarray) -> None:
+        if not self.attitude_on or imu is None:
+            return
+        roll, pitch = roll_pitch(imu.orientation_wxyz)
+        feet = forward_kinematics(self.geom, theta)
+        reach = horizontal_reach(self.geom, theta[:, 1], theta[:, 2])
+        self.c_y_offset, held = attitude_step(
+            self.c_y_offset,
+            -roll,
+            self.targets.pitch_target_rad - pitch,
+            feet[:, :2],
+            reach,
+            self.attitude_gains,
+            self.dt,
+        )
+        self.attitude_held += int(held.any())
 
     # --- control ---
 
@@ -149,6 +249,7 @@ class GaitTask:
         imu = self.drivers.imu.read()
         if fb is None:
             return  # nothing measured yet: send nothing (the modules stay idle)
+        self.last_feedback = fb
         if self._phase_start_s is None:  # first feedback: start from the present pose
             self._phase_start_s, self._from_q = t_s, fb.position_rad.copy()
             self._first_tick_s = t_s
@@ -161,10 +262,11 @@ class GaitTask:
                 self._enter(Phase.WALK, t_s, q)
                 self.summary.start_walking(t_s)
         elif self.phase is Phase.WALK:
-            self.state, out = step(self.state, self.targets.params, self.gains, self.dt)
-            cmd = joint_command(
-                self.geom, out, self.targets.track_y_m, self.state.params.c_x, self.foot_dz
-            )
+            self.state, out = step(self.state, self._targets_now(), self.gains, self.dt)
+            self._offsets(out.stance)
+            self.last_output = out
+            cmd = joint_command(self.geom, out, self.track_now, self.state.params.c_x, self.foot_dz)
+            self._attitude(imu, cmd.theta)
             q = cmd.q.reshape(-1)
             share = load_share(self.state.theta[:, 1], self.state.params.c_y, LOAD_BAND_RAD)
             self.summary.on_tick(t_s, imu)

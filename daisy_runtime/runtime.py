@@ -24,9 +24,11 @@ from daisy_runtime.drivers.interface import DriverSet, FaultSeverity
 from daisy_runtime.gait_task import GaitTask, Phase
 from daisy_runtime.scheduler import Scheduler, TaskSpec
 from daisy_runtime.summary import Observer, RunSummary
+from daisy_runtime.vision_controller import VisionController
 
 log = logging.getLogger(__name__)
 
+CONTROLLERS = ("open-loop", "adaptive")
 SUPERVISOR_RATE_HZ = 10.0
 PROGRESS_RATE_HZ = 1.0
 
@@ -45,17 +47,18 @@ class Runtime:
         seed: int,
         progress: bool = True,
     ):
-        if controller != "open-loop":
-            raise ValueError(
-                f"controller {controller!r} is not available yet: only 'open-loop' is built"
-            )
+        if controller not in CONTROLLERS:
+            raise ValueError(f"controller {controller!r}: expected one of {CONTROLLERS}")
         self.scenario = scenario
         self.drivers = drivers
         self.observer = observer
         self.summary = RunSummary(
             scenario=scenario.scenario.name, controller=controller, seed=seed, observer=observer
         )
-        self.gait = GaitTask(scenario, drivers, self.summary)
+        adaptive = controller == "adaptive"
+        self.gait = GaitTask(scenario, drivers, self.summary, adaptive=adaptive)
+        # Both controllers build the map, as in the paper; only the adaptive one corrects.
+        self.vision = VisionController(scenario, drivers, self.gait, adaptive=adaptive)
         self.progress = progress
         self.duration_s = float("inf")
         self._wall_start = 0.0
@@ -65,6 +68,8 @@ class Runtime:
             scenario.rates.base_rate_hz,
             [
                 TaskSpec("cpg", scenario.rates.base_rate_hz, self.gait.run),
+                TaskSpec("foothold", scenario.rates.foothold_rate_hz, self.vision.foothold_task),
+                TaskSpec("map", scenario.rates.map_rate_hz, self.vision.map_task),
                 TaskSpec("supervisor", SUPERVISOR_RATE_HZ, self._supervise),
                 TaskSpec("progress", PROGRESS_RATE_HZ, self._progress),
             ],
@@ -174,7 +179,8 @@ class Runtime:
             s.name: {
                 k: v
                 for k, v in s.as_dict().items()
-                if k in ("rate_hz", "ticks", "overruns", "lateness_p99_ms", "exec_p99_ms")
+                if k
+                in ("rate_hz", "ticks", "overruns", "lateness_p99_ms", "exec_p99_ms", "exec_max_ms")
             }
             for s in self.scheduler.stats()
         }

@@ -27,6 +27,9 @@ from daisy_runtime.drivers.interface import ActuatorCommand
 from daisy_runtime.sim.model import BASE_BODY, CAMERA, build_model
 
 _EPS = 1e-9
+# A landing counts as a touchdown after this long in the air: shorter contacts are scuffs and
+# stance chatter, not footholds (a swing lasts pi / omega, about 3 s).
+MIN_AIR_TIME_S = 0.3
 
 
 @dataclass(frozen=True)
@@ -244,7 +247,7 @@ class SimWorld:
             self.chassis_contact = True
         if np.array_equal(touching, self._in_contact):
             return
-        landed = touching & ~self._in_contact & (now - self._air_since > 0.05)
+        landed = touching & ~self._in_contact & (now - self._air_since > MIN_AIR_TIME_S)
         for leg in np.flatnonzero(landed):
             p = d.site_xpos[self._foot_sites[leg]].copy()
             danger = bool(self.terrain.dangerous(np.array([p[0]]), np.array([p[1]]))[0])

@@ -116,7 +116,7 @@ SCENARIO_CASES = [
     (
         "unknown field kind",
         lambda s: set_key(s, "controller.field", "curvature"),
-        ["controller.field", "gradient"],
+        ["controller.field", "registered fields"],
     ),
     (
         "unknown terrain",
@@ -223,12 +223,12 @@ def test_all_errors_of_both_files_are_reported_at_once(tmp_path):
     scenario = read("stairs.yaml")
     set_key(scenario, "cpg.stride_m", -1)
     set_key(scenario, "rates.foothold_rate_hz", 7)
-    set_key(scenario, "controller.zeta", "big")
+    set_key(scenario, "controller.zeta_m4", "big")
     robot = read("daisy.yaml")
     set_key(robot, "geometry.lower_link_m", -0.3)
     del_key(robot, "masses")
     problems = problems_of(write_pair(tmp_path, scenario, robot))
-    for fragment in ["cpg.stride_m", "rates", "controller.zeta", "geometry.lower_link_m", "masses"]:
+    for fragment in ["cpg.stride_m", "rates", "controller.zeta_m4", "geometry.lower_link_m", "masses"]:
         assert any(fragment in p for p in problems), (fragment, problems)
     assert len(problems) == 5
 

@@ -216,8 +216,10 @@ def test_cli_sim_writes_the_summary(tmp_path, capsys):
     assert "flat:" in capsys.readouterr().out
 
 
-def test_cli_adaptive_is_refused_until_built(capsys):
-    with pytest.raises(SystemExit) as info:
-        main(["--sim", "--controller", "adaptive", "--duration", "1"])
-    assert info.value.code == 2
-    assert "not built yet" in capsys.readouterr().err
+def test_cli_runs_the_adaptive_controller(tmp_path):
+    path = tmp_path / "a.json"
+    argv = ["--sim", "--config", str(CONFIGS / "obstacles.yaml"), "--controller", "adaptive"]
+    assert main([*argv, "--duration", "6", "--seed", "1", "--summary", str(path)]) == 0
+    summary = json.loads(path.read_text())
+    assert summary["controller"] == "adaptive" and {"foothold", "map"} <= summary["loops"].keys()
+    assert summary["loops"]["map"]["ticks"] == pytest.approx(2 * summary["sim_time_s"], abs=2)

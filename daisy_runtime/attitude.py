@@ -1,0 +1,50 @@
+"""Body attitude from the IMU through the CPG's c_y (Sartoretti et al. [20], the paper's IV-D).
+
+c_y_i is the ground level of leg i's oscillator, in shoulder angle: raising it by d lifts the
+grounded foot by about rho_i d (rho_i its horizontal reach), which lowers the body at that leg.
+To turn the body by small angles (roll r about x, pitch p about y, right-handed, p > 0 nose
+down), the body at leg i (x_i, y_i) must move by dz_i = y_i r - x_i p, so
+d c_y_i = -dz_i / rho_i. The correction integrates the attitude error, decays back to zero
+(the restoring term) and stays within +-limit.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class AttitudeGains:
+    rate_per_s: float  # integral gain on the attitude error (1/s)
+    restore_per_s: float  # decay of the correction toward zero (1/s)
+    limit_rad: float  # |c_y offset| bound per leg
+
+
+def roll_pitch(q_wxyz: np.ndarray) -> tuple[float, float]:
+    """Roll and pitch (rad) of a body-to-world quaternion (w, x, y, z)."""
+    w, x, y, z = q_wxyz
+    roll = np.arctan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
+    pitch = np.arcsin(np.clip(2 * (w * y - z * x), -1.0, 1.0))
+    return float(roll), float(pitch)
+
+
+def attitude_step(
+    offset_rad: np.ndarray,
+    roll_err_rad: float,
+    pitch_err_rad: float,
+    feet_xy_b: np.ndarray,
+    reach_m: np.ndarray,
+    gains: AttitudeGains,
+    dt_s: float,
+) -> tuple[np.ndarray, np.ndarray]:
+    """New c_y offsets (6,) and the mask of legs held at the limit.
+
+    roll_err / pitch_err: the rotation still to make (target minus measured), rad.
+    """
+    dz = feet_xy_b[:, 1] * roll_err_rad - feet_xy_b[:, 0] * pitch_err_rad
+    d_cy = -dz / np.maximum(reach_m, 0.05)
+    new = offset_rad + dt_s * (gains.rate_per_s * d_cy - gains.restore_per_s * offset_rad)
+    held = np.abs(new) > gains.limit_rad
+    return np.clip(new, -gains.limit_rad, gains.limit_rad), held

@@ -1,0 +1,272 @@
+"""The high-level vision-based controller (Section IV): two tasks over the driver interface.
+
+- `map_task` (`map_rate_hz`, 2 Hz): recentre the robot-centric elevation map on the odometry
+  pose (growing the variance by the odometry's added uncertainty), fuse the newest depth frame
+  (points on the robot's own legs removed), build the potential field once (Eq. 6-7) and publish
+  both as one immutable snapshot.
+- `foothold_task` (`foothold_rate_hz`, 10 Hz): from the gait task's latest CPG state, predict
+  each swing leg's touchdown (Eq. 8), take one correction step down the potential (Eq. 9) per
+  swing leg, bounded, and, once the corrections have converged, shift the body over the support
+  polygon of the predicted footholds (Eq. 14); hand the result to the gait task as a new
+  `GaitTargets` (a reference swap: the 50 Hz task never waits).
+
+The open-loop baseline runs the same map task (as in the paper) but not the foothold task.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from daisy_runtime.config import Scenario, leg_geometry
+from daisy_runtime.drivers.interface import DepthFrame, DriverSet, OdometrySample
+from daisy_runtime.elevation_map import ElevationMap, MapSnapshot, MapSpec
+from daisy_runtime.foothold import (
+    CorrectionLimits,
+    Prediction,
+    body_shift_needed,
+    correction_step,
+    predict_footholds,
+    tiled_legs,
+)
+from daisy_runtime.gait_task import GaitTask
+from daisy_runtime.kinematics import forward_kinematics, paper_from_actuator
+from daisy_runtime.potential_field import FieldSpec, PotentialField, build_field
+from daisy_runtime.summary import quat_to_matrix, yaw_of
+
+log = logging.getLogger(__name__)
+
+SELF_FILTER_M = 0.06  # points closer than this to a leg segment are the robot itself
+
+
+@dataclass(frozen=True)
+class Perception:
+    """What the map task publishes."""
+
+    snapshot: MapSnapshot
+    field: PotentialField
+    stamp_s: float
+
+
+@dataclass
+class ControllerStats:
+    map_updates: int = 0
+    frames_fused: int = 0
+    predictions: int = 0
+    corrections: int = 0
+    clipped_steps: int = 0
+    clamped_offsets: int = 0
+    body_shifts: int = 0
+    unsupported: int = 0  # predicted support polygons no x-shift could fix
+
+
+def leg_segments_body(geom, q_hebi: np.ndarray, mount_height_m: float, shoulder_m: float):
+    """(6, 3, 3) body-frame points hip (joint 2), elbow (joint 3) and foot of each leg."""
+    theta = paper_from_actuator(geom, q_hebi.reshape(6, 3))
+    feet = forward_kinematics(geom, theta)
+    t1, t2 = theta[:, 0], theta[:, 1]
+    base = geom.base_xy_m
+    hip = np.column_stack([base, np.full(6, mount_height_m + shoulder_m)])
+    r = geom.upper_link_m * np.cos(t2)
+    elbow_u, elbow_v = r * np.sin(t1), r * np.cos(t1)
+    elbow = np.column_stack(
+        [
+            base[:, 0] - elbow_u,
+            base[:, 1] + geom.side * elbow_v,
+            hip[:, 2] + geom.upper_link_m * np.sin(t2),
+        ]
+    )
+    return np.stack([hip, elbow, feet], axis=1)
+
+
+def distance_to_segments(points: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """(N,) distance of each point to the nearest of the segments a[k]-b[k]."""
+    ab = b - a  # (S, 3)
+    ap = points[:, None, :] - a[None]  # (N, S, 3)
+    t = np.clip((ap * ab).sum(-1) / np.maximum((ab * ab).sum(-1), 1e-12), 0.0, 1.0)
+    closest = a[None] + t[..., None] * ab[None]
+    return np.linalg.norm(points[:, None, :] - closest, axis=-1).min(axis=1)
+
+
+class VisionController:
+    def __init__(self, scenario: Scenario, drivers: DriverSet, gait: GaitTask, adaptive: bool):
+        self.scenario = scenario
+        self.drivers = drivers
+        self.gait = gait
+        self.adaptive = adaptive
+        robot, ctrl = scenario.robot, scenario.controller
+        self.geom = leg_geometry(robot)
+        self.geom_k = tiled_legs(self.geom, ctrl.prediction_samples)
+        cam = robot.sensors.depth_camera
+        self.map = ElevationMap(
+            MapSpec(
+                size_m=scenario.map.size_m,
+                resolution_m=scenario.map.resolution_m,
+                noise_at_1m_m=scenario.sim.depth_noise_at_1m_m,
+            )
+        )
+        self.max_range_m = cam.range_max_m
+        self.field_spec = FieldSpec(
+            kind=ctrl.field,
+            threshold=ctrl.danger_threshold,
+            eta_m2=ctrl.eta_m2,
+            unknown_g=ctrl.unknown_danger,
+        )
+        self.limits = CorrectionLimits(ctrl.zeta_m4, ctrl.max_step_m, tuple(ctrl.max_offset_m))
+        self.perception: Perception | None = None
+        self.prediction: Prediction | None = None
+        self.stats = ControllerStats()
+        self._dx = np.zeros(6)
+        self._dy = np.zeros(6)
+        self._swing_id = gait.swing_id.copy()
+        self._last_step = np.full(6, np.inf)
+        self._body_shift = 0.0
+        self._last_var = 0.0
+        self._prior_done = False
+
+    # --- 2 Hz: the map -----------------------------------------------------------------------
+
+    def map_task(self, t_s: float) -> None:
+        odo = self.drivers.odometry.read()
+        if odo is None:
+            return
+        if not self._prior_done:
+            self._ground_prior(odo)
+        var = float(odo.covariance[0, 0] + odo.covariance[1, 1]) / 2
+        self.map.move_to(odo.position_m[:2], max(var - self._last_var, 0.0))
+        self._last_var = var
+        camera = self.drivers.depth_camera
+        frame = camera.read() if camera is not None else None
+        if frame is not None:
+            self._fuse(frame, odo)
+        snap = self.map.snapshot(t_s)
+        field = build_field(snap.height_m, snap.origin_xy_m, snap.resolution_m, self.field_spec)
+        self.perception = Perception(snapshot=snap, field=field, stamp_s=t_s)
+        self.stats.map_updates += 1
+
+    def _ground_prior(self, odo: OdometrySample) -> None:
+        """The ground under the stance, which the camera cannot see: where the feet stand (their
+        forward kinematics from the measured joints, placed by the odometry pose)."""
+        fb = self.gait.last_feedback
+        if fb is None:
+            return
+        g = self.scenario.robot.geometry
+        feet_b = leg_segments_body(
+            self.geom, fb.position_rad, g.mount_height_m, g.shoulder_height_m
+        )[:, 2]
+        feet_w = feet_b @ quat_to_matrix(odo.orientation_wxyz).T + odo.position_m
+        ground = float(np.median(feet_w[:, 2]) - g.foot_radius_m)
+        self.map.set_known_ground(odo.position_m[:2], 0.6, ground, 1e-4)
+        self._prior_done = True
+
+    def _fuse(self, frame: DepthFrame, odo: OdometrySample) -> None:
+        pts_c = frame.points()
+        if len(pts_c) == 0:
+            return
+        body = pts_c @ frame.body_from_camera[:3, :3].T + frame.body_from_camera[:3, 3]
+        fb = self.gait.last_feedback
+        if fb is not None:  # drop the robot's own legs
+            g = self.scenario.robot.geometry
+            seg = leg_segments_body(
+                self.geom, fb.position_rad, g.mount_height_m, g.shoulder_height_m
+            )
+            a = seg[:, :2].reshape(-1, 3)
+            b = seg[:, 1:].reshape(-1, 3)
+            keep = distance_to_segments(body, a, b) > SELF_FILTER_M + g.foot_radius_m
+            body = body[keep]
+        rot = quat_to_matrix(odo.orientation_wxyz)
+        world = body @ rot.T + odo.position_m
+        origin = rot @ frame.body_from_camera[:3, 3] + odo.position_m
+        self.map.fuse(world, origin, frame.stamp_s)
+        self.stats.frames_fused += 1
+
+    # --- 10 Hz: footholds ---------------------------------------------------------------------
+
+    def foothold_task(self, t_s: float) -> None:
+        if not self.adaptive or self.perception is None or not self.gait.walking:
+            return
+        odo = self.drivers.odometry.read()
+        out, state = self.gait.last_output, self.gait.state
+        if odo is None or out is None:
+            return
+        ctrl = self.scenario.controller
+        swing = ~out.stance
+        new_swing = self.gait.swing_id != self._swing_id
+        self._dx[new_swing] = 0.0  # reset at the start of each flight phase (Section IV-C)
+        self._dy[new_swing] = 0.0
+        self._last_step[new_swing] = np.inf
+        self._swing_id = self.gait.swing_id.copy()
+        rot = quat_to_matrix(odo.orientation_wxyz)
+        targets = self.gait.targets
+        pred = predict_footholds(
+            self.geom_k,
+            state.params,
+            out.phase,
+            out.omega,
+            swing,
+            self.gait.track_now,
+            self.gait.foot_dz,
+            odo.position_m,
+            rot,
+            np.array([self.gait.speed_mps, 0.0, 0.0]),
+            self.perception.snapshot.height_at,
+            self.scenario.robot.geometry.foot_radius_m,
+            samples=ctrl.prediction_samples,
+        )
+        self.prediction = pred
+        self.stats.predictions += 1
+        early = out.phase < ctrl.correct_until_swing * np.pi
+        active = swing & early & np.all(np.isfinite(pred.foothold_xy_m), axis=1)
+        _, gx, gy = self.perception.field.sample(pred.foothold_xy_m[:, 0], pred.foothold_xy_m[:, 1])
+        grad = np.where(active[:, None], np.stack([gx, gy], axis=1), 0.0)
+        step_b, clipped = correction_step(grad, yaw_of(odo.orientation_wxyz), self.limits)
+        self.stats.clipped_steps += int((clipped & active).sum())
+        dx = self._dx + step_b[:, 0]
+        dy = self._dy + step_b[:, 1]
+        max_dx, max_dy = self.limits.max_offset_m
+        clamped = (np.abs(dx) > max_dx) | (np.abs(dy) > max_dy)
+        if np.any(clamped & active):
+            self.stats.clamped_offsets += int((clamped & active).sum())
+            log.debug(
+                "t=%.2f s: foothold offsets clamped on legs %s", t_s, np.flatnonzero(clamped) + 1
+            )
+        self._dx = np.where(active, np.clip(dx, -max_dx, max_dx), self._dx)
+        self._dy = np.where(active, np.clip(dy, -max_dy, max_dy), self._dy)
+        self._last_step = np.where(active, np.linalg.norm(step_b, axis=1), self._last_step)
+        self.stats.corrections += int(active.sum())
+        self._body_pose(t_s, pred, active, odo, rot)
+        self.gait.set_targets(
+            replace(
+                targets,
+                dx_m=self._dx.copy(),
+                dy_m=self._dy.copy(),
+                swing_id=self._swing_id.copy(),
+                body_shift_m=self._body_shift,
+            )
+        )
+
+    def _body_pose(self, t_s, pred: Prediction, active, odo, rot) -> None:
+        """Eq. 14: once the swing footholds have converged, shift the body so the CoM stays over
+        the support polygon they will form (the landing legs with the legs that stay down)."""
+        ctrl = self.scenario.controller
+        dt = 1.0 / self.scenario.rates.foothold_rate_hz
+        target = 0.0
+        converged = active.any() and np.all(self._last_step[active] < ctrl.converged_step_m)
+        if converged:
+            t_td = float(np.nanmax(pred.touchdown_in_s[active]))
+            land_b = (np.column_stack([pred.foothold_xy_m, np.zeros(6)]) - odo.position_m) @ rot
+            com = np.array([self.gait.speed_mps * t_td, 0.0]) + np.asarray(
+                self.scenario.robot.masses.body_com_m[:2]
+            )
+            shift = body_shift_needed(land_b[active, :2], com, ctrl.body_margin_m)
+            if shift is None:
+                self.stats.unsupported += 1
+            else:
+                target = float(np.clip(shift, -ctrl.body_shift_max_m, ctrl.body_shift_max_m))
+                self.stats.body_shifts += int(shift != 0.0)
+        step = np.clip(
+            target - self._body_shift, -ctrl.body_shift_rate_mps * dt, ctrl.body_shift_rate_mps * dt
+        )
+        self._body_shift += float(step)

@@ -1,0 +1,88 @@
+"""The vision-based controller closed loop in simulation: map, field, corrections."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from daisy_runtime.config import load_scenario
+from daisy_runtime.runtime import Runtime
+from daisy_runtime.sim.launch import make_sim
+
+from .conftest import CONFIGS
+
+
+@pytest.fixture(scope="module")
+def obstacle_run():
+    scenario = load_scenario(CONFIGS / "obstacles.yaml")
+    backend = make_sim(scenario, 1)
+    runtime = Runtime(scenario, backend.drivers, backend.observer, "adaptive", 1, progress=False)
+    runtime.start()
+    runtime.scheduler.run_stepped(
+        int(20 * scenario.rates.base_rate_hz), advance=backend.world.step_to
+    )
+    yield scenario, backend, runtime
+    runtime.shutdown()
+
+
+def test_the_map_matches_the_terrain_where_it_has_seen_it(obstacle_run):
+    scenario, backend, runtime = obstacle_run
+    snap = runtime.vision.perception.snapshot
+    known = snap.known()
+    assert known.mean() > 0.3, "a good part of the 3 m x 3 m map has been seen"
+    x, y = snap.cell_centres()
+    truth = backend.terrain.height(x[known], y[known])
+    err = np.abs(snap.height_m[known] - truth)
+    # cells on box edges mix two heights; the rest are right to a centimetre
+    assert np.median(err) < 0.01 and np.mean(err < 0.03) > 0.9
+    assert np.all(snap.variance_m2[known] > 0) and np.all(np.isinf(snap.variance_m2[~known]))
+    # robot-centric: the map's centre follows the body (within a cell, the odometry's drift and
+    # the half second since the last 2 Hz update)
+    centre = snap.origin_xy_m + 0.5 * scenario.map.size_m
+    body = backend.world.body_pose()[0][:2]
+    assert np.all(np.abs(centre - body) <= 2 * scenario.map.resolution_m)
+
+
+def test_boxes_are_dangerous_in_the_height_field(obstacle_run):
+    _, backend, runtime = obstacle_run
+    field = runtime.vision.perception.field
+    snap = runtime.vision.perception.snapshot
+    x, y = snap.cell_centres()
+    on_box = backend.terrain.height(x, y) > 0.05
+    seen_box = on_box & snap.known()
+    assert seen_box.sum() >= 4
+    assert np.mean(field.danger[seen_box] > 0) > 0.8
+    assert (
+        np.mean(field.danger[snap.known() & ~on_box & (backend.terrain.height(x, y) == 0)] > 0)
+        < 0.2
+    )
+
+
+def test_the_adaptive_controller_corrects_swing_footholds(obstacle_run):
+    _, _, runtime = obstacle_run
+    stats = runtime.vision.stats
+    assert stats.map_updates >= 35 and stats.frames_fused >= 35  # 2 Hz for 20 s
+    assert stats.predictions >= 150 and stats.corrections > 0
+    targets = runtime.gait.targets
+    assert np.any(targets.dx_m != 0) or np.any(targets.dy_m != 0)
+    assert np.all(np.abs(targets.dx_m) <= runtime.scenario.controller.max_offset_m[0] + 1e-12)
+    assert np.all(np.abs(targets.dy_m) <= runtime.scenario.controller.max_offset_m[1] + 1e-12)
+    assert runtime.gait.gate.counts.nan_commands == 0
+    assert not backend_fell(runtime)
+
+
+def backend_fell(runtime) -> bool:
+    return runtime.observer.fallen()
+
+
+def test_open_loop_builds_the_map_but_never_corrects():
+    scenario = load_scenario(CONFIGS / "obstacles.yaml")
+    backend = make_sim(scenario, 2)
+    runtime = Runtime(scenario, backend.drivers, backend.observer, "open-loop", 2, progress=False)
+    runtime.start()
+    runtime.scheduler.run_stepped(
+        int(8 * scenario.rates.base_rate_hz), advance=backend.world.step_to
+    )
+    runtime.shutdown()
+    assert runtime.vision.stats.map_updates >= 15 and runtime.vision.stats.corrections == 0
+    assert np.all(runtime.gait.targets.dx_m == 0) and runtime.gait.targets.body_shift_m == 0.0
