@@ -40,8 +40,10 @@ class _Timed:
             self.total_s += time.perf_counter() - t0
 
 
-def bench_sim(config: Path, duration_s: float, camera: bool, seed: int = 0) -> dict:
-    """One stepped run of the open-loop controller; figures of where the time went."""
+def bench_sim(
+    config: Path, duration_s: float, camera: bool, seed: int = 0, controller: str = "open-loop"
+) -> dict:
+    """One stepped run of a controller; figures of where the time went."""
     os.environ.setdefault("MUJOCO_GL", "egl")
     from daisy_runtime.sim.launch import make_sim
 
@@ -52,9 +54,7 @@ def bench_sim(config: Path, duration_s: float, camera: bool, seed: int = 0) -> d
     if camera:
         render = _Timed(world._depth.render)
         world._depth.render = render
-    runtime = Runtime(
-        scenario, backend.drivers, backend.observer, "open-loop", seed, progress=False
-    )
+    runtime = Runtime(scenario, backend.drivers, backend.observer, controller, seed, progress=False)
     advance = _Timed(world.step_to)
     summary = runtime.run_stepped(duration_s, advance)
     sim_s, wall_s = summary["sim_time_s"], summary["wall_time_s"]
@@ -64,9 +64,12 @@ def bench_sim(config: Path, duration_s: float, camera: bool, seed: int = 0) -> d
         "physics_ms": 1000 * (advance.total_s - camera_s) / sim_s,
         "depth_camera_ms": 1000 * camera_s / sim_s,
         "cpg_task_ms": 1000 * tasks_s["cpg"] / sim_s,
+        "foothold_task_ms": 1000 * tasks_s["foothold"] / sim_s,
+        "map_task_ms": 1000 * tasks_s["map"] / sim_s,
+        "other_tasks_ms": 1000 * (tasks_s["supervisor"] + tasks_s["progress"]) / sim_s,
         "other_ms": 1000 * (wall_s - advance.total_s - sum(tasks_s.values())) / sim_s,
-        "other_tasks_ms": 1000 * (sum(tasks_s.values()) - tasks_s["cpg"]) / sim_s,
     }
+    loops = {s.name: s for s in runtime.scheduler.stats()}
     return {
         "sim_time_s": sim_s,
         "wall_time_s": wall_s,
@@ -74,6 +77,8 @@ def bench_sim(config: Path, duration_s: float, camera: bool, seed: int = 0) -> d
         "per_simulated_second": per_sim_s,
         "fell": summary["fell"],
         "distance_m": summary["distance_m"],
+        "exec_p99_ms": {name: st.exec_p99_ms for name, st in loops.items()},
+        "exec_max_ms": {name: st.exec_max_ms for name, st in loops.items()},
     }
 
 
@@ -93,6 +98,7 @@ def main(argv: list[str] | None = None) -> int:
     sim.add_argument("--duration", type=float, default=30.0, metavar="S")
     sim.add_argument("--repeat", type=int, default=3, metavar="N")
     sim.add_argument("--no-camera", action="store_true", help="without the depth camera")
+    sim.add_argument("--controller", choices=("open-loop", "adaptive"), default="open-loop")
     sim.add_argument("--json", type=Path, default=None, metavar="PATH")
     args = parser.parse_args(argv)
     if args.duration <= 0 or args.repeat < 1:
@@ -105,13 +111,15 @@ def main(argv: list[str] | None = None) -> int:
     logging.basicConfig(level=logging.ERROR)  # the runs' start-up warnings are not the point
     pinned = pin_to_one_core()
     runs = [
-        bench_sim(args.config, args.duration, camera=not args.no_camera) for _ in range(args.repeat)
+        bench_sim(args.config, args.duration, not args.no_camera, controller=args.controller)
+        for _ in range(args.repeat)
     ]
     rtf = [r["real_time_factor"] for r in runs]
     best = max(runs, key=lambda r: r["real_time_factor"])
     print(
-        f"daisy-bench sim: {args.config.name}, depth camera {'off' if args.no_camera else 'on'}, "
-        f"{pinned}, {args.repeat} runs of {best['sim_time_s']:.1f} s simulated"
+        f"daisy-bench sim: {args.config.name}, {args.controller}, depth camera "
+        f"{'off' if args.no_camera else 'on'}, {pinned}, {args.repeat} runs of "
+        f"{best['sim_time_s']:.1f} s simulated"
     )
     print(
         f"  real-time factor: best {max(rtf):.1f}x, median {statistics.median(rtf):.1f}x, "
@@ -120,6 +128,9 @@ def main(argv: list[str] | None = None) -> int:
     print("  wall time per simulated second (best run):")
     for key, ms in best["per_simulated_second"].items():
         print(f"    {key.removesuffix('_ms'):14s} {ms:6.1f} ms")
+    print("  task execution time p99 / max (best run):")
+    for name, p99 in best["exec_p99_ms"].items():
+        print(f"    {name:14s} {p99:6.2f} / {best['exec_max_ms'][name]:6.2f} ms")
     if args.json is not None:
         args.json.write_text(json.dumps({"runs": runs, "pinned": pinned}, indent=2) + "\n")
     return 0

@@ -174,8 +174,13 @@ class VisionController:
             )
             a = seg[:, :2].reshape(-1, 3)
             b = seg[:, 1:].reshape(-1, 3)
-            keep = distance_to_segments(body, a, b) > SELF_FILTER_M + g.foot_radius_m
-            body = body[keep]
+            reach = SELF_FILTER_M + g.foot_radius_m
+            lo = np.minimum(a, b).min(axis=0) - reach
+            hi = np.maximum(a, b).max(axis=0) + reach
+            near = np.flatnonzero(np.all((body >= lo) & (body <= hi), axis=1))  # cheap box first
+            if near.size:
+                mine = near[distance_to_segments(body[near], a, b) <= reach]
+                body = np.delete(body, mine, axis=0)
         rot = quat_to_matrix(odo.orientation_wxyz)
         world = body @ rot.T + odo.position_m
         origin = rot @ frame.body_from_camera[:3, 3] + odo.position_m
