@@ -28,3 +28,5 @@ controller:
   field: gradient        # potential field from the map's gradient (Eq. 6-7)
   danger_threshold: 0.03
   eta_m2: 0.05           # Eq. 7 (Table I)
+  attitude:
+    pitch_target: map_slope  # body parallel to the mapped ground (the stairs' slope)

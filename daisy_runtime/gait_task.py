@@ -50,7 +50,7 @@ from daisy_runtime.statics import (
     load_share,
     support_forces,
 )
-from daisy_runtime.summary import RunSummary
+from daisy_runtime.summary import RunSummary, quat_to_matrix
 
 log = logging.getLogger(__name__)
 
@@ -287,7 +287,7 @@ class GaitTask:
         if safe is None:
             return
         ramp = smoothstep((t_s - self._first_tick_s) / self.ramp_s) if self.ramp_s > 0 else 1.0
-        effort = ramp * self._feed_forward(fb.position_rad, share)
+        effort = ramp * self._feed_forward(fb.position_rad, share, imu)
         velocity = np.zeros(18) if self._last_q is None else (safe - self._last_q) / self.dt
         self._last_q = safe
         act.write(ActuatorCommand(position_rad=safe, velocity_rad_s=velocity, effort_nm=effort))
@@ -296,9 +296,23 @@ class GaitTask:
         log.info("t=%.2f s: %s -> %s", t_s, self.phase.value, phase.value)
         self.phase, self._phase_start_s, self._from_q = phase, t_s, np.array(q, dtype=float)
 
-    def _feed_forward(self, q_measured: np.ndarray, share: np.ndarray) -> np.ndarray:
+    def _feed_forward(self, q_measured: np.ndarray, share: np.ndarray, imu) -> np.ndarray:
+        """Weight support through the measured pose, in the gravity frame when the IMU knows it:
+        the CoM projected along gravity, each foot pushing along gravity (a pitched body's
+        downhill legs carry more)."""
         theta = paper_from_actuator(self.geom, q_measured.reshape(6, 3))
         feet = forward_kinematics(self.geom, theta)
-        forces = support_forces(feet[:, :2], share, self.com_xy, self.weight_n)
-        tau = feed_forward_efforts(self.geom, theta, forces, self.thigh_kg, self.shin_kg)
+        com = np.append(self.com_xy, 0.0)
+        down_b = None
+        if imu is not None:
+            tilt = quat_to_matrix(imu.orientation_wxyz)
+            yaw = np.arctan2(tilt[1, 0], tilt[0, 0])  # keep roll and pitch only
+            c, s = np.cos(yaw), np.sin(yaw)
+            tilt = np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]]) @ tilt
+            feet, com = feet @ tilt.T, tilt @ com
+            down_b = tilt.T @ np.array([0.0, 0.0, -1.0])
+        forces = support_forces(feet[:, :2], share, com[:2], self.weight_n)
+        tau = feed_forward_efforts(
+            self.geom, theta, forces, self.thigh_kg, self.shin_kg, down_b=down_b
+        )
         return tau.reshape(-1)

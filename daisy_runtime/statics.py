@@ -60,16 +60,19 @@ def feed_forward_efforts(
     vertical_forces_n: np.ndarray,
     thigh_kg: float,
     shin_kg: float,
+    down_b: np.ndarray | None = None,
 ) -> np.ndarray:
     """HEBI joint efforts (6, 3) N m that push each foot down with the given forces and hold
     the legs' own weight.
 
-    Leg equilibrium: tau = dV/dtheta - J^T f_ground, with f_ground the (upward) ground reaction,
+    Leg equilibrium: tau = dV/dtheta - J^T f_ground, with f_ground the ground reaction (along
+    -down_b, the body-frame direction of gravity; straight down the body's z when not given),
     J the foot Jacobian and V the potential energy of the thigh and shin (masses lumped at their
-    link midpoints). Converted to HEBI module angles by the per-joint sign of the mapping.
+    link midpoints, taken along the body's z). Converted to HEBI module angles by the per-joint
+    sign of the mapping.
     """
-    f = np.zeros((len(vertical_forces_n), 3))
-    f[:, 2] = -vertical_forces_n
+    down = np.array([0.0, 0.0, -1.0]) if down_b is None else np.asarray(down_b, dtype=float)
+    f = vertical_forces_n[:, None] * down[None, :]  # the force each foot applies to the ground
     tau = np.einsum("lij,li->lj", actuator_jacobian(geom, theta), f)
     t2, t3 = theta[:, 1], theta[:, 2]
     dz_elbow = geom.upper_link_m * np.cos(t2)  # d z_elbow / d theta2

@@ -48,6 +48,22 @@ class Perception:
     snapshot: MapSnapshot
     field: PotentialField
     stamp_s: float
+    ground_pitch_rad: float = 0.0  # slope of the mapped ground under the robot, along its heading
+
+
+def ground_pitch(snap: MapSnapshot, position_m: np.ndarray, yaw_rad: float) -> float:
+    """Pitch (rad, > 0 nose down) of a body lying parallel to the mapped ground under it: a
+    least-squares plane through the known cells of the robot's footprint (1.4 m x 1 m)."""
+    x, y = snap.cell_centres()
+    c, s = np.cos(yaw_rad), np.sin(yaw_rad)
+    u = c * (x - position_m[0]) + s * (y - position_m[1])
+    v = -s * (x - position_m[0]) + c * (y - position_m[1])
+    mask = snap.known() & (np.abs(u) <= 0.7) & (np.abs(v) <= 0.5)
+    if mask.sum() < 20 or np.ptp(u[mask]) < 0.5:
+        return 0.0
+    a = np.column_stack([np.ones(mask.sum()), u[mask], v[mask]])
+    coef, *_ = np.linalg.lstsq(a, snap.height_m[mask], rcond=None)
+    return float(-np.arctan(coef[1]))
 
 
 @dataclass
@@ -123,6 +139,7 @@ class VisionController:
         self._swing_id = gait.swing_id.copy()
         self._last_step = np.full(6, np.inf)
         self._body_shift = 0.0
+        self._shift_target = 0.0
         self._last_var = 0.0
         self._prior_done = False
 
@@ -143,7 +160,10 @@ class VisionController:
             self._fuse(frame, odo)
         snap = self.map.snapshot(t_s)
         field = build_field(snap.height_m, snap.origin_xy_m, snap.resolution_m, self.field_spec)
-        self.perception = Perception(snapshot=snap, field=field, stamp_s=t_s)
+        pitch = ground_pitch(snap, odo.position_m, yaw_of(odo.orientation_wxyz))
+        self.perception = Perception(
+            snapshot=snap, field=field, stamp_s=t_s, ground_pitch_rad=pitch
+        )
         self.stats.map_updates += 1
 
     def _ground_prior(self, odo: OdometrySample) -> None:
@@ -249,29 +269,46 @@ class VisionController:
                 dy_m=self._dy.copy(),
                 swing_id=self._swing_id.copy(),
                 body_shift_m=self._body_shift,
+                pitch_target_rad=self.perception.ground_pitch_rad
+                if ctrl.attitude.pitch_target == "map_slope"
+                else 0.0,
             )
         )
 
     def _body_pose(self, t_s, pred: Prediction, active, odo, rot) -> None:
-        """Eq. 14: once the swing footholds have converged, shift the body so the CoM stays over
-        the support polygon they will form (the landing legs with the legs that stay down)."""
+        """Eq. 14: once the swing footholds have converged, shift the body along its x axis so
+        the downward projection (along gravity) of the CoM at touchdown lies inside the support
+        polygon the landing legs will form. The target holds until the next prediction."""
         ctrl = self.scenario.controller
         dt = 1.0 / self.scenario.rates.foothold_rate_hz
-        target = 0.0
-        converged = active.any() and np.all(self._last_step[active] < ctrl.converged_step_m)
+        landing = np.all(np.isfinite(pred.foothold_xy_m), axis=1)
+        converged = landing.any() and np.all(self._last_step[active] < ctrl.converged_step_m)
         if converged:
-            t_td = float(np.nanmax(pred.touchdown_in_s[active]))
-            land_b = (np.column_stack([pred.foothold_xy_m, np.zeros(6)]) - odo.position_m) @ rot
-            com = np.array([self.gait.speed_mps * t_td, 0.0]) + np.asarray(
-                self.scenario.robot.masses.body_com_m[:2]
+            t_td = float(np.nanmax(pred.touchdown_in_s[landing]))
+            # the body is where odometry says (shifts so far included); at touchdown it will
+            # have walked on by speed x time
+            com_b = np.asarray(self.scenario.robot.masses.body_com_m) + [
+                self.gait.speed_mps * t_td,
+                0.0,
+                0.0,
+            ]
+            com_w = rot @ com_b + odo.position_m  # projected along gravity: drop z
+            yaw = yaw_of(odo.orientation_wxyz)
+            c, s = np.cos(yaw), np.sin(yaw)
+            rel = pred.foothold_xy_m[landing] - com_w[:2]
+            heading_frame = np.column_stack(
+                [c * rel[:, 0] + s * rel[:, 1], -s * rel[:, 0] + c * rel[:, 1]]
             )
-            shift = body_shift_needed(land_b[active, :2], com, ctrl.body_margin_m)
+            shift = body_shift_needed(heading_frame, np.zeros(2), ctrl.body_margin_m)
             if shift is None:
                 self.stats.unsupported += 1
             else:
-                target = float(np.clip(shift, -ctrl.body_shift_max_m, ctrl.body_shift_max_m))
+                wanted = self._body_shift + shift
+                self._shift_target = float(
+                    np.clip(wanted, -ctrl.body_shift_max_m, ctrl.body_shift_max_m)
+                )
                 self.stats.body_shifts += int(shift != 0.0)
-        step = np.clip(
-            target - self._body_shift, -ctrl.body_shift_rate_mps * dt, ctrl.body_shift_rate_mps * dt
-        )
-        self._body_shift += float(step)
+        elif not landing.any():
+            self._shift_target = 0.0  # all feet down: nothing to prepare for
+        rate = ctrl.body_shift_rate_mps * dt
+        self._body_shift += float(np.clip(self._shift_target - self._body_shift, -rate, rate))
