@@ -250,6 +250,9 @@ class Cpg(Model):
     coupling: float = Field(default=3.0, ge=0, le=100)
     oscillator_scale: float = Field(default=10.0, gt=0, le=1000)
     parameter_tau_s: float = Field(default=0.1, gt=0, le=10)
+    # carry the oscillator state with its limit cycle as a, b, c_x, c_y change (see cpg.py);
+    # false is the paper's literal dynamics, where a change of c_x shifts the phase
+    comoving_parameters: bool = True
     step_height_rad: float = Field(default=0.8, gt=0, le=1.5)  # b
     stride_m: float = Field(default=0.13, gt=0, le=0.5)  # s
     # Centre of each stroke (deg, paper joint space). Eq. 15 gives -30, -30, 0, 0, 15, 15; read
@@ -306,7 +309,7 @@ class Controller(Model):
     eta_m2: float = Field(default=0.05, gt=0, le=10)  # Eq. 7: sigma^2 = eta / g
     unknown_danger: float = Field(default=0.0, ge=0, le=100)  # g of never-seen cells
     max_step_m: float = Field(default=0.02, gt=0, le=0.2)  # per foothold and tick
-    max_offset_m: _n_tuple(float, 2, gt=0, le=0.5) = (0.12, 0.08)  # |dX|, |dY| per swing
+    max_offset_m: _n_tuple(float, 2, gt=0, le=0.5) = (0.12, 0.06)  # |dX|, |dY| per swing
     prediction_samples: int = Field(default=16, ge=4, le=200)
     converged_step_m: float = Field(default=0.003, gt=0, le=0.1)
     # corrections stop once a swing passes this fraction of its flight (the paper: footholds

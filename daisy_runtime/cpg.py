@@ -52,6 +52,9 @@ class CpgGains:
     parameter_tau_s: float  # time constant of the parameter dynamics (Eq. 13 form)
     scale: float = 10.0  # oscillator units per radian
     max_substeps: int = 256
+    # True: the state moves with its limit cycle when a, b, c_x, c_y change (phase and H kept);
+    # False: the paper's literal Eq. 1 + 13, the forcing pulls the state onto the new cycle.
+    comoving: bool = False
 
     @cached_property
     def _phase_cos(self) -> np.ndarray:
@@ -193,6 +196,17 @@ def step(
     for _ in range(n_sub):
         p_next = p if settled else p + blend * (p_target - p)
         p_mid = p if settled else 0.5 * (p + p_next)
+        if gains.comoving and not settled:
+            # Carry the state with its cycle: same normalised position (same phase, same H) on
+            # the changed ellipse, so a parameter change moves the joint trajectory rather than
+            # the oscillator's phase (the "already converged" assumption of IV-B, made exact).
+            x = np.column_stack(
+                [
+                    p_next[2] + p_next[0] * (x[:, 0] - p[2]) / p[0],
+                    p_next[3] + p_next[1] * (x[:, 1] - p[3]) / p[1],
+                ]
+            )
+            p_mid = p = p_next
         k1 = _derivative(x, p, gains)
         k2 = _derivative(x + 0.5 * h * k1, p_mid, gains)
         k3 = _derivative(x + 0.5 * h * k2, p_mid, gains)

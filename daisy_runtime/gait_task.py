@@ -212,6 +212,27 @@ class GaitTask:
             self._params_key = key
         return self._cpg_targets
 
+    def stroke_reachable(self, dx_m: np.ndarray, dy_m: np.ndarray) -> np.ndarray:
+        """(6,) whether each leg could follow the stroke with these foothold offsets: both ends
+        on the ground and the swing's apex (theta2 = c_y + b at the stroke's centre) within the
+        elbow IK's reach."""
+        n = self.nominal
+        moved = StanceGeometry(
+            u_back_m=n.u_back_m - dx_m + self.targets.body_shift_m,
+            stride_m=n.stride_m,
+            track_y_m=n.track_y_m + dy_m,
+        )
+        p = self.nominal_params
+        sp = stance_cpg_parameters(self.geom, moved, p.b, p.c_y + self.c_y_offset)
+        ok = np.ones(6, dtype=bool)
+        for theta1, theta2 in (
+            (sp.c_x - sp.a, sp.c_y),
+            (sp.c_x + sp.a, sp.c_y),
+            (sp.c_x, sp.c_y + sp.b),
+        ):
+            ok &= elbow_ik(self.geom, theta1, theta2, moved.track_y_m).reachable
+        return ok
+
     def _attitude(self, imu, theta: np.ndarray) -> None:
         if not self.attitude_on or imu is None:
             return

@@ -55,6 +55,7 @@ def cpg_gains(cfg: Cpg, n_legs: int = 6) -> CpgGains:
         phase_matrix=phase_matrix(cfg.gait),
         parameter_tau_s=cfg.parameter_tau_s,
         scale=cfg.oscillator_scale,
+        comoving=cfg.comoving_parameters,
     )
 
 

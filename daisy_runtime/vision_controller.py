@@ -76,6 +76,7 @@ class ControllerStats:
     clamped_offsets: int = 0
     body_shifts: int = 0
     unsupported: int = 0  # predicted support polygons no x-shift could fix
+    unreachable: int = 0  # correction steps refused: the corrected stroke is out of reach
 
 
 def leg_segments_body(geom, q_hebi: np.ndarray, mount_height_m: float, shoulder_m: float):
@@ -229,7 +230,9 @@ class VisionController:
             self.geom_k,
             state.params,
             out.phase,
-            out.omega,
+            # the locked frequency: the instantaneous Eq. 3 omega swings with every phase error
+            # (even below zero), which would put touchdowns hours away
+            np.full(6, self.scenario.cpg.omega0_rad_s),
             swing,
             self.gait.track_now,
             self.gait.foot_dz,
@@ -257,8 +260,13 @@ class VisionController:
             log.debug(
                 "t=%.2f s: foothold offsets clamped on legs %s", t_s, np.flatnonzero(clamped) + 1
             )
-        self._dx = np.where(active, np.clip(dx, -max_dx, max_dx), self._dx)
-        self._dy = np.where(active, np.clip(dy, -max_dy, max_dy), self._dy)
+        dx, dy = np.clip(dx, -max_dx, max_dx), np.clip(dy, -max_dy, max_dy)
+        reachable = self.gait.stroke_reachable(dx, dy)
+        self.stats.unreachable += int((active & ~reachable).sum())
+        active = active & reachable  # a step the leg could not follow is not taken
+        active = self._keep_support(pred, active, step_b, dx, dy, odo, rot)
+        self._dx = np.where(active, dx, self._dx)
+        self._dy = np.where(active, dy, self._dy)
         self._last_step = np.where(active, np.linalg.norm(step_b, axis=1), self._last_step)
         self.stats.corrections += int(active.sum())
         self._body_pose(t_s, pred, active, odo, rot)
@@ -275,31 +283,57 @@ class VisionController:
             )
         )
 
+    def _keep_support(self, pred, active, step_b, dx, dy, odo, rot) -> np.ndarray:
+        """Refuse this tick's steps when they would leave the landing legs a support polygon that
+        no body shift within body_shift_max_m can put the CoM over (Eq. 14's limit)."""
+        landing = np.all(np.isfinite(pred.foothold_xy_m), axis=1)
+        if not active.any() or landing.sum() < 3:
+            return active
+        yaw = yaw_of(odo.orientation_wxyz)
+        c, s = np.cos(yaw), np.sin(yaw)
+        moved_b = np.where(active[:, None], np.column_stack([dx - self._dx, dy - self._dy]), 0.0)
+        moved_w = np.column_stack(
+            [c * moved_b[:, 0] - s * moved_b[:, 1], s * moved_b[:, 0] + c * moved_b[:, 1]]
+        )
+        after = pred.foothold_xy_m + moved_w
+        t_td = float(np.nanmax(pred.touchdown_in_s[landing]))
+        shift = self._support_shift(after[landing], t_td, odo, rot)
+        limit = self.scenario.controller.body_shift_max_m
+        if shift is None or abs(self._body_shift + shift) > limit:
+            before = self._support_shift(pred.foothold_xy_m[landing], t_td, odo, rot)
+            if before is not None and abs(self._body_shift + before) <= limit:
+                self.stats.unsupported += int(active.sum())
+                return np.zeros_like(active)
+        return active
+
+    def _support_shift(self, footholds_xy_w: np.ndarray, t_td: float, odo, rot) -> float | None:
+        """Eq. 14's Delta R for landing footholds (k, 2, world): how far the body must move along
+        its x axis for the downward projection (along gravity) of the CoM at touchdown to lie
+        body_margin_m inside their support polygon; None when no such shift exists."""
+        # the body is where odometry says (shifts so far included); by touchdown it walks on
+        com_b = np.asarray(self.scenario.robot.masses.body_com_m) + [
+            self.gait.speed_mps * t_td,
+            0.0,
+            0.0,
+        ]
+        com_w = rot @ com_b + odo.position_m  # projected along gravity: drop z
+        yaw = yaw_of(odo.orientation_wxyz)
+        c, s = np.cos(yaw), np.sin(yaw)
+        rel = footholds_xy_w - com_w[:2]
+        heading = np.column_stack([c * rel[:, 0] + s * rel[:, 1], -s * rel[:, 0] + c * rel[:, 1]])
+        return body_shift_needed(heading, np.zeros(2), self.scenario.controller.body_margin_m)
+
     def _body_pose(self, t_s, pred: Prediction, active, odo, rot) -> None:
         """Eq. 14: once the swing footholds have converged, shift the body along its x axis so
-        the downward projection (along gravity) of the CoM at touchdown lies inside the support
-        polygon the landing legs will form. The target holds until the next prediction."""
+        the CoM stays over the support polygon the landing legs will form. The target holds
+        until the next prediction."""
         ctrl = self.scenario.controller
         dt = 1.0 / self.scenario.rates.foothold_rate_hz
         landing = np.all(np.isfinite(pred.foothold_xy_m), axis=1)
         converged = landing.any() and np.all(self._last_step[active] < ctrl.converged_step_m)
         if converged:
             t_td = float(np.nanmax(pred.touchdown_in_s[landing]))
-            # the body is where odometry says (shifts so far included); at touchdown it will
-            # have walked on by speed x time
-            com_b = np.asarray(self.scenario.robot.masses.body_com_m) + [
-                self.gait.speed_mps * t_td,
-                0.0,
-                0.0,
-            ]
-            com_w = rot @ com_b + odo.position_m  # projected along gravity: drop z
-            yaw = yaw_of(odo.orientation_wxyz)
-            c, s = np.cos(yaw), np.sin(yaw)
-            rel = pred.foothold_xy_m[landing] - com_w[:2]
-            heading_frame = np.column_stack(
-                [c * rel[:, 0] + s * rel[:, 1], -s * rel[:, 0] + c * rel[:, 1]]
-            )
-            shift = body_shift_needed(heading_frame, np.zeros(2), ctrl.body_margin_m)
+            shift = self._support_shift(pred.foothold_xy_m[landing], t_td, odo, rot)
             if shift is None:
                 self.stats.unsupported += 1
             else:
