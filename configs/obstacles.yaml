@@ -23,4 +23,7 @@ cpg:
 controller:
   field: height          # potential field from cell heights (Section V)
   danger_threshold: 0.03 # m above the ground
-  eta_m2: 0.05           # Eq. 7 (Table I)
+  # Eq. 7's eta: Table I's 0.05 with this field's g = (h - ground) / cell (1.6 for a box)
+  # spreads each box cell's Gaussian over 0.18 m and drives corrections into their bounds;
+  # 0.02 (sigma 0.11 m) keeps them where the boxes are.
+  eta_m2: 0.02

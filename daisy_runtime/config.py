@@ -310,12 +310,13 @@ class Controller(Model):
     unknown_danger: float = Field(default=0.0, ge=0, le=100)  # g of never-seen cells
     max_step_m: float = Field(default=0.02, gt=0, le=0.2)  # per foothold and tick
     max_offset_m: _n_tuple(float, 2, gt=0, le=0.5) = (0.12, 0.06)  # |dX|, |dY| per swing
+    min_reach_m: float = Field(default=0.2, ge=0, le=0.6)  # grounded foot from its joint-1 axis
     prediction_samples: int = Field(default=16, ge=4, le=200)
     converged_step_m: float = Field(default=0.003, gt=0, le=0.1)
     # corrections stop once a swing passes this fraction of its flight (the paper: footholds
     # converge within the first half of the swing), so nothing moves just before touchdown
     correct_until_swing: float = Field(default=0.7, gt=0, le=1)
-    body_margin_m: float = Field(default=0.03, ge=0, le=0.3)  # Eq. 14: CoM inside by this
+    body_margin_m: float = Field(default=0.08, ge=0, le=0.3)  # Eq. 14: CoM inside by this
     body_shift_max_m: float = Field(default=0.10, ge=0, le=0.5)
     body_shift_rate_mps: float = Field(default=0.05, gt=0, le=1)
     attitude: Attitude = Attitude()

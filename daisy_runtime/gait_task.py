@@ -124,6 +124,7 @@ class GaitTask:
         )
         att = scenario.controller.attitude
         self.attitude_on = adaptive and att.enabled
+        self.min_reach_m = scenario.controller.min_reach_m
         self.attitude_gains = AttitudeGains(
             att.rate_per_s, att.restore_per_s, float(np.radians(att.limit_deg))
         )
@@ -215,7 +216,8 @@ class GaitTask:
     def stroke_reachable(self, dx_m: np.ndarray, dy_m: np.ndarray) -> np.ndarray:
         """(6,) whether each leg could follow the stroke with these foothold offsets: both ends
         on the ground and the swing's apex (theta2 = c_y + b at the stroke's centre) within the
-        elbow IK's reach."""
+        elbow IK's reach, and the grounded foot no closer to its joint-1 axis than min_reach_m (a
+        folded leg under load buckles)."""
         n = self.nominal
         moved = StanceGeometry(
             u_back_m=n.u_back_m - dx_m + self.targets.body_shift_m,
@@ -231,6 +233,10 @@ class GaitTask:
             (sp.c_x, sp.c_y + sp.b),
         ):
             ok &= elbow_ik(self.geom, theta1, theta2, moved.track_y_m).reachable
+        v = self.geom.track_v(moved.track_y_m)
+        f = self.geom.foot_forward_offset_m
+        for theta1 in (sp.c_x - sp.a, sp.c_x + sp.a):
+            ok &= (v - f * np.sin(theta1)) / np.cos(theta1) >= self.min_reach_m
         return ok
 
     def _attitude(self, imu, theta: np.ndarray) -> None:
@@ -292,6 +298,7 @@ class GaitTask:
             share = load_share(self.state.theta[:, 1], self.state.params.c_y, LOAD_BAND_RAD)
             self.summary.on_tick(t_s, imu)
             if self._stop_requested:
+                self.summary.stop_walking(t_s)
                 self._enter(Phase.SIT_DOWN, t_s, q)
         elif self.phase is Phase.SIT_DOWN:
             a = smoothstep(elapsed / self.sit_down_s)

@@ -78,12 +78,18 @@ class RunSummary:
     _start_pos: np.ndarray | None = None
     _start_yaw: float = 0.0
     _touchdowns_at_walk: tuple[int, int] = (0, 0)
+    _touchdowns_at_stop: tuple[int, int] | None = None
 
     def start_walking(self, t_s: float) -> None:
         pos, quat = self.observer.body_pose()
         self._start_pos, self._start_yaw = pos.copy(), yaw_of(quat)
         self.walking_since_s = t_s
         self._touchdowns_at_walk = self.observer.touchdown_counts()
+
+    def stop_walking(self, t_s: float) -> None:
+        """Walking ends (sitting down): later foot contacts are not footholds of the walk."""
+        if self._touchdowns_at_stop is None:
+            self._touchdowns_at_stop = self.observer.touchdown_counts()
 
     def on_tick(self, t_s: float, imu: ImuSample | None) -> None:
         """Called by the 50 Hz task while walking: the body acceleration (sampled at 50 Hz as
@@ -121,7 +127,7 @@ class RunSummary:
 
     def as_dict(self) -> dict:
         dist, drift = self.progress()
-        touchdowns, failed = self.observer.touchdown_counts()
+        touchdowns, failed = self._touchdowns_at_stop or self.observer.touchdown_counts()
         t0, f0 = self._touchdowns_at_walk
         acc = np.asarray(self.acc_samples) if self.acc_samples else np.zeros(1)
         return {
