@@ -2,8 +2,8 @@
 
 - `map_task` (`map_rate_hz`, 2 Hz): recentre the robot-centric elevation map on the odometry
   pose (growing the variance by the odometry's added uncertainty), fuse the newest depth frame
-  (points on the robot's own legs removed), build the potential field once (Eq. 6-7) and publish
-  both as one immutable snapshot.
+  (points on the robot's own legs removed), build the potential field once (Eq. 6-7; adaptive
+  only) and publish both as one immutable snapshot.
 - `foothold_task` (`foothold_rate_hz`, 10 Hz): from the gait task's latest CPG state, predict
   each swing leg's touchdown (Eq. 8), take one correction step down the potential (Eq. 9) per
   swing leg, bounded, and, once the corrections have converged, shift the body over the support
@@ -39,6 +39,8 @@ from daisy_runtime.summary import quat_to_matrix, yaw_of
 log = logging.getLogger(__name__)
 
 SELF_FILTER_M = 0.06  # points closer than this to a leg segment are the robot itself
+CREST_P_PER_M2 = 5.0  # potential above which a stalled foothold is on a hazard's crest
+CREST_PROBE_M = 0.05  # how far ahead and behind the crest escape looks (one map cell)
 
 
 @dataclass(frozen=True)
@@ -46,7 +48,7 @@ class Perception:
     """What the map task publishes."""
 
     snapshot: MapSnapshot
-    field: PotentialField
+    field: PotentialField | None  # None for the open loop
     stamp_s: float
     ground_pitch_rad: float = 0.0  # slope of the mapped ground under the robot, along its heading
 
@@ -77,6 +79,7 @@ class ControllerStats:
     body_shifts: int = 0
     unsupported: int = 0  # predicted support polygons no x-shift could fix
     unreachable: int = 0  # correction steps refused: the corrected stroke is out of reach
+    crest_escapes: int = 0  # steps taken along the track off a ridge where grad P vanished
 
 
 def leg_segments_body(geom, q_hebi: np.ndarray, mount_height_m: float, shoulder_m: float):
@@ -160,7 +163,13 @@ class VisionController:
         if frame is not None:
             self._fuse(frame, odo)
         snap = self.map.snapshot(t_s)
-        field = build_field(snap.height_m, snap.origin_xy_m, snap.resolution_m, self.field_spec)
+        # The field serves only foothold correction, which the open loop does not run (the
+        # paper: both controllers build the map; the open loop runs no foothold mechanism).
+        field = (
+            build_field(snap.height_m, snap.origin_xy_m, snap.resolution_m, self.field_spec)
+            if self.adaptive
+            else None
+        )
         pitch = ground_pitch(snap, odo.position_m, yaw_of(odo.orientation_wxyz))
         self.perception = Perception(
             snapshot=snap, field=field, stamp_s=t_s, ground_pitch_rad=pitch
@@ -247,9 +256,12 @@ class VisionController:
         self.stats.predictions += 1
         early = out.phase < ctrl.correct_until_swing * np.pi
         active = swing & early & np.all(np.isfinite(pred.foothold_xy_m), axis=1)
-        _, gx, gy = self.perception.field.sample(pred.foothold_xy_m[:, 0], pred.foothold_xy_m[:, 1])
+        field = self.perception.field
+        p_now, gx, gy = field.sample(pred.foothold_xy_m[:, 0], pred.foothold_xy_m[:, 1])
         grad = np.where(active[:, None], np.stack([gx, gy], axis=1), 0.0)
-        step_b, clipped = correction_step(grad, yaw_of(odo.orientation_wxyz), self.limits)
+        yaw = yaw_of(odo.orientation_wxyz)
+        step_b, clipped = correction_step(grad, yaw, self.limits)
+        step_b = self._off_the_crest(field, pred.foothold_xy_m, p_now, step_b, active, yaw)
         self.stats.clipped_steps += int((clipped & active).sum())
         dx = self._dx + step_b[:, 0]
         dy = self._dy + step_b[:, 1]
@@ -282,6 +294,27 @@ class VisionController:
                 else 0.0,
             )
         )
+
+    def _off_the_crest(self, field, xy_w, p_now, step_b, active, yaw) -> np.ndarray:
+        """On the crest of a ridge (a predicted foothold right on a step edge) grad P vanishes
+        across the edge and Eq. 9 barely moves the foothold, or only along the edge. Where the
+        step is small and the foothold sits on high potential, probe one step ahead and behind
+        along the track and take the lower side."""
+        lim = self.limits
+        small = np.linalg.norm(step_b, axis=1) < 0.25 * lim.max_step_m
+        stuck = active & small & (np.nan_to_num(p_now) > CREST_P_PER_M2)
+        if not stuck.any():
+            return step_b
+        ahead = np.array([np.cos(yaw), np.sin(yaw)]) * CREST_PROBE_M
+        p_fwd, _, _ = field.sample(xy_w[:, 0] + ahead[0], xy_w[:, 1] + ahead[1])
+        p_back, _, _ = field.sample(xy_w[:, 0] - ahead[0], xy_w[:, 1] - ahead[1])
+        sign = np.where(p_fwd < p_back, 1.0, -1.0)
+        lower = np.minimum(p_fwd, p_back) < p_now
+        escape = stuck & lower
+        self.stats.crest_escapes += int(escape.sum())
+        out = step_b.copy()
+        out[escape] = np.column_stack([sign * lim.max_step_m, np.zeros(6)])[escape]
+        return out
 
     def _keep_support(self, pred, active, step_b, dx, dy, odo, rot) -> np.ndarray:
         """Refuse this tick's steps when they would leave the landing legs a support polygon that

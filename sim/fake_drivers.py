@@ -152,7 +152,7 @@ class SimDepthCamera(DepthCamera):
         self._last_stamp = None
 
     def read(self) -> DepthFrame | None:
-        sample = self.world.depth.latest(self.world.time_s)
+        sample = self.world.depth_frame()
         if sample is None or sample[1] == self._last_stamp:
             return None
         depth, stamp = sample

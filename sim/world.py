@@ -97,17 +97,15 @@ class SimWorld:
         self.feedback = Channel(sim.feedback_latency_s)
         self.imu = Channel(sim.feedback_latency_s)
         self.odometry = Channel(sim.feedback_latency_s)
-        self.depth = Channel(0.0, maxlen=4)
+        self._depth_period = 1.0 / sim.depth_rate_hz
+        self._depth_frame = None  # (depth image, stamp) of the newest frame rendered
         self._periods = {
             "feedback": 1.0 / robot.hebi.feedback_rate_hz,
             "imu": 1.0 / sim.imu_rate_hz,
             "odometry": 1.0 / sim.odometry_rate_hz,
-            "depth": 1.0 / sim.depth_rate_hz,
         }
         self._next = dict.fromkeys(self._periods, 0.0)
         self._depth = depth_renderer_factory(self.model) if depth_renderer_factory else None
-        if self._depth is None:
-            del self._periods["depth"]
         self._base = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, BASE_BODY)
         self._cam = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_CAMERA, CAMERA)
         self._foot_sites = [
@@ -214,8 +212,20 @@ class SimWorld:
         pos, quat = self.body_pose()
         self.odometry.push(now, (pos, quat, now))
 
-    def _sample_depth(self, now: float) -> None:
-        self.depth.push(now, (self._depth.render(self.data, self.rng), now))
+    def depth_frame(self):
+        """The newest depth frame (image, stamp) of a camera streaming at depth_rate_hz, or None.
+
+        Rendered when asked for, at most once per frame period, and stamped with the frame time
+        (the last multiple of the period): frames nobody reads are never ray cast. The image
+        shows the scene at the time of the request, up to one period after its stamp (at
+        Daisy's 0.04 m/s, under 7 mm of body motion at 6 Hz).
+        """
+        if self._depth is None:
+            return None
+        stamp = np.floor(self.data.time / self._depth_period + 1e-9) * self._depth_period
+        if self._depth_frame is None or stamp > self._depth_frame[1] + _EPS:
+            self._depth_frame = (self._depth.render(self.data, self.rng), float(stamp))
+        return self._depth_frame
 
     # --- ground truth ---------------------------------------------------------------------------
 

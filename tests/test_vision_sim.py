@@ -32,9 +32,14 @@ def test_the_map_matches_the_terrain_where_it_has_seen_it(obstacle_run):
     assert known.mean() > 0.3, "a good part of the 3 m x 3 m map has been seen"
     x, y = snap.cell_centres()
     truth = backend.terrain.height(x[known], y[known])
-    err = np.abs(snap.height_m[known] - truth)
-    # cells on box edges mix two heights; the rest are right to a centimetre
-    assert np.median(err) < 0.01 and np.mean(err < 0.03) > 0.9
+    err = snap.height_m[known] - truth
+    # The map lives in the odometry frame, whose z drifts as a random walk (1 cm per metre
+    # walked): an offset common to the map. Around it, cells are right to a centimetre (those on
+    # box edges mix two heights).
+    offset = np.median(err)
+    assert abs(offset) < 0.03
+    spread = np.abs(err - offset)
+    assert np.median(spread) < 0.01 and np.mean(spread < 0.03) > 0.9
     assert np.all(snap.variance_m2[known] > 0) and np.all(np.isinf(snap.variance_m2[~known]))
     # robot-centric: the map's centre follows the body (within a cell, the odometry's drift and
     # the half second since the last 2 Hz update)
