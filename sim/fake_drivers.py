@@ -31,17 +31,23 @@ from daisy_runtime.drivers.interface import (
 from daisy_runtime.sim.world import SimWorld
 
 
+def _latest(driver, channel, code: str, what: str):
+    """The newest sample a world channel lets through now, or None with a warning fault."""
+    now = driver.world.time_s
+    sample = channel.latest(now)
+    if sample is None:
+        driver.fault(now, code, f"no {what} received yet", FaultSeverity.WARNING)
+    return sample
+
+
 class SimActuators(Actuators):
     def __init__(self, world: SimWorld, name: str = "actuators"):
         super().__init__(name)
         self.world = world
-        self._last_stamp = None
 
     def read(self) -> ActuatorFeedback | None:
-        now = self.world.time_s
-        sample = self.world.feedback.latest(now)
+        sample = _latest(self, self.world.feedback, "no_feedback", "feedback")
         if sample is None:
-            self.fault(now, "no_feedback", "no feedback received yet", FaultSeverity.WARNING)
             return None
         pos, vel, eff, stamp = sample
         return ActuatorFeedback(
@@ -67,10 +73,8 @@ class SimImu(Imu):
         self._rng = np.random.default_rng(world.rng.integers(2**63))
 
     def read(self) -> ImuSample | None:
-        now = self.world.time_s
-        sample = self.world.imu.latest(now)
+        sample = _latest(self, self.world.imu, "no_sample", "IMU sample")
         if sample is None:
-            self.fault(now, "no_sample", "no IMU sample yet", FaultSeverity.WARNING)
             return None
         quat, gyro, acc, stamp = sample
         return ImuSample(
@@ -117,10 +121,8 @@ class SimOdometry(Odometry):
         self._last_stamp = None
 
     def read(self) -> OdometrySample | None:
-        now = self.world.time_s
-        sample = self.world.odometry.latest(now)
+        sample = _latest(self, self.world.odometry, "no_pose", "odometry pose")
         if sample is None:
-            self.fault(now, "no_pose", "no odometry pose yet", FaultSeverity.WARNING)
             return None
         pos, quat, stamp = sample
         if self._last_stamp != stamp:
