@@ -136,6 +136,35 @@ def correction_step(
     return step_b, clipped
 
 
+CREST_P_PER_M2 = 5.0  # potential above which a stalled foothold sits on a hazard's crest
+CREST_PROBE_M = 0.05  # how far ahead and behind the crest escape looks (one map cell)
+
+
+def crest_step(
+    sample, xy_w: np.ndarray, p_now: np.ndarray, step_b: np.ndarray, active: np.ndarray,
+    yaw_rad: float, max_step_m: float,
+) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
+    """Eq. 9 off a ridge's crest. On the crest of a ridge (a predicted foothold right on a step
+    edge) grad P vanishes across the edge, and the descent barely moves the foothold, or only
+    along the edge. Where the step is small and the foothold sits on high potential, probe one
+    cell ahead and behind along the heading and take a full step to the lower side.
+
+    sample(x, y) -> (P, dP/dX, dP/dY); returns the body-frame steps (6, 2) and the escaped mask.
+    """
+    small = np.linalg.norm(step_b, axis=1) < 0.25 * max_step_m
+    stuck = active & small & (np.nan_to_num(p_now) > CREST_P_PER_M2)
+    if not stuck.any():
+        return step_b, stuck
+    ahead = np.array([np.cos(yaw_rad), np.sin(yaw_rad)]) * CREST_PROBE_M
+    p_fwd, _, _ = sample(xy_w[:, 0] + ahead[0], xy_w[:, 1] + ahead[1])
+    p_back, _, _ = sample(xy_w[:, 0] - ahead[0], xy_w[:, 1] - ahead[1])
+    escape = stuck & (np.minimum(p_fwd, p_back) < p_now)
+    out = step_b.copy()
+    out[escape, 0] = np.where(p_fwd < p_back, max_step_m, -max_step_m)[escape]
+    out[escape, 1] = 0.0
+    return out, escape
+
+
 def body_shift_needed(
     support_xy_b: np.ndarray, com_xy_b: np.ndarray, margin_m: float
 ) -> float | None:

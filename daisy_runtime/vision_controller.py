@@ -28,6 +28,7 @@ from daisy_runtime.foothold import (
     Prediction,
     body_shift_needed,
     correction_step,
+    crest_step,
     predict_footholds,
     tiled_legs,
 )
@@ -39,8 +40,6 @@ from daisy_runtime.summary import quat_to_matrix, yaw_of
 log = logging.getLogger(__name__)
 
 SELF_FILTER_M = 0.06  # points closer than this to a leg segment are the robot itself
-CREST_P_PER_M2 = 5.0  # potential above which a stalled foothold is on a hazard's crest
-CREST_PROBE_M = 0.05  # how far ahead and behind the crest escape looks (one map cell)
 
 
 @dataclass(frozen=True)
@@ -261,7 +260,10 @@ class VisionController:
         grad = np.where(active[:, None], np.stack([gx, gy], axis=1), 0.0)
         yaw = yaw_of(odo.orientation_wxyz)
         step_b, clipped = correction_step(grad, yaw, self.limits)
-        step_b = self._off_the_crest(field, pred.foothold_xy_m, p_now, step_b, active, yaw)
+        step_b, escaped = crest_step(
+            field.sample, pred.foothold_xy_m, p_now, step_b, active, yaw, self.limits.max_step_m
+        )
+        self.stats.crest_escapes += int(escaped.sum())
         self.stats.clipped_steps += int((clipped & active).sum())
         dx = self._dx + step_b[:, 0]
         dy = self._dy + step_b[:, 1]
@@ -294,27 +296,6 @@ class VisionController:
                 else 0.0,
             )
         )
-
-    def _off_the_crest(self, field, xy_w, p_now, step_b, active, yaw) -> np.ndarray:
-        """On the crest of a ridge (a predicted foothold right on a step edge) grad P vanishes
-        across the edge and Eq. 9 barely moves the foothold, or only along the edge. Where the
-        step is small and the foothold sits on high potential, probe one step ahead and behind
-        along the track and take the lower side."""
-        lim = self.limits
-        small = np.linalg.norm(step_b, axis=1) < 0.25 * lim.max_step_m
-        stuck = active & small & (np.nan_to_num(p_now) > CREST_P_PER_M2)
-        if not stuck.any():
-            return step_b
-        ahead = np.array([np.cos(yaw), np.sin(yaw)]) * CREST_PROBE_M
-        p_fwd, _, _ = field.sample(xy_w[:, 0] + ahead[0], xy_w[:, 1] + ahead[1])
-        p_back, _, _ = field.sample(xy_w[:, 0] - ahead[0], xy_w[:, 1] - ahead[1])
-        sign = np.where(p_fwd < p_back, 1.0, -1.0)
-        lower = np.minimum(p_fwd, p_back) < p_now
-        escape = stuck & lower
-        self.stats.crest_escapes += int(escape.sum())
-        out = step_b.copy()
-        out[escape] = np.column_stack([sign * lim.max_step_m, np.zeros(6)])[escape]
-        return out
 
     def _keep_support(self, pred, active, step_b, dx, dy, odo, rot) -> np.ndarray:
         """Refuse this tick's steps when they would leave the landing legs a support polygon that

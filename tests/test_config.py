@@ -228,7 +228,13 @@ def test_all_errors_of_both_files_are_reported_at_once(tmp_path):
     set_key(robot, "geometry.lower_link_m", -0.3)
     del_key(robot, "masses")
     problems = problems_of(write_pair(tmp_path, scenario, robot))
-    for fragment in ["cpg.stride_m", "rates", "controller.zeta_m4", "geometry.lower_link_m", "masses"]:
+    for fragment in [
+        "cpg.stride_m",
+        "rates",
+        "controller.zeta_m4",
+        "geometry.lower_link_m",
+        "masses",
+    ]:
         assert any(fragment in p for p in problems), (fragment, problems)
     assert len(problems) == 5
 

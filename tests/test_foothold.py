@@ -147,3 +147,26 @@ def test_attitude_correction_signs_limits_and_restoring():
 def test_gains_match_the_paper(stairs):
     gains = cpg_gains(stairs.cpg)
     assert np.all(gains.beta > gains.alpha), "beta > alpha: converge along the vertical (IV-C)"
+
+
+def test_a_foothold_on_the_crest_of_a_step_edge_steps_off_along_the_track():
+    from daisy_runtime.foothold import crest_step
+
+    field = step_field()  # the ridge of danger along x = 1.0
+    xy = np.full((6, 2), np.nan)
+    xy[0] = [1.004, 0.1]  # on the crest: grad P nearly vanishes across the edge
+    xy[1] = [0.80, 0.1]  # far from the edge: nothing to do
+    p, gx, gy = field.sample(xy[:, 0], xy[:, 1])
+    limits = CorrectionLimits(zeta=1e-4, max_step_m=0.02, max_offset_m=(0.12, 0.08))
+    step_b, _ = correction_step(np.c_[gx, gy], 0.0, limits)
+    assert np.linalg.norm(step_b[0]) < 0.005, "plain descent stalls on the crest"
+    active = np.zeros(6, dtype=bool)
+    active[:2] = True
+    out, escaped = crest_step(field.sample, xy, p, step_b, active, 0.0, limits.max_step_m)
+    assert escaped[0] and not escaped[1:].any()
+    # the lower side is ahead (the crest is at x = 1.0, the foothold just past it)
+    assert out[0, 0] == pytest.approx(0.02) and out[0, 1] == 0.0
+    moved = xy[0] + out[0]
+    _, gx_after, _ = field.sample(moved[:1], moved[1:])
+    assert abs(gx_after[0]) > 3 * abs(gx[0]), "off the crest: the descent has a slope again"
+    np.testing.assert_array_equal(out[1], step_b[1])

@@ -138,6 +138,11 @@ def test_export_mjcf_tool_writes_loadable_files(tmp_path):
         import export_mjcf
     finally:
         sys.path.pop(0)
-    assert export_mjcf.main(["--config", str(REPO / "configs" / "stairs.yaml"), "--out", str(tmp_path)]) == 0
+    assert (
+        export_mjcf.main(
+            ["--config", str(REPO / "configs" / "stairs.yaml"), "--out", str(tmp_path)]
+        )
+        == 0
+    )
     model = mujoco.MjModel.from_xml_path(str(tmp_path / "scene.xml"))
     assert model.nu == 18 and model.ngeom > 20

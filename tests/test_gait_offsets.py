@@ -1,0 +1,81 @@
+"""How the gait task applies the controller's foothold corrections (Section IV-C): per swing,
+reset at lift-off, latched while grounded, and through Eq. 10-11 into c_x and a."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from daisy_runtime.elevation_map import ElevationMap, MapSpec
+from daisy_runtime.gait_task import GaitTargets, GaitTask
+from daisy_runtime.kinematics import elbow_ik, forward_kinematics
+from daisy_runtime.vision_controller import ground_pitch
+
+
+@pytest.fixture
+def gait(stairs):
+    return GaitTask(stairs, drivers=None, summary=None, adaptive=True)
+
+
+def test_corrections_apply_to_their_swing_latch_in_stance_and_reset_at_lift_off(gait):
+    stance = np.array([False, True, True, False, False, True])  # tripod A in the air
+    gait._stance = stance.copy()
+    dx = np.array([0.05, 0.0, 0.0, -0.03, 0.02, 0.0])
+    gait.set_targets(GaitTargets(dx_m=dx, dy_m=np.zeros(6), swing_id=gait.swing_id.copy()))
+    gait._offsets(stance)
+    np.testing.assert_allclose(gait.active_dx, dx)  # in force for the swing legs
+    landed = np.ones(6, dtype=bool)
+    gait._offsets(landed)  # tripod A lands with its corrections
+    np.testing.assert_allclose(gait.active_dx, dx)
+    gait.set_targets(replace(gait.targets, dx_m=np.full(6, 0.09)))  # a late update
+    gait._offsets(landed)
+    np.testing.assert_allclose(gait.active_dx, dx)  # grounded legs keep what they landed with
+    gait._offsets(stance)  # tripod A lifts off again: a new swing, its old corrections void
+    swing = ~stance
+    assert np.all(gait.swing_id[swing] == 1) and np.all(gait.swing_id[stance] == 0)
+    np.testing.assert_allclose(gait.active_dx[swing], 0.0)
+    # the controller's next corrections, tagged with the new swing, apply again
+    gait.set_targets(replace(gait.targets, dx_m=dx, swing_id=gait.swing_id.copy()))
+    gait._offsets(stance)
+    np.testing.assert_allclose(gait.active_dx, dx)
+
+
+def test_a_correction_moves_the_stroke_and_keeps_the_stride(gait, stairs):
+    base = gait._targets_now()
+    gait.active_dx = np.array([0.04, 0, 0, 0, 0, 0.0])
+    gait.active_dy = np.array([0, 0, 0.03, 0, 0, 0.0])
+    moved = gait._targets_now()
+    geom, track0 = gait.geom, gait.nominal.track_y_m
+
+    def stroke(p, track):
+        ends = []
+        for theta1 in (p.c_x - p.a, p.c_x + p.a):
+            t3 = elbow_ik(geom, theta1, p.c_y, track).theta3
+            ends.append(forward_kinematics(geom, np.stack([theta1, p.c_y, t3], axis=1)))
+        return ends
+
+    (f0, _), (f1, b1) = stroke(base, track0), stroke(moved, track0 + gait.active_dy)
+    np.testing.assert_allclose(f1[0, 0] - f0[0, 0], 0.04, atol=1e-9)  # foothold 4 cm ahead
+    np.testing.assert_allclose(f1[:, 0] - b1[:, 0], stairs.cpg.stride_m, atol=1e-9)  # stride s
+    np.testing.assert_allclose(f1[2, 1] - f0[2, 1], 0.03, atol=1e-9)  # leg 3's track moved out
+    untouched = [1, 3, 4, 5]
+    np.testing.assert_allclose(moved.c_x[untouched], base.c_x[untouched])
+
+
+def test_stroke_reachability_refuses_folded_legs(gait):
+    assert gait.stroke_reachable(np.zeros(6), np.zeros(6)).all()
+    inward = -0.15 * gait.geom.side  # tracks pulled 15 cm toward the body
+    assert not gait.stroke_reachable(np.zeros(6), inward).all()
+
+
+@pytest.mark.parametrize("slope_deg", [0.0, 17.0, -10.0])
+def test_ground_pitch_follows_the_mapped_slope(slope_deg):
+    m = ElevationMap(MapSpec())
+    snap = m.snapshot(0.0)
+    x, y = snap.cell_centres()
+    height = np.tan(np.radians(slope_deg)) * x
+    snap = replace(snap, height_m=height, variance_m2=np.full_like(height, 1e-4))
+    pitch = ground_pitch(snap, np.zeros(3), 0.0)
+    assert pitch == pytest.approx(-np.radians(slope_deg), abs=1e-6)  # > 0 is nose down
