@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import logging
 import sys
+from dataclasses import asdict
 import threading
 import time
 from collections.abc import Callable
@@ -185,7 +186,9 @@ class Runtime:
             for s in self.scheduler.stats()
         }
         self._progress_final()
-        return self.summary.as_dict()
+        out = self.summary.as_dict()
+        out["controller_stats"] = asdict(self.vision.stats)
+        return out
 
     def _progress_final(self) -> None:
         if self.progress:
