@@ -130,6 +130,7 @@ class GaitTask:
         )
         self.c_y_offset = np.zeros(6)
         self.attitude_held = 0  # ticks with some leg's c_y correction at its limit
+        self._ik_logged = np.zeros(6, dtype=bool)
         self.phase = Phase.STAND_UP
         self.swing_id = np.zeros(6, dtype=int)  # swings started, per leg
         self._landed_dx = np.zeros(6)  # offsets each grounded leg landed with
@@ -293,6 +294,8 @@ class GaitTask:
             self._offsets(out.stance)
             self.last_output = out
             cmd = joint_command(self.geom, out, self.track_now, self.state.params.c_x, self.foot_dz)
+            if not cmd.reachable.all():
+                self._unreachable(t_s, cmd.reachable)
             self._attitude(imu, cmd.theta)
             q = cmd.q.reshape(-1)
             share = load_share(self.state.theta[:, 1], self.state.params.c_y, LOAD_BAND_RAD)
@@ -319,6 +322,15 @@ class GaitTask:
         velocity = np.zeros(18) if self._last_q is None else (safe - self._last_q) / self.dt
         self._last_q = safe
         act.write(ActuatorCommand(position_rad=safe, velocity_rad_s=velocity, effort_nm=effort))
+
+    def _unreachable(self, t_s: float, reachable: np.ndarray) -> None:
+        """The elbow IK took the nearest angle: counted, and logged once per leg and run."""
+        self.summary.ik_unreachable += 1
+        for leg in np.flatnonzero(~reachable & ~self._ik_logged):
+            log.warning(
+                "t=%.2f s: leg %d: foot track out of the elbow's reach; nearest angle", t_s, leg + 1
+            )
+        self._ik_logged |= ~reachable
 
     def _enter(self, phase: Phase, t_s: float, q: np.ndarray) -> None:
         log.info("t=%.2f s: %s -> %s", t_s, self.phase.value, phase.value)

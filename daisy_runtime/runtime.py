@@ -15,10 +15,10 @@ from __future__ import annotations
 
 import logging
 import sys
-from dataclasses import asdict
 import threading
 import time
 from collections.abc import Callable
+from dataclasses import asdict
 
 from daisy_runtime.config import Scenario
 from daisy_runtime.drivers.interface import DriverSet, FaultSeverity

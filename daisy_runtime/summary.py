@@ -68,6 +68,7 @@ class RunSummary:
     acc_samples: list[float] = field(default_factory=list)
     nan_commands: int = 0
     limit_violations: int = 0
+    ik_unreachable: int = 0  # walking ticks where some foot track was out of the elbow's reach
     walking_since_s: float | None = None
     time_to_goal_s: float | None = None
     stage_times_s: dict[str, float] = field(default_factory=dict)
@@ -152,5 +153,6 @@ class RunSummary:
             "body_acc_peak_mps2": float(acc.max()),
             "nan_commands": self.nan_commands,
             "limit_violations": self.limit_violations,
+            "ik_unreachable": self.ik_unreachable,
             "loops": self.loops,
         }
