@@ -128,14 +128,10 @@ def hamiltonian(theta: np.ndarray, params: CpgParameters) -> np.ndarray:
     return x * x + y * y
 
 
-def angular_frequency(psi: np.ndarray, gains: CpgGains) -> np.ndarray:
-    """Eq. 3: omega_i = omega_0 + sum_j lambda sin(phi_j - phi_i - Delta phi_ij)."""
-    return gains.omega0_rad_s + gains.coupling * _coupling_sum(np.cos(psi), np.sin(psi), gains)
-
-
 def _coupling_sum(c: np.ndarray, s: np.ndarray, gains: CpgGains) -> np.ndarray:
-    """sum_j sin(psi_j - psi_i - dphi_ij) from c = cos psi, s = sin psi, without trigonometry:
-    with C = cos dphi, S = sin dphi it is c_i (C s - S c)_i - s_i (S s + C c)_i."""
+    """Eq. 3's sum_j sin(psi_j - psi_i - dphi_ij), from c = cos psi, s = sin psi without
+    trigonometry: with C = cos dphi, S = sin dphi it is c_i (C s - S c)_i - s_i (S s + C c)_i.
+    omega_i = omega_0 + lambda times this."""
     cm, sm = gains._phase_cos, gains._phase_sin
     return c * (cm @ s - sm @ c) - s * (sm @ s + cm @ c)
 
