@@ -219,3 +219,13 @@ def test_stance_feet_track_d_i_and_move_parallel_to_x(stairs, geom):
         prev_feet, prev_stance = feet, st_
     for i in range(6):
         assert max(strokes[i]) - min(strokes[i]) == pytest.approx(stairs.cpg.stride_m, abs=0.002)
+
+
+@pytest.mark.parametrize("gait", sorted(GAIT_LAGS))
+def test_trig_free_coupling_equals_eq3(gait):
+    from daisy_runtime.cpg import _coupling_sum
+
+    gains = table1_gains(gait)
+    psi = np.random.default_rng(3).uniform(0, 2 * np.pi, 6)
+    direct = np.sin(psi[None, :] - psi[:, None] - gains.phase_matrix).sum(axis=1)
+    np.testing.assert_allclose(_coupling_sum(np.cos(psi), np.sin(psi), gains), direct, atol=1e-12)
