@@ -181,7 +181,7 @@ class GaitTask:
         """Per-leg foothold offsets in force this tick, with the resets and latches of IV-C."""
         lifted = ~stance & self._stance
         landed = stance & ~self._stance
-        self.swing_id[lifted] += 1
+        self.swing_id = self.swing_id + lifted  # a new array: other tasks may be reading it
         t = self.targets
         mine = t.swing_id == self.swing_id
         swing_dx = np.where(mine, t.dx_m, 0.0)
