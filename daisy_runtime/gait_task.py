@@ -201,24 +201,15 @@ class GaitTask:
             self.c_y_offset.tobytes(),
         )
         if key != self._params_key:
-            n = self.nominal
-            moved = StanceGeometry(
-                u_back_m=n.u_back_m - self.active_dx + self.targets.body_shift_m,
-                stride_m=n.stride_m,
-                track_y_m=n.track_y_m + self.active_dy,
-            )
-            p = stance_cpg_parameters(
-                self.geom, moved, self.nominal_params.b, self.nominal_params.c_y + self.c_y_offset
-            )
-            self._cpg_targets = p
+            self._cpg_targets = self._stroke_params(self.active_dx, self.active_dy)[1]
             self._params_key = key
         return self._cpg_targets
 
-    def stroke_reachable(self, dx_m: np.ndarray, dy_m: np.ndarray) -> np.ndarray:
-        """(6,) whether each leg could follow the stroke with these foothold offsets: both ends
-        on the ground and the swing's apex (theta2 = c_y + b at the stroke's centre) within the
-        elbow IK's reach, and the grounded foot no closer to its joint-1 axis than min_reach_m (a
-        folded leg under load buckles)."""
+    def _stroke_params(
+        self, dx_m: np.ndarray, dy_m: np.ndarray
+    ) -> tuple[StanceGeometry, CpgParameters]:
+        """The stance geometry with foothold offsets and the body shift, and its CPG
+        parameters (Eq. 10-11 for c_x and a; c_y with the attitude correction)."""
         n = self.nominal
         moved = StanceGeometry(
             u_back_m=n.u_back_m - dx_m + self.targets.body_shift_m,
@@ -226,7 +217,14 @@ class GaitTask:
             track_y_m=n.track_y_m + dy_m,
         )
         p = self.nominal_params
-        sp = stance_cpg_parameters(self.geom, moved, p.b, p.c_y + self.c_y_offset)
+        return moved, stance_cpg_parameters(self.geom, moved, p.b, p.c_y + self.c_y_offset)
+
+    def stroke_reachable(self, dx_m: np.ndarray, dy_m: np.ndarray) -> np.ndarray:
+        """(6,) whether each leg could follow the stroke with these foothold offsets: both ends
+        on the ground and the swing's apex (theta2 = c_y + b at the stroke's centre) within the
+        elbow IK's reach, and the grounded foot no closer to its joint-1 axis than min_reach_m (a
+        folded leg under load buckles)."""
+        moved, sp = self._stroke_params(dx_m, dy_m)
         ok = np.ones(6, dtype=bool)
         for theta1, theta2 in (
             (sp.c_x - sp.a, sp.c_y),

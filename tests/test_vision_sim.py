@@ -12,15 +12,20 @@ from daisy_runtime.sim.launch import make_sim
 from .conftest import CONFIGS
 
 
+def walk_obstacles(controller: str, seed: int, seconds: float):
+    """The runtime started on the box field and stepped for `seconds` (still walking)."""
+    scenario = load_scenario(CONFIGS / "obstacles.yaml")
+    backend = make_sim(scenario, seed)
+    runtime = Runtime(scenario, backend.drivers, backend.observer, controller, seed, progress=False)
+    runtime.start()
+    ticks = int(seconds * scenario.rates.base_rate_hz)
+    runtime.scheduler.run_stepped(ticks, advance=backend.world.step_to)
+    return scenario, backend, runtime
+
+
 @pytest.fixture(scope="module")
 def obstacle_run():
-    scenario = load_scenario(CONFIGS / "obstacles.yaml")
-    backend = make_sim(scenario, 1)
-    runtime = Runtime(scenario, backend.drivers, backend.observer, "adaptive", 1, progress=False)
-    runtime.start()
-    runtime.scheduler.run_stepped(
-        int(20 * scenario.rates.base_rate_hz), advance=backend.world.step_to
-    )
+    scenario, backend, runtime = walk_obstacles("adaptive", 1, 20.0)
     yield scenario, backend, runtime
     runtime.shutdown()
 
@@ -73,21 +78,11 @@ def test_the_adaptive_controller_corrects_swing_footholds(obstacle_run):
     assert np.all(np.abs(targets.dx_m) <= runtime.scenario.controller.max_offset_m[0] + 1e-12)
     assert np.all(np.abs(targets.dy_m) <= runtime.scenario.controller.max_offset_m[1] + 1e-12)
     assert runtime.gait.gate.counts.nan_commands == 0
-    assert not backend_fell(runtime)
-
-
-def backend_fell(runtime) -> bool:
-    return runtime.observer.fallen()
+    assert not runtime.observer.fallen()
 
 
 def test_open_loop_builds_the_map_but_never_corrects():
-    scenario = load_scenario(CONFIGS / "obstacles.yaml")
-    backend = make_sim(scenario, 2)
-    runtime = Runtime(scenario, backend.drivers, backend.observer, "open-loop", 2, progress=False)
-    runtime.start()
-    runtime.scheduler.run_stepped(
-        int(8 * scenario.rates.base_rate_hz), advance=backend.world.step_to
-    )
+    _, _, runtime = walk_obstacles("open-loop", 2, 8.0)
     runtime.shutdown()
     assert runtime.vision.stats.map_updates >= 15 and runtime.vision.stats.corrections == 0
     assert np.all(runtime.gait.targets.dx_m == 0) and runtime.gait.targets.body_shift_m == 0.0
