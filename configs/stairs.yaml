@@ -28,5 +28,10 @@ controller:
   field: gradient        # potential field from the map's gradient (Eq. 6-7)
   danger_threshold: 0.03
   eta_m2: 0.05           # Eq. 7 (Table I)
+  # No local-optimum fallback here: on a noisy depth map the gradient threshold marks scattered
+  # tread cells, so few footholds have 6 cm of clearance and the fallback would replace the
+  # paper's descent on about half the swings (measured: 5 of seeds 1-10 reach the top with it,
+  # 8 without).
+  safe_clearance_m: 0.0
   attitude:
     pitch_target: map_slope  # body parallel to the mapped ground (the stairs' slope)

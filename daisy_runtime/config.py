@@ -316,6 +316,9 @@ class Controller(Model):
     # corrections stop once a swing passes this fraction of its flight (the paper: footholds
     # converge within the first half of the swing), so nothing moves just before touchdown
     correct_until_swing: float = Field(default=0.7, gt=0, le=1)
+    # the local-optimum fallback: a descent stalled on a foothold closer than this to a
+    # dangerous cell (m, the foot radius and the touchdown's scatter) searches the bounds once
+    safe_clearance_m: float = Field(default=0.06, ge=0, le=0.5)
     body_margin_m: float = Field(default=0.08, ge=0, le=0.3)  # Eq. 14: CoM inside by this
     body_shift_max_m: float = Field(default=0.10, ge=0, le=0.5)
     body_shift_rate_mps: float = Field(default=0.05, gt=0, le=1)

@@ -136,33 +136,44 @@ def correction_step(
     return step_b, clipped
 
 
-CREST_P_PER_M2 = 5.0  # potential above which a stalled foothold sits on a hazard's crest
-CREST_PROBE_M = 0.05  # how far ahead and behind the crest escape looks (one map cell)
+ESCAPE_GRID_M = 0.02  # spacing of the offsets the local-optimum fallback tries (m)
 
 
-def crest_step(
-    sample, xy_w: np.ndarray, p_now: np.ndarray, step_b: np.ndarray, active: np.ndarray,
-    yaw_rad: float, max_step_m: float,
-) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
-    """Eq. 9 off a ridge's crest. On the crest of a ridge (a predicted foothold right on a step
-    edge) grad P vanishes across the edge, and the descent barely moves the foothold, or only
-    along the edge. Where the step is small and the foothold sits on high potential, probe one
-    cell ahead and behind along the heading and take a full step to the lower side.
+def escape_candidates(
+    clearance, xy_w: np.ndarray, offset_b: np.ndarray, legs: np.ndarray, yaw_rad: float,
+    max_offset_m: tuple[float, float], required_m: float, spacing_m: float = ESCAPE_GRID_M,
+) -> list[np.ndarray]:  # fmt: skip
+    """The fallback for a foothold stuck in a local optimum of Eq. 7 (the paper's Section VI
+    names the problem: a descent that ends on an unsafe spot, at a bound or on a crest).
 
-    sample(x, y) -> (P, dP/dX, dP/dY); returns the body-frame steps (6, 2) and the escaped mask.
+    For each leg in `legs` (mask (6,)), every offset on a `spacing_m` grid inside the bounds
+    +-max_offset_m (body frame) is scored by the clearance(x, y) (m, to the nearest dangerous
+    cell) of the foothold it would give: the prediction xy_w (6, 2, world) moved by the change
+    of offset from offset_b (6, 2). Returns one array per leg (empty for legs not asked, or
+    when nothing beats the present spot): candidate offsets (M, 2), best first. Candidates
+    with at least `required_m` clearance come first, nearest to the present offset first;
+    failing those, the ones that gain at least half a grid step of clearance, clearest first.
     """
-    small = np.linalg.norm(step_b, axis=1) < 0.25 * max_step_m
-    stuck = active & small & (np.nan_to_num(p_now) > CREST_P_PER_M2)
-    if not stuck.any():
-        return step_b, stuck
-    ahead = np.array([np.cos(yaw_rad), np.sin(yaw_rad)]) * CREST_PROBE_M
-    p_fwd, _, _ = sample(xy_w[:, 0] + ahead[0], xy_w[:, 1] + ahead[1])
-    p_back, _, _ = sample(xy_w[:, 0] - ahead[0], xy_w[:, 1] - ahead[1])
-    escape = stuck & (np.minimum(p_fwd, p_back) < p_now)
-    out = step_b.copy()
-    out[escape, 0] = np.where(p_fwd < p_back, max_step_m, -max_step_m)[escape]
-    out[escape, 1] = 0.0
-    return out, escape
+    mx, my = max_offset_m
+    gx = np.arange(-mx, mx + 1e-9, spacing_m)
+    gy = np.arange(-my, my + 1e-9, spacing_m)
+    grid = np.stack(np.meshgrid(gx, gy), axis=-1).reshape(-1, 2)  # (M, 2) body frame
+    c, s = np.cos(yaw_rad), np.sin(yaw_rad)
+    rot = np.array([[c, -s], [s, c]])
+    out: list[np.ndarray] = [np.empty((0, 2)) for _ in range(len(xy_w))]
+    for i in np.flatnonzero(legs):
+        move_w = (grid - offset_b[i]) @ rot.T
+        clear = clearance(xy_w[i, 0] + move_w[:, 0], xy_w[i, 1] + move_w[:, 1])
+        here = float(clearance(xy_w[i, :1], xy_w[i, 1:])[0])
+        dist = np.linalg.norm(grid - offset_b[i], axis=1)
+        safe = clear >= required_m
+        if safe.any():
+            order = np.flatnonzero(safe)[np.argsort(dist[safe], kind="stable")]
+        else:
+            better = np.flatnonzero(clear >= here + 0.5 * spacing_m)
+            order = better[np.lexsort((dist[better], -clear[better]))]
+        out[i] = grid[order]
+    return out
 
 
 def body_shift_needed(

@@ -39,7 +39,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.ndimage import gaussian_filter1d
+from scipy.ndimage import distance_transform_edt, gaussian_filter1d
 
 DangerField = Callable[[np.ndarray, float, "FieldSpec", "float | None"], np.ndarray]
 DANGER_FIELDS: dict[str, DangerField] = {}
@@ -89,7 +89,9 @@ class FieldSpec:
 class PotentialField:
     """Eq. 7 on a grid, at cell centres origin + (i + 0.5) * res; arrays indexed [iy, ix].
 
-    p: P (1/m^2); dp_dx, dp_dy: its gradient (1/m^3); danger: g of dangerous cells, 0 elsewhere.
+    p: P (1/m^2); dp_dx, dp_dy: its gradient (1/m^3); danger: g of dangerous cells, 0 elsewhere;
+    clearance_m: from each cell centre to the border of the nearest dangerous cell (m; 0 on
+    them, the grid's diagonal where nothing is dangerous).
     """
 
     origin_xy_m: np.ndarray
@@ -98,11 +100,20 @@ class PotentialField:
     dp_dx: np.ndarray
     dp_dy: np.ndarray
     danger: np.ndarray
+    clearance_m: np.ndarray
 
     def sample(self, x, y) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """P, dP/dX, dP/dY at world points (x, y) in metres (broadcast), bilinear between cell
         centres. In the half-cell border the edge values hold; outside the grid's extent
         [origin, origin + n * res) and at NaN points all three read 0."""
+        return self._bilinear(x, y, (self.p, self.dp_dx, self.dp_dy))
+
+    def clearance(self, x, y) -> np.ndarray:
+        """Distance (m) from world points (x, y) to the nearest dangerous cell, bilinear between
+        cell centres; 0 outside the grid and at NaN points (unknown is not clear)."""
+        return self._bilinear(x, y, (self.clearance_m,))[0]
+
+    def _bilinear(self, x, y, grids: tuple[np.ndarray, ...]) -> list[np.ndarray]:
         x, y = np.broadcast_arrays(np.asarray(x, float), np.asarray(y, float))
         ny, nx = self.p.shape
         fx = (x - self.origin_xy_m[0]) / self.resolution_m - 0.5
@@ -120,7 +131,7 @@ class PotentialField:
             hi = a[jy, ix] * (1 - wx) + a[jy, jx] * wx
             return np.where(inside, lo * (1 - wy) + hi * wy, 0.0)
 
-        return read(self.p), read(self.dp_dx), read(self.dp_dy)
+        return [read(a) for a in grids]
 
 
 def _derivative(h: np.ndarray, axis: int, res: float) -> np.ndarray:
@@ -212,7 +223,12 @@ def build_field(height_m, origin_xy_m, resolution_m, spec: FieldSpec, ground_m=N
             p += _pass(along_x, sd, 0, 0)
             dy += _pass(along_x, sd, 0, 1)
             dx += _pass(d_along_x, sd, 0, 0)
-    arrays = [p / res**2, dx / res**3, dy / res**3, danger]
+    safe = danger <= 0
+    if safe.all():
+        clearance = np.full(danger.shape, np.hypot(*danger.shape) * res)
+    else:  # Euclidean distance between cell centres, less the dangerous cell's half width
+        clearance = np.maximum(distance_transform_edt(safe) * res - 0.5 * res, 0.0)
+    arrays = [p / res**2, dx / res**3, dy / res**3, danger, clearance]
     for a in arrays:
         a.setflags(write=False)
     origin = np.array(origin_xy_m, float).reshape(2)

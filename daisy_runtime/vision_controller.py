@@ -28,7 +28,7 @@ from daisy_runtime.foothold import (
     Prediction,
     body_shift_needed,
     correction_step,
-    crest_step,
+    escape_candidates,
     predict_footholds,
     tiled_legs,
 )
@@ -40,6 +40,7 @@ from daisy_runtime.summary import quat_to_matrix, yaw_of
 log = logging.getLogger(__name__)
 
 SELF_FILTER_M = 0.06  # points closer than this to a leg segment are the robot itself
+ESCAPE_TRIES = 8  # fallback candidates checked for reach, best first
 
 
 @dataclass(frozen=True)
@@ -78,7 +79,7 @@ class ControllerStats:
     body_shifts: int = 0
     unsupported: int = 0  # predicted support polygons no x-shift could fix
     unreachable: int = 0  # correction steps refused: the corrected stroke is out of reach
-    crest_escapes: int = 0  # steps taken along the track off a ridge where grad P vanished
+    escapes: int = 0  # stalled unsafe footholds sent to a clear spot inside the bounds
 
 
 def leg_segments_body(geom, q_hebi: np.ndarray, mount_height_m: float, shoulder_m: float):
@@ -141,6 +142,8 @@ class VisionController:
         self._dy = np.zeros(6)
         self._swing_id = gait.swing_id.copy()
         self._last_step = np.full(6, np.inf)
+        self._escape_to = np.full((6, 2), np.nan)  # latched fallback offsets (body frame)
+        self._escaped = np.zeros(6, dtype=bool)  # the fallback is tried once per swing
         self._body_shift = 0.0
         self._shift_target = 0.0
         self._last_var = 0.0
@@ -231,6 +234,8 @@ class VisionController:
         self._dx[new_swing] = 0.0  # reset at the start of each flight phase (Section IV-C)
         self._dy[new_swing] = 0.0
         self._last_step[new_swing] = np.inf
+        self._escape_to[new_swing] = np.nan
+        self._escaped[new_swing] = False
         self._swing_id = self.gait.swing_id.copy()
         rot = quat_to_matrix(odo.orientation_wxyz)
         targets = self.gait.targets
@@ -256,14 +261,11 @@ class VisionController:
         early = out.phase < ctrl.correct_until_swing * np.pi
         active = swing & early & np.all(np.isfinite(pred.foothold_xy_m), axis=1)
         field = self.perception.field
-        p_now, gx, gy = field.sample(pred.foothold_xy_m[:, 0], pred.foothold_xy_m[:, 1])
+        _, gx, gy = field.sample(pred.foothold_xy_m[:, 0], pred.foothold_xy_m[:, 1])
         grad = np.where(active[:, None], np.stack([gx, gy], axis=1), 0.0)
         yaw = yaw_of(odo.orientation_wxyz)
         step_b, clipped = correction_step(grad, yaw, self.limits)
-        step_b, escaped = crest_step(
-            field.sample, pred.foothold_xy_m, p_now, step_b, active, yaw, self.limits.max_step_m
-        )
-        self.stats.crest_escapes += int(escaped.sum())
+        step_b = self._escape(field, pred, active, step_b, yaw)
         self.stats.clipped_steps += int((clipped & active).sum())
         dx = self._dx + step_b[:, 0]
         dy = self._dy + step_b[:, 1]
@@ -296,6 +298,45 @@ class VisionController:
                 else 0.0,
             )
         )
+
+    def _escape(self, field: PotentialField, pred: Prediction, active, step_b, yaw) -> np.ndarray:
+        """The local-optimum fallback (`escape_candidates`): a leg whose bounded descent step
+        has stalled (at a bound, or on a crest where grad P vanishes) on a foothold without
+        safe clearance gets, once per swing, the nearest reachable clear offset inside the
+        bounds; until it gets there its steps (at most max_step_m) go straight to it instead of
+        down the gradient. Returns the steps (6, 2), body frame."""
+        offset = np.column_stack([self._dx, self._dy])
+        arrived = np.linalg.norm(self._escape_to - offset, axis=1) < 1e-9
+        self._escape_to[arrived] = np.nan  # there: the descent takes over again
+        latched = np.isfinite(self._escape_to[:, 0])
+        bound = np.asarray(self.limits.max_offset_m)
+        moved = np.clip(offset + step_b, -bound, bound) - offset
+        stalled = np.linalg.norm(moved, axis=1) < 0.25 * self.limits.max_step_m
+        xy = pred.foothold_xy_m
+        need = self.scenario.controller.safe_clearance_m
+        ask = active & stalled & ~latched & ~self._escaped
+        ask &= field.clearance(xy[:, 0], xy[:, 1]) < need
+        if ask.any():
+            ranked = escape_candidates(
+                field.clearance, xy, offset, ask, yaw, self.limits.max_offset_m, need
+            )
+            for i in np.flatnonzero(ask):
+                self._escaped[i] = True
+                for cand in ranked[i][:ESCAPE_TRIES]:
+                    dx, dy = self._dx.copy(), self._dy.copy()
+                    dx[i], dy[i] = cand
+                    if self.gait.stroke_reachable(dx, dy)[i]:
+                        self._escape_to[i] = cand
+                        self.stats.escapes += 1
+                        log.debug("leg %d: foothold stalled unsafe; escaping to %s", i + 1, cand)
+                        break
+        go = active & np.isfinite(self._escape_to[:, 0])
+        if not go.any():
+            return step_b
+        to = np.nan_to_num(self._escape_to - offset)
+        norm = np.linalg.norm(to, axis=1, keepdims=True)
+        to = to * np.minimum(1.0, self.limits.max_step_m / np.maximum(norm, 1e-12))
+        return np.where(go[:, None], to, step_b)
 
     def _keep_support(self, pred, active, step_b, dx, dy, odo, rot) -> np.ndarray:
         """Refuse this tick's steps when they would leave the landing legs a support polygon that

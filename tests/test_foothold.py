@@ -10,6 +10,7 @@ from daisy_runtime.foothold import (
     CorrectionLimits,
     body_shift_needed,
     correction_step,
+    escape_candidates,
     predict_footholds,
     tiled_legs,
 )
@@ -149,24 +150,90 @@ def test_gains_match_the_paper(stairs):
     assert np.all(gains.beta > gains.alpha), "beta > alpha: converge along the vertical (IV-C)"
 
 
-def test_a_foothold_on_the_crest_of_a_step_edge_steps_off_along_the_track():
-    from daisy_runtime.foothold import crest_step
+def box_field():
+    """One 0.1 x 0.3 m box, 8 cm high, at x 1.0-1.1, y -0.15-0.15, in the height field."""
+    n, res = 60, 0.05
+    origin = np.array([-0.5, -1.5])
+    xc = origin[0] + (np.arange(n) + 0.5) * res
+    yc = origin[1] + (np.arange(n) + 0.5) * res
+    box = ((xc[None, :] > 1.0) & (xc[None, :] < 1.1)) & (np.abs(yc[:, None]) < 0.15)
+    height = np.where(box, 0.08, 0.0)
+    return build_field(height, origin, res, FieldSpec(kind="height", threshold=0.03, eta_m2=0.02))
 
+
+def test_clearance_is_the_distance_to_the_nearest_dangerous_cell():
+    field = box_field()
+    res, origin = field.resolution_m, field.origin_xy_m
+    ny, nx = field.danger.shape
+    yy, xx = np.meshgrid(np.arange(ny), np.arange(nx), indexing="ij")
+    iy, ix = np.nonzero(field.danger > 0)
+    brute = np.full((ny, nx), np.inf)
+    for a, b in zip(iy, ix, strict=True):
+        brute = np.minimum(brute, np.hypot(yy - a, xx - b) * res)
+    np.testing.assert_allclose(field.clearance_m, np.maximum(brute - res / 2, 0.0), atol=1e-12)
+    # read anywhere: 0 on the box, its border half a cell out, 0 off the grid (not clear)
+    cx = origin[0] + (ix + 0.5) * res
+    assert np.all(field.clearance(cx, origin[1] + (iy + 0.5) * res) < 1e-12)
+    assert field.clearance(np.array([0.875]), np.array([0.0]))[0] == pytest.approx(0.125)
+    assert field.clearance(np.array([9.0]), np.array([0.0]))[0] == 0.0
+    flat_field = build_field(np.zeros((8, 8)), origin, res, FieldSpec(kind="height"))
+    assert np.all(flat_field.clearance_m > 0.5), "nothing dangerous: everything is clear"
+
+
+def test_a_foothold_stalled_at_its_bound_escapes_to_the_nearest_clear_offset():
+    field = box_field()
+    limits = CorrectionLimits(zeta=1e-4, max_step_m=0.02, max_offset_m=(0.12, 0.06))
+    # nominally in the middle of the box; the descent has pushed it back to the bound (-0.12)
+    offset = np.zeros((6, 2))
+    offset[0] = [-0.12, 0.0]
+    xy = np.full((6, 2), np.nan)
+    xy[0] = [1.06 - 0.12, 0.0]
+    p, gx, gy = field.sample(xy[:, 0], xy[:, 1])
+    step_b, _ = correction_step(np.c_[gx, gy], 0.0, limits)
+    bounded = np.clip(offset[0] + step_b[0], -0.12, 0.12) - offset[0]
+    assert np.linalg.norm(bounded) < 0.005, "the descent is stalled at its bound"
+    need = 0.07
+    assert field.clearance(xy[:1, 0], xy[:1, 1])[0] < need, "and the foothold is not clear"
+    legs = np.zeros(6, dtype=bool)
+    legs[0] = True
+    ranked = escape_candidates(field.clearance, xy, offset, legs, 0.0, (0.12, 0.06), need)
+    assert all(len(r) == 0 for r in ranked[1:]), "only the legs asked"
+    best = ranked[0][0]
+    landing = xy[0] + (best - offset[0])
+    assert field.clearance(landing[:1], landing[1:])[0] >= need
+    assert np.all(np.abs(best) <= [0.12 + 1e-9, 0.06 + 1e-9]), "inside the bounds"
+    # the nearest clear offset on the grid: past the box's far side
+    gx_, gy_ = np.meshgrid(np.arange(-0.12, 0.1201, 0.02), np.arange(-0.06, 0.0601, 0.02))
+    grid = np.c_[gx_.ravel(), gy_.ravel()]
+    land = xy[0] + grid - offset[0]
+    clear = field.clearance(land[:, 0], land[:, 1]) >= need
+    nearest = np.linalg.norm(grid[clear] - offset[0], axis=1).min()
+    assert np.linalg.norm(best - offset[0]) == pytest.approx(nearest)
+    assert landing[0] >= 1.1 + need - 1e-9, "the escape crosses the box: forward, not back"
+
+
+def test_a_foothold_on_the_crest_of_a_step_edge_escapes_off_the_edge():
     field = step_field()  # the ridge of danger along x = 1.0
     xy = np.full((6, 2), np.nan)
     xy[0] = [1.004, 0.1]  # on the crest: grad P nearly vanishes across the edge
-    xy[1] = [0.80, 0.1]  # far from the edge: nothing to do
-    p, gx, gy = field.sample(xy[:, 0], xy[:, 1])
+    _, gx, gy = field.sample(xy[:, 0], xy[:, 1])
     limits = CorrectionLimits(zeta=1e-4, max_step_m=0.02, max_offset_m=(0.12, 0.08))
     step_b, _ = correction_step(np.c_[gx, gy], 0.0, limits)
     assert np.linalg.norm(step_b[0]) < 0.005, "plain descent stalls on the crest"
-    active = np.zeros(6, dtype=bool)
-    active[:2] = True
-    out, escaped = crest_step(field.sample, xy, p, step_b, active, 0.0, limits.max_step_m)
-    assert escaped[0] and not escaped[1:].any()
-    # the lower side is ahead (the crest is at x = 1.0, the foothold just past it)
-    assert out[0, 0] == pytest.approx(0.02) and out[0, 1] == 0.0
-    moved = xy[0] + out[0]
-    _, gx_after, _ = field.sample(moved[:1], moved[1:])
-    assert abs(gx_after[0]) > 3 * abs(gx[0]), "off the crest: the descent has a slope again"
-    np.testing.assert_array_equal(out[1], step_b[1])
+    legs = np.zeros(6, dtype=bool)
+    legs[0] = True
+    ranked = escape_candidates(field.clearance, xy, np.zeros((6, 2)), legs, 0.0, (0.12, 0.08), 0.03)
+    landing = xy[0] + ranked[0][0]
+    assert abs(landing[0] - 1.0) >= 0.03 + 0.05, "off the edge's dangerous band, with clearance"
+    assert field.sample(landing[:1], landing[1:])[0][0] < field.sample(xy[:1, 0], xy[:1, 1])[0][0]
+
+
+def test_nothing_clear_within_reach_gives_no_escape():
+    field = step_field()
+    xy = np.full((6, 2), np.nan)
+    xy[0] = [1.004, 0.1]
+    legs = np.zeros(6, dtype=bool)
+    legs[0] = True
+    tiny = (0.01, 0.01)  # the bounds keep it on the band
+    ranked = escape_candidates(field.clearance, xy, np.zeros((6, 2)), legs, 0.0, tiny, 0.03)
+    assert len(ranked[0]) == 0
