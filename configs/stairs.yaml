@@ -34,4 +34,8 @@ controller:
   # 8 without).
   safe_clearance_m: 0.0
   attitude:
-    pitch_target: map_slope  # body parallel to the mapped ground (the stairs' slope)
+    # Level, not parallel to the stairs (`map_slope`): a body pitched with the slope carries its
+    # CoM, 0.3 m above the feet, about 0.12 m downhill at 24 degrees, out of the tripod that
+    # lands after the hind legs stepped back from a riser, and tips backward. Measured, seeds
+    # 1-10: 10 reach the top level, 8 with map_slope (seeds 1-20 level: 18).
+    pitch_target: level
