@@ -53,8 +53,11 @@ hebi:
   position_kp: [15.0, 30.0, 15.0]
   position_kd: [1.0, 2.0, 1.0]
   max_output_nm: [10.0, 20.0, 10.0]
+  # The modules stop by themselves when no command arrives for this long (the runtime died).
   command_lifetime_s: 0.1
   feedback_rate_hz: 200.0
+  gains_file: gains/daisy_gains.xml  # sent with acknowledgement before anything moves
+  lookup_timeout_s: 5.0
 
 masses:
   # Source chosen: HEBI (its robot_model and kit), not the authors' URDF (29.8 kg, which counts

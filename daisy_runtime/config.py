@@ -136,6 +136,17 @@ class Hebi(Model):
     max_output_nm: PositivePerJoint  # limit of the position PID's output (feed-forward excluded)
     command_lifetime_s: float = Field(gt=0, le=1.0)
     feedback_rate_hz: float = Field(gt=0, le=1000)
+    # HEBI gains XML sent to the group (with acknowledgement) before the robot moves; relative
+    # to the robot file. None: the modules keep the gains they have.
+    gains_file: str | None = None
+    lookup_timeout_s: float = Field(default=5.0, gt=0, le=60)  # to find the 18 modules
+
+    @field_validator("gains_file")
+    @classmethod
+    def _gains_exist(cls, path: str | None) -> str | None:
+        if path is not None and not Path(path).is_file():
+            raise ValueError(f"no such gains file: {path}")
+        return path
 
     @field_validator("module_names")
     @classmethod
@@ -180,6 +191,15 @@ class DepthCamera(Model):
     range_min_m: float = Field(gt=0)
     range_max_m: float = Field(gt=0, le=20)
     fov_deg: _n_tuple(float, 2, gt=0, lt=180)
+    # The robot's device (the simulator ignores these): serial number (None: the only D435i
+    # connected), depth stream (a D435i mode), the SDK filters before the point cloud, and
+    # whether the D435i's own IMU is the body IMU (else the HEBI base modules' IMUs are).
+    serial: str | None = None
+    stream: _n_tuple(int, 3, gt=0, le=1280) = (424, 240, 30)  # width, height, fps
+    decimation: int = Field(default=2, ge=1, le=8)
+    spatial_filter: bool = True
+    temporal_filter: bool = True
+    use_imu: bool = False
 
     @model_validator(mode="after")
     def _range(self) -> DepthCamera:
@@ -194,11 +214,15 @@ class TrackingCamera(Model):
     model: Literal["T265"]
     position_m: Vec3
     pitch_down_rad: float = Field(ge=-math.pi / 2, le=math.pi / 2)
+    serial: str | None = None  # None: the only T265 connected
 
 
 class Sensors(Model):
     depth_camera: DepthCamera
     tracking_camera: TrackingCamera
+    # t265: the tracking camera's pose; legs: kinematic odometry from the joints, the feet on
+    # the ground and the IMU (no tracking camera needed; in sim too)
+    odometry: Literal["t265", "legs"] = "t265"
 
 
 class Robot(Model):
@@ -426,6 +450,18 @@ class Simulation(Model):
     fall_tilt_deg: float = Field(default=45.0, gt=0, le=90)
 
 
+class Safety(Model):
+    """Watchdogs and the command gate's bounds, with the reaction each one triggers."""
+
+    feedback_timeout_s: float = Field(default=0.1, gt=0, le=5)  # -> hold, stop walking
+    depth_timeout_s: float = Field(default=1.0, gt=0, le=30)  # -> freeze map, open loop
+    odometry_timeout_s: float = Field(default=0.5, gt=0, le=30)  # -> freeze map, open loop
+    odometry_min_confidence: float = Field(default=0.3, ge=0, le=1)  # below: lost
+    tilt_limit_deg: float = Field(default=35.0, gt=0, le=90)  # -> stop, lower the body
+    max_step_rad: float = Field(default=0.1, gt=0, le=1)  # between consecutive commands
+    estop_key: str | None = Field(default="x", min_length=1, max_length=1)  # in a terminal
+
+
 class Startup(Model):
     """Soft start and stop, as HEBI's Daisy kit does them."""
 
@@ -445,6 +481,7 @@ class Scenario(Model):
     controller: Controller
     map: ElevationMap = ElevationMap()
     startup: Startup = Startup()
+    safety: Safety = Safety()
     sim: Simulation = Simulation()
 
 
@@ -522,10 +559,18 @@ def _problems(path: Path, error: ValidationError, prefix: tuple[Any, ...] = ()) 
     return lines
 
 
+def _resolve_files(robot_path: Path, data: dict[str, Any]) -> None:
+    """Make the files a robot file names absolute (they are relative to the robot file)."""
+    hebi = data.get("hebi")
+    if isinstance(hebi, dict) and isinstance(hebi.get("gains_file"), str):
+        hebi["gains_file"] = str((robot_path.parent / hebi["gains_file"]).resolve())
+
+
 def load_robot(path: str | Path) -> Robot:
     """Load and validate a robot file; raises ConfigError with every problem."""
     path = Path(path)
     data = _read_yaml(path)
+    _resolve_files(path, data)
     try:
         return Robot.model_validate(data)
     except ValidationError as exc:
@@ -551,6 +596,7 @@ def load_scenario(path: str | Path) -> Scenario:
         robot_path = (path.parent / robot_ref).resolve()
         try:
             robot_data = _read_yaml(robot_path)
+            _resolve_files(robot_path, robot_data)
         except ConfigError as exc:
             problems.extend(f"{p} (named by {path}: robot)" for p in exc.problems)
     robot_model: Robot | None = None
