@@ -24,7 +24,10 @@ def read(name: str) -> dict:
 
 
 def write_pair(tmp: Path, scenario: dict, robot: dict | None = None) -> Path:
-    """A scenario and its robot file in tmp; returns the scenario path."""
+    """A scenario and its robot file (and the gains file it names) in tmp; returns the
+    scenario path."""
+    (tmp / "gains").mkdir(exist_ok=True)
+    (tmp / "gains" / "daisy_gains.xml").write_text((CONFIGS / "gains" / "daisy_gains.xml").read_text())
     (tmp / "daisy.yaml").write_text(
         yaml.safe_dump(robot if robot is not None else read("daisy.yaml"))
     )
@@ -251,6 +254,8 @@ def test_duplicate_keys_are_rejected(tmp_path):
     text = (CONFIGS / "stairs.yaml").read_text() + "\ncpg:\n  stride_m: 0.2\n"
     path = tmp_path / "dup.yaml"
     (tmp_path / "daisy.yaml").write_text((CONFIGS / "daisy.yaml").read_text())
+    (tmp_path / "gains").mkdir()
+    (tmp_path / "gains" / "daisy_gains.xml").write_text((CONFIGS / "gains" / "daisy_gains.xml").read_text())
     path.write_text(text)
     with pytest.raises(ConfigError) as info:
         load_scenario(path)
@@ -273,6 +278,7 @@ def leaf_paths(d, prefix=()):
 
 
 RESOLVED = load_scenario(CONFIGS / "stairs.yaml").model_dump(mode="json")
+NULLABLE_KEYS = {"serial", "gains_file", "estop_key"}  # null means "none" / "any" there
 ROBOT_LEAVES = sorted(leaf_paths(RESOLVED["robot"]))
 SCENARIO_LEAVES = sorted(
     p for p in leaf_paths({k: v for k, v in RESOLVED.items() if k not in ("robot", "robot_file")})
@@ -300,8 +306,10 @@ def test_any_corrupted_key_is_named(tmp_path, in_robot, index, bad):
     node = target
     for k in path[:-1]:
         node = node[k]
-    if isinstance(bad, str) and isinstance(node[path[-1]], str):
+    if isinstance(bad, str) and (isinstance(node[path[-1]], str) or path[-1] in NULLABLE_KEYS):
         bad = 12345  # a string is a valid value for string keys; use a number there
+    if bad is None and path[-1] in NULLABLE_KEYS:
+        bad = {"nested": 1}  # null is valid there
     node[path[-1]] = bad
     problems = problems_of(write_pair(tmp_path, scenario, robot))
     dotted = ".".join(path)
