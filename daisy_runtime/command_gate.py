@@ -1,8 +1,13 @@
 """The last check before a command leaves for the joints: nothing unsafe is ever sent.
 
 - NaN or infinite targets: the whole command is replaced by the last good one (counted).
-- Positions outside the joint limits: clamped to the limit (counted, and logged once per joint
-  and run, so a persistent violation cannot flood the log).
+- Positions outside the joint limits: clamped to the limit.
+- A position step from the last command larger than `max_step_rad`: limited to that step (a
+  jump in the targets, whatever its cause, reaches the joints as a bounded move).
+- Velocities beyond the joints' limits (and non-finite ones): clamped (NaN: zero).
+
+Each intervention is counted; each kind is logged once per joint and run, so a persistent
+violation cannot flood the log.
 """
 
 from __future__ import annotations
@@ -18,17 +23,28 @@ log = logging.getLogger(__name__)
 @dataclass
 class GateCounts:
     nan_commands: int = 0
-    limit_violations: int = 0  # (tick, joint) pairs clamped
+    limit_violations: int = 0  # (tick, joint) pairs clamped to the position limits
+    step_limited: int = 0  # (tick, joint) pairs whose step from the last command was cut
+    velocity_limited: int = 0  # (tick, joint) pairs whose velocity was clamped
 
 
 class CommandGate:
-    def __init__(self, q_min: np.ndarray, q_max: np.ndarray, names: list[str]):
+    def __init__(
+        self,
+        q_min: np.ndarray,
+        q_max: np.ndarray,
+        names: list[str],
+        max_step_rad: float = np.inf,
+        v_max: np.ndarray | float = np.inf,
+    ):
         self.q_min = np.asarray(q_min, dtype=float)
         self.q_max = np.asarray(q_max, dtype=float)
         self.names = names
+        self.max_step_rad = float(max_step_rad)
+        self.v_max = np.broadcast_to(np.asarray(v_max, dtype=float), self.q_min.shape)
         self.counts = GateCounts()
         self._last_good: np.ndarray | None = None
-        self._logged: set[int] = set()
+        self._logged: set[tuple[str, int]] = set()
 
     def check(self, q: np.ndarray, t_s: float) -> np.ndarray | None:
         """The position targets (18,) safe to send, or None when there is nothing safe yet."""
@@ -38,20 +54,37 @@ class CommandGate:
             bad = [self.names[i] for i in np.flatnonzero(~np.isfinite(q))]
             log.error("t=%.3f s: non-finite joint targets for %s; holding the last good", t_s, bad)
             return None if self._last_good is None else self._last_good.copy()
-        clamped = np.clip(q, self.q_min, self.q_max)
-        outside = np.flatnonzero(clamped != q)
-        if outside.size:
-            self.counts.limit_violations += int(outside.size)
-            for i in outside:
-                if i not in self._logged:
-                    self._logged.add(int(i))
-                    log.warning(
-                        "t=%.3f s: %s target %.4f rad outside [%.4f, %.4f]; clamped",
-                        t_s,
-                        self.names[i],
-                        q[i],
-                        self.q_min[i],
-                        self.q_max[i],
-                    )
-        self._last_good = clamped
-        return clamped.copy()
+        safe = np.clip(q, self.q_min, self.q_max)
+        outside = np.flatnonzero(safe != q)
+        self.counts.limit_violations += int(outside.size)
+        for i in outside:
+            self._log_once("limit", i, t_s, "target %.4f rad outside [%.4f, %.4f]; clamped",
+                           q[i], self.q_min[i], self.q_max[i])  # fmt: skip
+        if self._last_good is not None:
+            lo, hi = self._last_good - self.max_step_rad, self._last_good + self.max_step_rad
+            stepped = np.clip(safe, lo, hi)
+            cut = np.flatnonzero(stepped != safe)
+            self.counts.step_limited += int(cut.size)
+            for i in cut:
+                self._log_once("step", i, t_s, "step %.4f rad beyond %.4f rad; limited",
+                               safe[i] - self._last_good[i], self.max_step_rad)  # fmt: skip
+            safe = stepped
+        self._last_good = safe
+        return safe.copy()
+
+    def velocity(self, v: np.ndarray, t_s: float) -> np.ndarray:
+        """The velocity targets (18,) within the joints' limits (non-finite entries: 0)."""
+        v = np.asarray(v, dtype=float)
+        safe = np.clip(np.nan_to_num(v, nan=0.0, posinf=np.inf, neginf=-np.inf),
+                       -self.v_max, self.v_max)  # fmt: skip
+        changed = np.flatnonzero(~(safe == v))
+        self.counts.velocity_limited += int(changed.size)
+        for i in changed:
+            self._log_once("velocity", i, t_s, "velocity %.3f rad/s beyond %.3f; clamped",
+                           v[i], self.v_max[i])  # fmt: skip
+        return safe
+
+    def _log_once(self, kind: str, i: int, t_s: float, fmt: str, *args) -> None:
+        if (kind, int(i)) not in self._logged:
+            self._logged.add((kind, int(i)))
+            log.warning("t=%.3f s: %s " + fmt, t_s, self.names[i], *args)

@@ -19,7 +19,7 @@ import numpy as np
 
 from daisy_runtime.cpg import CpgParameters
 from daisy_runtime.kinematics import LegGeometry, elbow_ik, forward_kinematics
-from daisy_runtime.locomotion import level_ground_offset
+from daisy_runtime.locomotion import level_ground_offset, swing_track
 
 
 @dataclass(frozen=True)
@@ -42,7 +42,8 @@ def predict_footholds(
     psi: np.ndarray,
     omega: np.ndarray,
     swing: np.ndarray,
-    track_y_m: np.ndarray,
+    track_lift_m: np.ndarray,
+    track_land_m: np.ndarray,
     foot_dz_m: float | None,
     position_m: np.ndarray,
     rotation: np.ndarray,
@@ -54,7 +55,9 @@ def predict_footholds(
     """Eq. 8: play each swing leg's limit cycle forward from its phase psi to the end of the
     swing (psi = pi), through the elbow IK and forward kinematics, with the body moving at
     constant velocity (quasi-static, purely kinematic, as the paper assumes), and intersect the
-    foot's path with the elevation map `height_at(x, y)` (world, NaN where unknown).
+    foot's path with the elevation map `height_at(x, y)` (world, NaN where unknown). The track
+    moves from track_lift_m to track_land_m over the swing, as the gait task moves it
+    (`swing_track`).
     `geom_k` is the six legs tiled `samples` times (`tiled_legs`), so that every sample of
     every leg is one row of the vectorised IK and FK.
 
@@ -70,7 +73,7 @@ def predict_footholds(
     theta2 = np.maximum(theta2, params.c_y[:, None])
     # the joint commands the gait task will send at those phases (same IK, same level clamp)
     flat1, flat2 = theta1.T.reshape(-1), theta2.T.reshape(-1)  # sample-major, leg-minor
-    track_k = np.tile(track_y_m, samples)
+    track_k = swing_track(track_lift_m[:, None], track_land_m[:, None], psi_k).T.reshape(-1)
     if foot_dz_m is not None:
         flat2 = flat2 + level_ground_offset(
             geom_k, flat1, np.tile(params.c_x, samples), track_k, foot_dz_m

@@ -43,6 +43,7 @@ from daisy_runtime.locomotion import (
     nominal_stance,
     stance_cpg_parameters,
     stance_foot_dz,
+    swing_track,
 )
 from daisy_runtime.statics import (
     GRAVITY_MPS2,
@@ -112,6 +113,8 @@ class GaitTask:
             np.tile(lim.position_min_rad, 6),
             np.tile(lim.position_max_rad, 6),
             robot.hebi.module_names,
+            max_step_rad=scenario.safety.max_step_rad,
+            v_max=np.tile(lim.velocity_max_rad_s, 6),
         )
         self.weight_n = robot.masses.total_kg() * GRAVITY_MPS2
         self.com_xy = np.asarray(robot.masses.body_com_m[:2])
@@ -135,8 +138,9 @@ class GaitTask:
         self.swing_id = np.zeros(6, dtype=int)  # swings started, per leg
         self._landed_dx = np.zeros(6)  # offsets each grounded leg landed with
         self._landed_dy = np.zeros(6)
-        self.active_dx = np.zeros(6)
+        self.active_dx = np.zeros(6)  # offsets of the foothold each leg stands on or swings to
         self.active_dy = np.zeros(6)
+        self.lift_dy = np.zeros(6)  # dY of the track each leg lifted off from (stance: its own)
         self._params_key: tuple | None = None
         self._cpg_targets = self.nominal_params
         self.last_output = None
@@ -154,10 +158,29 @@ class GaitTask:
     def walking(self) -> bool:
         return self.phase is Phase.WALK
 
+    def stance_now(self) -> np.ndarray:
+        """(6,) the feet on the ground: the CPG's stance while walking, all of them otherwise."""
+        out = self.last_output
+        if self.phase is Phase.WALK and out is not None:
+            return out.stance.copy()
+        return np.ones(6, dtype=bool)
+
     @property
-    def track_now(self) -> np.ndarray:
-        """The foot tracks d_i + dY_i in use now (body-frame y, m)."""
+    def track_lift(self) -> np.ndarray:
+        """(6,) body-frame y (m) of the track each leg lifted off from (stance: its own)."""
+        return self.nominal.track_y_m + self.lift_dy
+
+    @property
+    def track_land(self) -> np.ndarray:
+        """(6,) body-frame y (m) of the track each leg stands on or swings to: d_i + dY_i."""
         return self.nominal.track_y_m + self.active_dy
+
+    def track_at(self, phase: np.ndarray) -> np.ndarray:
+        """(6,) the tracks in use at these phases: a swing moves its foot from track_lift to
+        track_land (`swing_track`), a grounded foot stays on its own. A reset or correction
+        of dY thus never moves a foot sideways at lift-off (the elbow would jump)."""
+        psi = np.minimum(np.mod(phase, 2.0 * np.pi), np.pi)
+        return swing_track(self.track_lift, self.track_land, psi)
 
     # --- poses ---
 
@@ -186,10 +209,12 @@ class GaitTask:
         mine = t.swing_id == self.swing_id
         swing_dx = np.where(mine, t.dx_m, 0.0)
         swing_dy = np.where(mine, t.dy_m, 0.0)
+        self.lift_dy = np.where(lifted, self._landed_dy, self.lift_dy)
         self._landed_dx = np.where(landed, swing_dx, self._landed_dx)
         self._landed_dy = np.where(landed, swing_dy, self._landed_dy)
         self.active_dx = np.where(stance, self._landed_dx, swing_dx)
         self.active_dy = np.where(stance, self._landed_dy, swing_dy)
+        self.lift_dy = np.where(stance, self._landed_dy, self.lift_dy)
         self._stance = stance
 
     def _targets_now(self) -> CpgParameters:
@@ -291,7 +316,8 @@ class GaitTask:
             self.state, out = step(self.state, self._targets_now(), self.gains, self.dt)
             self._offsets(out.stance)
             self.last_output = out
-            cmd = joint_command(self.geom, out, self.track_now, self.state.params.c_x, self.foot_dz)
+            track = self.track_at(out.phase)
+            cmd = joint_command(self.geom, out, track, self.state.params.c_x, self.foot_dz)
             if not cmd.reachable.all():
                 self._unreachable(t_s, cmd.reachable)
             self._attitude(imu, cmd.theta)
@@ -311,15 +337,22 @@ class GaitTask:
         if self.phase is Phase.STAND_UP and self._stop_requested:
             self._enter(Phase.SIT_DOWN, t_s, q)
         safe = self.gate.check(q, t_s)
-        self.summary.nan_commands = self.gate.counts.nan_commands
-        self.summary.limit_violations = self.gate.counts.limit_violations
         if safe is None:
+            self._gate_counts()
             return
         ramp = smoothstep((t_s - self._first_tick_s) / self.ramp_s) if self.ramp_s > 0 else 1.0
         effort = ramp * self._feed_forward(fb.position_rad, share, imu)
         velocity = np.zeros(18) if self._last_q is None else (safe - self._last_q) / self.dt
+        velocity = self.gate.velocity(velocity, t_s)
+        self._gate_counts()
         self._last_q = safe
         act.write(ActuatorCommand(position_rad=safe, velocity_rad_s=velocity, effort_nm=effort))
+
+    def _gate_counts(self) -> None:
+        c = self.gate.counts
+        s = self.summary
+        s.nan_commands, s.limit_violations = c.nan_commands, c.limit_violations
+        s.step_limited, s.velocity_limited = c.step_limited, c.velocity_limited
 
     def _unreachable(self, t_s: float, reachable: np.ndarray) -> None:
         """The elbow IK took the nearest angle: counted, and logged once per leg and run."""

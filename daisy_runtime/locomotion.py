@@ -75,6 +75,14 @@ def stance_cpg_parameters(
     return CpgParameters(a=sp.a, b=b, c_x=sp.c_x, c_y=c_y)
 
 
+def swing_track(
+    track_lift_m: np.ndarray, track_land_m: np.ndarray, psi: np.ndarray
+) -> np.ndarray:
+    """Body-frame y of a swinging foot's track at phase psi in [0, pi]: from the track it lifted
+    off to the corrected one, with the (1 - cos psi) / 2 profile of the theta1 sweep."""
+    return track_lift_m + (track_land_m - track_lift_m) * 0.5 * (1.0 - np.cos(psi))
+
+
 def nominal_parameters(robot: RobotConfig, cfg: Cpg) -> CpgParameters:
     """CPG parameters of the scenario's nominal gait (Eq. 15 and Eq. 10-11), with the ground
     level c_y that stands the body level at cfg.body_height_m plus Eq. 15's c_y0."""

@@ -23,6 +23,7 @@ from dataclasses import asdict
 from daisy_runtime.config import Scenario
 from daisy_runtime.drivers.interface import DriverSet, FaultSeverity
 from daisy_runtime.gait_task import GaitTask, Phase
+from daisy_runtime.leg_odometry import LegOdometry
 from daisy_runtime.scheduler import Scheduler, TaskSpec
 from daisy_runtime.summary import Observer, RunSummary
 from daisy_runtime.vision_controller import VisionController
@@ -65,10 +66,14 @@ class Runtime:
         self._wall_start = 0.0
         self._last_print = 0.0
         self._stopped_by: str | None = None
+        tasks = [TaskSpec("cpg", scenario.rates.base_rate_hz, self.gait.run)]
+        if isinstance(drivers.odometry, LegOdometry):  # kinematic odometry: every base tick
+            drivers.odometry.stance = self.gait.stance_now
+            tasks.append(TaskSpec("odometry", scenario.rates.base_rate_hz, drivers.odometry.update))
         self.scheduler = Scheduler(
             scenario.rates.base_rate_hz,
             [
-                TaskSpec("cpg", scenario.rates.base_rate_hz, self.gait.run),
+                *tasks,
                 TaskSpec("foothold", scenario.rates.foothold_rate_hz, self.vision.foothold_task),
                 TaskSpec("map", scenario.rates.map_rate_hz, self.vision.map_task),
                 TaskSpec("supervisor", SUPERVISOR_RATE_HZ, self._supervise),

@@ -68,6 +68,8 @@ class RunSummary:
     acc_samples: list[float] = field(default_factory=list)
     nan_commands: int = 0
     limit_violations: int = 0
+    step_limited: int = 0
+    velocity_limited: int = 0
     ik_unreachable: int = 0  # walking ticks where some foot track was out of the elbow's reach
     walking_since_s: float | None = None
     time_to_goal_s: float | None = None
@@ -153,6 +155,8 @@ class RunSummary:
             "body_acc_peak_mps2": float(acc.max()),
             "nan_commands": self.nan_commands,
             "limit_violations": self.limit_violations,
+            "step_limited": self.step_limited,
+            "velocity_limited": self.velocity_limited,
             "ik_unreachable": self.ik_unreachable,
             "loops": self.loops,
         }

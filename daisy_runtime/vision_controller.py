@@ -247,7 +247,8 @@ class VisionController:
             # (even below zero), which would put touchdowns hours away
             np.full(6, self.scenario.cpg.omega0_rad_s),
             swing,
-            self.gait.track_now,
+            self.gait.track_lift,
+            self.gait.track_land,
             self.gait.foot_dz,
             odo.position_m,
             rot,

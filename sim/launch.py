@@ -9,8 +9,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from daisy_runtime.config import Scenario
+from daisy_runtime.config import Scenario, leg_geometry
 from daisy_runtime.drivers.interface import DriverSet
+from daisy_runtime.leg_odometry import LegOdometry
 from daisy_runtime.sim.depth_camera import DepthCameraSpec, RayCastDepth
 from daisy_runtime.sim.fake_drivers import sim_drivers
 from daisy_runtime.sim.model import BASE_BODY, CAMERA
@@ -69,6 +70,13 @@ def make_sim(scenario: Scenario, seed: int, depth_camera: bool = True) -> SimBac
     )
     world = SimWorld(scenario, terrain, seed, depth_renderer_factory=factory)
     drivers = sim_drivers(world, spec.intrinsics() if spec else None)
+    if scenario.robot.sensors.odometry == "legs":  # the robot's kinematic odometry, not a T265
+        drivers.odometry = LegOdometry(
+            drivers.actuators,
+            drivers.imu,
+            leg_geometry(scenario.robot),
+            scenario.robot.geometry.foot_radius_m,
+        )
     return SimBackend(world, terrain, drivers, SimObserver(world, terrain))
 
 

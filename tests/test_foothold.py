@@ -50,7 +50,7 @@ def test_prediction_over_flat_ground_lands_where_forward_kinematics_says(stairs,
     position = np.array([1.0, -0.5, h])
     pred = predict_footholds(
         tiled_legs(geom, SAMPLES), params, psi, omega, swing, np.asarray(stairs.cpg.track_y_m),
-        stance_foot_dz(stairs.robot, stairs.cpg), position, np.eye(3),
+        np.asarray(stairs.cpg.track_y_m), stance_foot_dz(stairs.robot, stairs.cpg), position, np.eye(3),
         np.array([speed, 0.0, 0.0]), flat, stairs.robot.geometry.foot_radius_m, samples=SAMPLES,
     )  # fmt: skip
     assert np.all(np.isnan(pred.foothold_xy_m[~swing]))
@@ -70,7 +70,7 @@ def test_prediction_meets_a_raised_step_early(stairs, geom):
     position = np.array([0.0, 0.0, stairs.cpg.body_height_m])
     args = (
         tiled_legs(geom, SAMPLES), params, psi, np.ones(6), swing, np.asarray(stairs.cpg.track_y_m),
-        stance_foot_dz(stairs.robot, stairs.cpg), position, np.eye(3), np.zeros(3),
+        np.asarray(stairs.cpg.track_y_m), stance_foot_dz(stairs.robot, stairs.cpg), position, np.eye(3), np.zeros(3),
     )  # fmt: skip
     low = predict_footholds(*args, flat, 0.025, samples=SAMPLES)
     step = predict_footholds(*args, lambda x, y: np.full(np.shape(x), 0.10), 0.025, samples=SAMPLES)

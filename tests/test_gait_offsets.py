@@ -64,6 +64,23 @@ def test_a_correction_moves_the_stroke_and_keeps_the_stride(gait, stairs):
     np.testing.assert_allclose(moved.c_x[untouched], base.c_x[untouched])
 
 
+def test_a_swing_moves_its_foot_sideways_gradually_from_the_track_it_lifted_off(gait):
+    """A reset of dY at lift-off (or a correction) never moves the lifting foot sideways: the
+    track goes from lift-off's to the corrected one with the theta1 sweep's profile."""
+    gait._stance = np.ones(6, dtype=bool)
+    gait._landed_dy = np.array([0, 0, 0.04, 0, 0, 0.0])
+    gait._offsets(np.ones(6, dtype=bool))
+    lifting = np.array([True, False, True, False, True, False])
+    gait._offsets(~lifting)  # tripod A lifts off: leg 3's dY resets to 0
+    d = gait.nominal.track_y_m
+    np.testing.assert_allclose(gait.track_at(np.zeros(6)), d + [0, 0, 0.04, 0, 0, 0])
+    np.testing.assert_allclose(gait.track_at(np.full(6, np.pi)), d)
+    mid = gait.track_at(np.full(6, np.pi / 2))
+    assert mid[2] == pytest.approx(d[2] + 0.02)
+    # grounded legs stay on their own track whatever the phase
+    np.testing.assert_allclose(gait.track_at(np.full(6, 4.0))[~lifting], d[~lifting])
+
+
 def test_stroke_reachability_refuses_folded_legs(gait):
     assert gait.stroke_reachable(np.zeros(6), np.zeros(6)).all()
     inward = -0.15 * gait.geom.side  # tracks pulled 15 cm toward the body

@@ -1,0 +1,126 @@
+"""Leg kinematic odometry: the body pose from the joints, the feet on the ground and the IMU.
+
+For a robot without a tracking camera (`sensors.odometry: legs`; librealsense >= 2.54.1 has no
+T265). Each base tick: the feet's positions in the body frame come from the measured joints
+(forward kinematics), the body's orientation from the IMU. A foot that stays on the ground
+stays put in the world, so each such foot says where the body is: p = f_world - R f_body. The
+body position is the mean of what the grounded feet say; a foot that lands is anchored where
+the current estimate puts it. The odometry frame: at the first update its origin is on the
+ground (the grounded feet's mean height) under the body, z up, the IMU's yaw (a drifting
+module IMU drifts it too).
+
+The estimate drifts with slip and with kinematic error; its covariance grows with the distance
+walked (`drift_per_m`, 2 % by default) so the map's variance grows with it.
+"""
+
+from __future__ import annotations
+
+import threading
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from daisy_runtime.drivers.interface import (
+    Actuators,
+    FaultSeverity,
+    Imu,
+    Odometry,
+    OdometrySample,
+)
+from daisy_runtime.kinematics import LegGeometry, forward_kinematics, paper_from_actuator
+from daisy_runtime.summary import quat_to_matrix
+
+DRIFT_PER_M = 0.02  # position uncertainty (1 sigma) per metre walked
+SETTLE_TICKS = 10  # base ticks in stance before a foot is trusted to stand still
+
+
+@dataclass(frozen=True)
+class LegOdometryState:
+    position_m: np.ndarray  # (3,) body origin, odometry frame
+    anchors_m: np.ndarray  # (6, 3) world positions of the settled feet (NaN otherwise)
+    down_ticks: np.ndarray  # (6,) consecutive updates each foot has been in stance
+    travelled_m: float = 0.0
+
+
+def leg_odometry_step(
+    state: LegOdometryState | None,
+    feet_body_m: np.ndarray,
+    rotation: np.ndarray,
+    stance: np.ndarray,
+    foot_radius_m: float = 0.0,
+    settle: int = SETTLE_TICKS,
+) -> LegOdometryState:
+    """One update. feet_body_m (6, 3): foot centres in the body frame; rotation (3, 3): body to
+    world; stance (6,) bool: feet the gait has on the ground. A foot counts once it has been in
+    stance for `settle` updates (the CPG's stance begins before the foot is down). Pure."""
+    feet_w = feet_body_m @ rotation.T  # (6, 3) foot relative to the body origin, world axes
+    if state is None:  # the origin on the ground under the body
+        grounded = feet_w[stance] if stance.any() else feet_w
+        position = np.array([0.0, 0.0, foot_radius_m - float(np.mean(grounded[:, 2]))])
+        down = np.where(stance, settle, 0)
+        anchors = np.where(stance[:, None], position + feet_w, np.nan)
+        return LegOdometryState(position, anchors, down)
+    down = np.where(stance, state.down_ticks + 1, 0)
+    held = (down > settle) & np.all(np.isfinite(state.anchors_m), axis=1)
+    if held.any():
+        position = (state.anchors_m[held] - feet_w[held]).mean(axis=0)
+    else:  # no settled foot: no new information, keep the estimate
+        position = state.position_m
+    anchors = np.where(held[:, None], state.anchors_m, position + feet_w)
+    anchors = np.where((down >= settle)[:, None], anchors, np.nan)
+    step = float(np.linalg.norm(position[:2] - state.position_m[:2]))
+    return LegOdometryState(position, anchors, down, state.travelled_m + step)
+
+
+class LegOdometry(Odometry):
+    """The `Odometry` driver over the actuators' feedback and the IMU. `update(t_s)` runs at
+    the base rate (the runtime adds it as a task); `stance` says which feet are down (the gait
+    task's, attached by the runtime)."""
+
+    def __init__(
+        self,
+        actuators: Actuators,
+        imu: Imu,
+        geom: LegGeometry,
+        foot_radius_m: float,
+        name: str = "odometry",
+        drift_per_m: float = DRIFT_PER_M,
+    ):
+        super().__init__(name)
+        self.actuators, self.imu, self.geom = actuators, imu, geom
+        self.foot_radius_m = foot_radius_m
+        self.drift_per_m = drift_per_m
+        self.stance: Callable[[], np.ndarray | None] = lambda: None
+        self._est: LegOdometryState | None = None
+        self._sample: OdometrySample | None = None
+        self._lock = threading.Lock()
+
+    def update(self, t_s: float) -> None:
+        fb, imu = self.actuators.read(), self.imu.read()
+        stance = self.stance()
+        if fb is None or imu is None or stance is None:
+            return
+        theta = paper_from_actuator(self.geom, fb.position_rad.reshape(6, 3))
+        feet_b = forward_kinematics(self.geom, theta)
+        rot = quat_to_matrix(imu.orientation_wxyz)
+        if not (np.all(np.isfinite(feet_b)) and np.all(np.isfinite(rot))):
+            self.fault(t_s, "nan", "joint feedback or IMU not finite; odometry not updated")
+            return
+        self._est = leg_odometry_step(
+            self._est, feet_b, rot, np.asarray(stance, bool), self.foot_radius_m
+        )
+        sigma = 0.002 + self.drift_per_m * self._est.travelled_m
+        cov = np.diag([sigma**2] * 3 + [1e-4] * 3)
+        sample = OdometrySample(
+            self._est.position_m.copy(), imu.orientation_wxyz.copy(), cov, 1.0, fb.stamp_s
+        )
+        with self._lock:
+            self._sample = sample
+
+    def read(self) -> OdometrySample | None:
+        with self._lock:
+            sample = self._sample
+        if sample is None:
+            self.fault(float("nan"), "no_pose", "no leg odometry yet", FaultSeverity.WARNING)
+        return sample
