@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import enum
 import logging
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -61,6 +61,7 @@ LOAD_BAND_RAD = 0.1  # half-width of the load hand-over around the ground level 
 class Phase(enum.Enum):
     STAND_UP = "stand_up"
     WALK = "walk"
+    HOLD = "hold"  # feedback went stale: the last command held until it is back
     SIT_DOWN = "sit_down"
     DONE = "done"
 
@@ -135,6 +136,8 @@ class GaitTask:
         self.attitude_held = 0  # ticks with some leg's c_y correction at its limit
         self._ik_logged = np.zeros(6, dtype=bool)
         self.phase = Phase.STAND_UP
+        self.watchdogs = None  # safety.Watchdogs, set by the runtime
+        self._last_cmd: ActuatorCommand | None = None
         self.swing_id = np.zeros(6, dtype=int)  # swings started, per leg
         self._landed_dx = np.zeros(6)  # offsets each grounded leg landed with
         self._landed_dy = np.zeros(6)
@@ -300,6 +303,8 @@ class GaitTask:
         imu = self.drivers.imu.read()
         if fb is None:
             return  # nothing measured yet: send nothing (the modules stay idle)
+        if self._feedback_stale(t_s, fb):
+            return
         self.last_feedback = fb
         if self._phase_start_s is None:  # first feedback: start from the present pose
             self._phase_start_s, self._from_q = t_s, fb.position_rad.copy()
@@ -346,7 +351,34 @@ class GaitTask:
         velocity = self.gate.velocity(velocity, t_s)
         self._gate_counts()
         self._last_q = safe
-        act.write(ActuatorCommand(position_rad=safe, velocity_rad_s=velocity, effort_nm=effort))
+        self._last_cmd = ActuatorCommand(safe, velocity, effort)
+        act.write(self._last_cmd)
+
+    def _feedback_stale(self, t_s: float, fb) -> bool:
+        """The feedback watchdog (safety.py), every tick: stale feedback holds the last command
+        (walking stops); when feedback is back the robot sits down from where it stands."""
+        if self.watchdogs is None:
+            return False
+        age = t_s - fb.stamp_s
+        event = self.watchdogs.feedback(t_s, age)
+        if event is not None:
+            log.error("t=%.2f s: %s: %s", t_s, event.detail, event.reaction)
+        stale = age > self.watchdogs.cfg.feedback_timeout_s
+        if stale and self.phase in (Phase.STAND_UP, Phase.WALK, Phase.SIT_DOWN):
+            if self.phase is Phase.WALK:
+                self.summary.stop_walking(t_s)
+            held = self._last_q if self._last_q is not None else fb.position_rad
+            self._enter(Phase.HOLD, t_s, held)
+        if self.phase is not Phase.HOLD:
+            return False
+        if stale:
+            last = self._last_cmd
+            if last is not None:  # the same targets, still: the command lifetime stays alive
+                self.drivers.actuators.write(replace(last, velocity_rad_s=np.zeros(18)))
+            return True
+        self._stop_requested = True  # feedback is back: sit down from the held pose
+        self._enter(Phase.SIT_DOWN, t_s, self._from_q)
+        return False
 
     def _gate_counts(self) -> None:
         c = self.gate.counts

@@ -24,6 +24,7 @@ from daisy_runtime.config import Scenario
 from daisy_runtime.drivers.interface import DriverSet, FaultSeverity
 from daisy_runtime.gait_task import GaitTask, Phase
 from daisy_runtime.leg_odometry import LegOdometry
+from daisy_runtime.safety import Watchdogs
 from daisy_runtime.scheduler import Scheduler, TaskSpec
 from daisy_runtime.summary import Observer, RunSummary
 from daisy_runtime.vision_controller import VisionController
@@ -59,6 +60,8 @@ class Runtime:
         )
         adaptive = controller == "adaptive"
         self.gait = GaitTask(scenario, drivers, self.summary, adaptive=adaptive)
+        self.watchdogs = Watchdogs(scenario.safety)
+        self.gait.watchdogs = self.watchdogs
         # Both controllers build the map, as in the paper; only the adaptive one corrects.
         self.vision = VisionController(scenario, drivers, self.gait, adaptive=adaptive)
         self.progress = progress
@@ -114,6 +117,7 @@ class Runtime:
                 log.log(level, "t=%.2f s: %s %s: %s", t_s, fault.device, fault.code, fault.message)
                 if fault.severity is FaultSeverity.ERROR and self.gait.phase is not Phase.DONE:
                     self.request_stop(f"fault {fault.device}/{fault.code}")
+        self._watch_sensors(t_s)
         if self.gait.phase is Phase.WALK:
             self.summary.on_supervise(t_s)
         if self.observer.fallen() and self.gait.phase is Phase.WALK:
@@ -123,6 +127,28 @@ class Runtime:
             self.request_stop("goal reached")
         if t_s >= self.duration_s:
             self.request_stop("duration")
+
+    def _watch_sensors(self, t_s: float) -> None:
+        """The supervisor's watchdogs (safety.py) and their reactions."""
+        if self.vision.last_frame_s is not None:
+            self.watchdogs.depth_frame_seen(self.vision.last_frame_s)
+        events = self.watchdogs.check(
+            t_s,
+            self.drivers.odometry.read(),
+            self.drivers.imu.read(),
+            camera_present=self.drivers.depth_camera is not None,
+        )
+        for e in events:
+            level = logging.ERROR if e.tripped else logging.WARNING
+            log.log(level, "t=%.2f s: %s watchdog: %s: %s", t_s, e.watchdog, e.detail, e.reaction)
+            if e.watchdog == "tilt" and e.tripped and self.gait.phase is not Phase.DONE:
+                self.request_stop(f"tilt: {e.detail}")
+        ok = self.watchdogs.vision_ok
+        if not ok and self.vision.fallback is None:
+            why = [n for n in ("depth", "odometry") if self.watchdogs.tripped[n]]
+            self.vision.set_fallback(f"{' and '.join(why)} watchdog")
+        elif ok and self.vision.fallback is not None:
+            self.vision.set_fallback(None)
 
     def _progress(self, t_s: float) -> None:
         if not self.progress:
@@ -193,6 +219,7 @@ class Runtime:
         self._progress_final()
         out = self.summary.as_dict()
         out["controller_stats"] = asdict(self.vision.stats)
+        out["safety_events"] = [asdict(e) for e in self.watchdogs.events]
         return out
 
     def _progress_final(self) -> None:

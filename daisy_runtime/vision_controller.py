@@ -148,10 +148,29 @@ class VisionController:
         self._shift_target = 0.0
         self._last_var = 0.0
         self._prior_done = False
+        self.fallback: str | None = None  # why the map is frozen and the loop open (watchdogs)
+        self.last_frame_s: float | None = None  # when the newest depth frame arrived
 
     # --- 2 Hz: the map -----------------------------------------------------------------------
 
+    def set_fallback(self, reason: str | None) -> None:
+        """Freeze the map and open the loop (reason given), or resume (None): the safety
+        reaction to a stalled depth camera or lost odometry. Opening the loop drops every
+        correction in force: the gait runs the nominal CPG, as the open-loop controller."""
+        if reason is not None and self.fallback is None:
+            self._dx[:] = 0.0
+            self._dy[:] = 0.0
+            self._body_shift = self._shift_target = 0.0
+            self.gait.set_targets(replace(self.gait.targets, dx_m=self._dx.copy(),
+                                          dy_m=self._dy.copy(), body_shift_m=0.0))  # fmt: skip
+        self.fallback = reason
+
     def map_task(self, t_s: float) -> None:
+        if self.fallback is not None:  # frozen: only watch for the camera coming back
+            camera = self.drivers.depth_camera
+            if camera is not None and camera.read() is not None:
+                self.last_frame_s = t_s
+            return
         odo = self.drivers.odometry.read()
         if odo is None:
             return
@@ -163,6 +182,7 @@ class VisionController:
         camera = self.drivers.depth_camera
         frame = camera.read() if camera is not None else None
         if frame is not None:
+            self.last_frame_s = t_s
             self._fuse(frame, odo)
         snap = self.map.snapshot(t_s)
         # The field serves only foothold correction, which the open loop does not run (the
@@ -223,6 +243,8 @@ class VisionController:
 
     def foothold_task(self, t_s: float) -> None:
         if not self.adaptive or self.perception is None or not self.gait.walking:
+            return
+        if self.fallback is not None:
             return
         odo = self.drivers.odometry.read()
         out, state = self.gait.last_output, self.gait.state

@@ -24,6 +24,16 @@ def stairs() -> Scenario:
 
 
 @pytest.fixture(scope="session")
+def flat() -> Scenario:
+    return load_scenario(CONFIGS / "flat.yaml")
+
+
+@pytest.fixture(scope="session")
+def obstacles() -> Scenario:
+    return load_scenario(CONFIGS / "obstacles.yaml")
+
+
+@pytest.fixture(scope="session")
 def robot():
     return load_robot(CONFIGS / "daisy.yaml")
 

@@ -1,0 +1,124 @@
+"""Watchdogs: stale or broken sensor data and a tilting body, each with its defined reaction.
+
+- feedback: actuator feedback older than `feedback_timeout_s` (the 50 Hz task checks its own
+  feedback every tick) -> hold the last command and stop walking; sit down once it is back.
+- depth: no new depth frame for `depth_timeout_s` -> freeze the map, open loop.
+- odometry: no pose for `odometry_timeout_s`, a non-finite pose, or a confidence below
+  `odometry_min_confidence` -> freeze the map, open loop.
+- tilt: the body (IMU) tilted beyond `tilt_limit_deg` -> stop walking, lower the body.
+
+The depth and odometry reactions are undone when the source has been good again for
+RECOVER_S: the adaptive controller resumes (said in the log too). `Watchdogs.check` is pure
+bookkeeping over the samples it is given; the runtime applies the reactions.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from daisy_runtime.config import Safety
+from daisy_runtime.drivers.interface import ImuSample, OdometrySample
+
+WATCHDOGS = ("feedback", "depth", "odometry", "tilt")
+RECOVER_S = 1.0  # a source must be good this long before the controller trusts it again
+HOLD = "hold the last command, stop walking"
+FALLBACK = "freeze the map, open loop"
+LOWER = "stop walking, lower the body"
+
+
+@dataclass(frozen=True)
+class SafetyEvent:
+    """A watchdog that tripped or cleared."""
+
+    time_s: float
+    watchdog: str  # feedback | depth | odometry | tilt
+    tripped: bool  # False: cleared
+    reaction: str
+    detail: str
+
+
+def tilt_deg(orientation_wxyz: np.ndarray) -> float:
+    """Angle (deg) between the body's z axis and the vertical."""
+    w, x, y, z = orientation_wxyz
+    cos_tilt = 1.0 - 2.0 * (x * x + y * y)  # R[2, 2] of the unit quaternion
+    return float(np.degrees(np.arccos(np.clip(cos_tilt, -1.0, 1.0))))
+
+
+@dataclass
+class Watchdogs:
+    cfg: Safety
+    tripped: dict[str, bool] = field(default_factory=lambda: dict.fromkeys(WATCHDOGS, False))
+    _good_since: dict[str, float] = field(default_factory=dict)
+    _last_depth_s: float | None = None
+    events: list[SafetyEvent] = field(default_factory=list)
+
+    def depth_frame_seen(self, t_s: float) -> None:
+        self._last_depth_s = t_s
+
+    def check(
+        self,
+        t_s: float,
+        odometry: OdometrySample | None,
+        imu: ImuSample | None,
+        camera_present: bool,
+        started_s: float = 0.0,
+    ) -> list[SafetyEvent]:
+        """The events of this check (trips and clears), also kept in `events`. `started_s`:
+        when the sources were expected to start (sensors get that long to deliver)."""
+        c, out = self.cfg, []
+        if camera_present:
+            last = self._last_depth_s if self._last_depth_s is not None else started_s
+            age = t_s - last
+            why = f"no depth frame for {age:.2f} s"
+            self._update(out, t_s, "depth", age > c.depth_timeout_s, FALLBACK, why)
+        bad, why = _odometry_bad(t_s, odometry, c, started_s)
+        self._update(out, t_s, "odometry", bad, FALLBACK, why)
+        if imu is not None and np.all(np.isfinite(imu.orientation_wxyz)):
+            tilt = tilt_deg(imu.orientation_wxyz)
+            why = f"body tilted {tilt:.1f} deg (limit {c.tilt_limit_deg:g})"
+            self._update(out, t_s, "tilt", tilt > c.tilt_limit_deg, LOWER, why)
+        return out
+
+    def feedback(self, t_s: float, age_s: float) -> SafetyEvent | None:
+        """The 50 Hz task's own check of its feedback's age."""
+        out: list[SafetyEvent] = []
+        why = f"actuator feedback {age_s * 1000:.0f} ms old"
+        self._update(out, t_s, "feedback", age_s > self.cfg.feedback_timeout_s, HOLD, why)
+        return out[0] if out else None
+
+    @property
+    def vision_ok(self) -> bool:
+        return not (self.tripped["depth"] or self.tripped["odometry"])
+
+    def _update(self, out, t_s, name, bad, reaction, detail) -> None:
+        was, event = self.tripped[name], None
+        if bad:
+            self._good_since.pop(name, None)
+            if not was:
+                self.tripped[name] = True
+                event = SafetyEvent(t_s, name, True, reaction, detail)
+        elif was:
+            since = self._good_since.setdefault(name, t_s)
+            # feedback and tilt stay tripped: their reactions end the walk
+            if name in ("depth", "odometry") and t_s - since >= RECOVER_S:
+                self.tripped[name] = False
+                event = SafetyEvent(t_s, name, False, "adaptive controller resumes", "good again")
+        if event is not None:
+            out.append(event)
+            self.events.append(event)
+
+
+def _odometry_bad(t_s, odo: OdometrySample | None, c: Safety, started_s: float):
+    if odo is None:
+        age = t_s - started_s
+        return age > c.odometry_timeout_s, f"no odometry pose for {age:.2f} s"
+    if not (np.all(np.isfinite(odo.position_m)) and np.all(np.isfinite(odo.orientation_wxyz))):
+        return True, "odometry pose is not finite"
+    age = t_s - odo.stamp_s
+    if age > c.odometry_timeout_s:
+        return True, f"odometry pose {age:.2f} s old"
+    if odo.confidence < c.odometry_min_confidence:
+        return True, f"tracking confidence {odo.confidence:.2f} below {c.odometry_min_confidence:g}"
+    return False, "ok"

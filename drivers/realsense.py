@@ -1,0 +1,897 @@
+"""Intel RealSense drivers: the D435i depth camera (and its IMU) and the T265 tracking camera.
+
+The vendor SDK, `pyrealsense2`, is imported only inside functions here, so this module imports
+without it; a driver that needs it and cannot find it records one fault naming the package and
+the install extra (`pip install 'daisy-runtime[realsense]'`).
+
+- `D435iDepthCamera`: depth frames from a live D435i (picked by serial) or from a recording
+  (`bag_path`), through the SDK's filters (decimation, threshold, spatial, temporal) on the
+  SDK's thread; `read()` returns the newest frame not yet returned and never blocks.
+- `D435iImu`: the D435i's accelerometer and gyro, with a complementary filter for orientation
+  (roll and pitch from gravity, yaw integrated from the gyro), in the body frame.
+- `T265Odometry`: the T265's pose stream through a sensor callback (all 200 Hz; a synchronous
+  `wait_for_frames` loop would tie it to the caller's rate), as the body's pose in an
+  odometry frame that is the body frame at the start, levelled (z up). librealsense 2.54.1
+  dropped the T265: on a newer SDK, configure() fails with one fault saying what to do.
+
+Frames (see `drivers/interface.py`): body x forward, y left, z up; the D435i's optical frame
+(depth and IMU data) x right, y down, z forward; the T265's device and pose frames x right,
+y up, z backward. Both cameras are mounted at `position_m` (body frame, m) looking along body
++x, pitched nose-down by `pitch_down_rad`, exactly as the simulator mounts its camera
+(`sim/world.py: SimWorld.body_from_camera`).
+
+Timestamps: every sample is stamped with the driver's `clock` (the runtime's clock, seconds)
+when it arrives from the SDK, not with the device's hardware clock (which is another clock).
+Callbacks run on the SDK's threads; they never raise and never call `fault()` directly (the
+fault log is not thread-safe): they queue faults that the driver moves to its log on the
+caller's thread (in `read()` and `faults()`).
+"""
+
+from __future__ import annotations
+
+import collections
+import math
+import re
+import threading
+import time
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from daisy_runtime.drivers.interface import (
+    CameraIntrinsics,
+    DepthCamera,
+    DepthFrame,
+    Driver,
+    Fault,
+    FaultSeverity,
+    Imu,
+    ImuSample,
+    Odometry,
+    OdometrySample,
+)
+
+if TYPE_CHECKING:
+    from daisy_runtime import config
+
+SDK_PACKAGE = "pyrealsense2"
+INSTALL_HINT = "pip install 'daisy-runtime[realsense]'"
+# librealsense 2.54.1 removed the T265; 2.53.1 is the last release that drives it.
+T265_FIRST_UNSUPPORTED = (2, 54, 1)
+GRAVITY_MPS2 = 9.80665
+
+Clock = Callable[[], float]
+
+
+class SdkMissingError(ImportError):
+    """pyrealsense2 is not installed."""
+
+
+def import_sdk() -> Any:
+    """The pyrealsense2 module; raises SdkMissingError with the install command if absent."""
+    try:
+        import pyrealsense2 as rs
+    except ImportError as exc:
+        raise SdkMissingError(
+            f"the RealSense SDK's Python package `{SDK_PACKAGE}` is not installed: {INSTALL_HINT}"
+        ) from exc
+    return rs
+
+
+# --- pure helpers: versions ----------------------------------------------------------------------
+
+
+def parse_version(text: str) -> tuple[int, int, int]:
+    """(major, minor, patch) of a version string such as '2.53.1' or '2.59.1.11053'."""
+    match = re.match(r"\s*(\d+)\.(\d+)\.(\d+)", text)
+    if match is None:
+        raise ValueError(f"not a version: {text!r}")
+    major, minor, patch = (int(g) for g in match.groups())
+    return major, minor, patch
+
+
+def t265_supported(version: str) -> bool:
+    """Whether pyrealsense2 `version` still drives the T265 (releases before 2.54.1)."""
+    return parse_version(version) < T265_FIRST_UNSUPPORTED
+
+
+def t265_unsupported_message(version: str) -> str:
+    """The one fault message for a pyrealsense2 too new for the T265, with the way out."""
+    return (
+        f"the T265 needs pyrealsense2 2.53.1 or older (librealsense 2.54.1 dropped the T265), "
+        f"but pyrealsense2 {version} is installed: use pyrealsense2 2.53.1 on Python 3.10, "
+        f"or `sensors.odometry: legs` (leg odometry)"
+    )
+
+
+def installed_sdk_version() -> str | None:
+    """The installed pyrealsense2's version, or None when it is not installed."""
+    from importlib import metadata
+
+    try:
+        return metadata.version(SDK_PACKAGE)
+    except metadata.PackageNotFoundError:
+        pass
+    try:  # a source build without package metadata still carries __version__
+        return str(import_sdk().__version__)
+    except (SdkMissingError, AttributeError):
+        return None
+
+
+# --- pure helpers: frames ------------------------------------------------------------------------
+
+# T265 reference axes (x right, y up, z backward) to z-up axes (x forward, y left, z up).
+ZUP_FROM_T265 = np.array([[0.0, 0.0, -1.0], [-1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
+# D435i optical axes (y down, z forward) to T265 device axes (y up, z backward).
+_FLIP_YZ = np.diag([1.0, -1.0, -1.0])
+
+
+def body_from_optical(position_m: Sequence[float], pitch_down_rad: float) -> np.ndarray:
+    """(4, 4) transform from the optical frame (x right, y down, z forward) of a camera at
+    `position_m` (body frame, m) looking along body +x pitched nose-down by `pitch_down_rad`
+    to the body frame (x forward, y left, z up). Its columns are the optical axes in the body
+    frame; it equals the simulator's `SimWorld.body_from_camera` for the same mount."""
+    c, s = math.cos(pitch_down_rad), math.sin(pitch_down_rad)
+    t = np.eye(4)
+    t[:3, 0] = (0.0, -1.0, 0.0)  # image right = body right
+    t[:3, 1] = (-s, 0.0, -c)  # image down: body down, tilted back as the nose goes down
+    t[:3, 2] = (c, 0.0, -s)  # the optical axis: body forward, pitched down
+    t[:3, 3] = np.asarray(position_m, dtype=float)
+    return t
+
+
+def body_from_t265(position_m: Sequence[float], pitch_down_rad: float) -> np.ndarray:
+    """(4, 4) transform from the T265's device frame (x right, y up, z backward) of a T265
+    mounted like `body_from_optical` to the body frame."""
+    t = body_from_optical(position_m, pitch_down_rad)
+    t[:3, :3] = t[:3, :3] @ _FLIP_YZ
+    return t
+
+
+def quat_to_matrix(q_wxyz: Sequence[float]) -> np.ndarray:
+    """(3, 3) rotation of a unit quaternion (w, x, y, z) (normalised first)."""
+    w, x, y, z = np.asarray(q_wxyz, dtype=float) / np.linalg.norm(q_wxyz)
+    return np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+        ]
+    )
+
+
+def matrix_to_quat(r: np.ndarray) -> np.ndarray:
+    """Unit quaternion (w, x, y, z), w >= 0, of a (3, 3) rotation matrix."""
+    m = np.asarray(r, dtype=float)
+    tr = m[0, 0] + m[1, 1] + m[2, 2]
+    # Shepperd's method: divide by the largest of the four candidates for accuracy.
+    if tr > max(m[0, 0], m[1, 1], m[2, 2]):
+        s = 2.0 * math.sqrt(1.0 + tr)
+        q = [0.25 * s, (m[2, 1] - m[1, 2]) / s, (m[0, 2] - m[2, 0]) / s, (m[1, 0] - m[0, 1]) / s]
+    elif m[0, 0] >= m[1, 1] and m[0, 0] >= m[2, 2]:
+        s = 2.0 * math.sqrt(1.0 + m[0, 0] - m[1, 1] - m[2, 2])
+        q = [(m[2, 1] - m[1, 2]) / s, 0.25 * s, (m[0, 1] + m[1, 0]) / s, (m[0, 2] + m[2, 0]) / s]
+    elif m[1, 1] >= m[2, 2]:
+        s = 2.0 * math.sqrt(1.0 + m[1, 1] - m[0, 0] - m[2, 2])
+        q = [(m[0, 2] - m[2, 0]) / s, (m[0, 1] + m[1, 0]) / s, 0.25 * s, (m[1, 2] + m[2, 1]) / s]
+    else:
+        s = 2.0 * math.sqrt(1.0 + m[2, 2] - m[0, 0] - m[1, 1])
+        q = [(m[1, 0] - m[0, 1]) / s, (m[0, 2] + m[2, 0]) / s, (m[1, 2] + m[2, 1]) / s, 0.25 * s]
+    out = np.array(q)
+    out /= np.linalg.norm(out)
+    return -out if out[0] < 0 else out
+
+
+def euler_zyx(r: np.ndarray) -> tuple[float, float, float]:
+    """(roll, pitch, yaw) rad of a rotation R = Rz(yaw) Ry(pitch) Rx(roll)."""
+    roll = math.atan2(r[2, 1], r[2, 2])
+    pitch = math.atan2(-r[2, 0], math.hypot(r[2, 1], r[2, 2]))
+    yaw = math.atan2(r[1, 0], r[0, 0])
+    return roll, pitch, yaw
+
+
+def matrix_from_euler_zyx(roll: float, pitch: float, yaw: float) -> np.ndarray:
+    """(3, 3) rotation Rz(yaw) Ry(pitch) Rx(roll)."""
+    cr, sr = math.cos(roll), math.sin(roll)
+    cp, sp = math.cos(pitch), math.sin(pitch)
+    cy, sy = math.cos(yaw), math.sin(yaw)
+    return np.array(
+        [
+            [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
+            [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
+            [-sp, cp * sr, cp * cr],
+        ]
+    )
+
+
+def t265_body_pose(
+    translation_m: Sequence[float], rotation_wxyz: Sequence[float], body_from_device: np.ndarray
+) -> np.ndarray:
+    """(4, 4) pose of the body in the T265's reference frame re-expressed with z-up axes.
+
+    `translation_m`, `rotation_wxyz`: the T265's pose (its device frame in its reference frame,
+    both x right, y up, z backward; the reference is gravity-aligned, its origin where tracking
+    started). `body_from_device`: the mount (`body_from_t265`). The result's frame has its
+    origin at the T265's start and axes x = the T265's initial heading, y left, z up.
+    """
+    ref_from_device = np.eye(4)
+    ref_from_device[:3, :3] = quat_to_matrix(rotation_wxyz)
+    ref_from_device[:3, 3] = translation_m
+    zup_from_ref = np.eye(4)
+    zup_from_ref[:3, :3] = ZUP_FROM_T265
+    return zup_from_ref @ ref_from_device @ np.linalg.inv(body_from_device)
+
+
+def level_origin(start_pose: np.ndarray) -> np.ndarray:
+    """(4, 4) transform that makes `start_pose` (a body pose in a z-up frame) the odometry
+    frame's origin: at the body's start position, x along its start heading, z still up (the
+    body's start roll and pitch stay in the poses; only position and yaw are removed)."""
+    yaw = euler_zyx(start_pose[:3, :3])[2]
+    origin = np.eye(4)
+    origin[:3, :3] = matrix_from_euler_zyx(0.0, 0.0, yaw)
+    origin[:3, 3] = start_pose[:3, 3]
+    return np.linalg.inv(origin)
+
+
+def tracker_confidence(level: int) -> float:
+    """The T265's tracker confidence (0 failed, 1 low, 2 medium, 3 high) as 0..1."""
+    return min(max(int(level), 0), 3) / 3.0
+
+
+# A heuristic: the T265 reports no covariance. The standard deviation at each confidence level
+# (0 failed .. 3 high) plus a drift of about 1 % of the path length (the T265's spec).
+_POSITION_SIGMA_M = (1.0, 0.2, 0.05, 0.01)
+_ANGLE_SIGMA_RAD = (1.0, 0.1, 0.03, 0.01)
+_DRIFT_PER_M = 0.01
+
+
+def t265_covariance(level: int, path_m: float) -> np.ndarray:
+    """(6, 6) diagonal pose covariance (x, y, z m^2; roll, pitch, yaw rad^2) for tracker
+    confidence `level` after `path_m` metres travelled."""
+    i = min(max(int(level), 0), 3)
+    sigma_p = _POSITION_SIGMA_M[i] + _DRIFT_PER_M * path_m
+    sigma_a = _ANGLE_SIGMA_RAD[i] + _DRIFT_PER_M * path_m
+    return np.diag([sigma_p**2] * 3 + [sigma_a**2] * 3)
+
+
+# --- pure helpers: devices -----------------------------------------------------------------------
+
+
+def select_device(
+    found: Sequence[tuple[str, str]], model: str, serial: str | None, serial_key: str
+) -> tuple[int | None, str]:
+    """Index of the device to use among `found` (name, serial) pairs and "", or None and why.
+
+    `serial`: the configured serial (None: the only `model` connected); `serial_key`: its key in
+    the robot file, named in the message."""
+    listing = ", ".join(f"{name} (serial {s})" for name, s in found) or "no RealSense devices"
+    if serial is not None:
+        hits = [i for i, (_, s) in enumerate(found) if s == serial]
+        if not hits:
+            return None, f"no RealSense with serial {serial} ({serial_key}); found: {listing}"
+        name = found[hits[0]][0]
+        if model.upper() not in name.upper():
+            return None, f"the device with serial {serial} is a {name}, not a {model}"
+        return hits[0], ""
+    hits = [i for i, (name, _) in enumerate(found) if model.upper() in name.upper()]
+    if len(hits) == 1:
+        return hits[0], ""
+    if not hits:
+        return None, f"no {model} connected; found: {listing}"
+    return None, f"{len(hits)} {model} connected ({listing}): set {serial_key} to choose one"
+
+
+# --- pure helpers: IMU ---------------------------------------------------------------------------
+
+
+def tilt_from_gravity(specific_force: Sequence[float]) -> tuple[float, float]:
+    """(roll, pitch) rad of a body at rest from its specific force (body frame, reads +g up)."""
+    fx, fy, fz = specific_force
+    return math.atan2(fy, fz), math.atan2(-fx, math.hypot(fy, fz))
+
+
+def _wrap(angle: float) -> float:
+    return (angle + math.pi) % (2 * math.pi) - math.pi
+
+
+class ComplementaryFilter:
+    """Orientation (body to world, z up) from a gyro and an accelerometer in the body frame.
+
+    The gyro is integrated; roll and pitch are pulled toward the tilt the accelerometer sees
+    with time constant `tau_s`, only while the specific force is within `gravity_tolerance`
+    (fraction) of g (otherwise the body is accelerating and the accelerometer is not a level);
+    yaw is the gyro's alone (nothing observes it). The first sample sets roll and pitch from
+    gravity, yaw 0.
+    """
+
+    def __init__(self, tau_s: float = 1.0, gravity_tolerance: float = 0.15):
+        self.tau_s = tau_s
+        self.gravity_tolerance = gravity_tolerance
+        self._r: np.ndarray | None = None
+
+    @property
+    def orientation_wxyz(self) -> np.ndarray | None:
+        return None if self._r is None else matrix_to_quat(self._r)
+
+    def update(self, gyro_rad_s: np.ndarray, accel_mps2: np.ndarray, dt_s: float) -> np.ndarray:
+        """Advance by `dt_s` s with body rates `gyro_rad_s` and specific force `accel_mps2`;
+        returns the orientation (w, x, y, z)."""
+        if self._r is None:
+            roll, pitch = tilt_from_gravity(accel_mps2)
+            self._r = matrix_from_euler_zyx(roll, pitch, 0.0)
+            return matrix_to_quat(self._r)
+        angle = float(np.linalg.norm(gyro_rad_s)) * dt_s
+        if angle > 0.0:
+            axis = np.asarray(gyro_rad_s, dtype=float) / np.linalg.norm(gyro_rad_s)
+            half = 0.5 * angle
+            dq = np.concatenate([[math.cos(half)], math.sin(half) * axis])
+            self._r = self._r @ quat_to_matrix(dq)  # body rates: rotate in the body frame
+        roll, pitch, yaw = euler_zyx(self._r)
+        g = float(np.linalg.norm(accel_mps2))
+        if abs(g - GRAVITY_MPS2) < self.gravity_tolerance * GRAVITY_MPS2 and dt_s > 0.0:
+            roll_a, pitch_a = tilt_from_gravity(accel_mps2)
+            k = dt_s / (self.tau_s + dt_s)
+            roll = roll + k * _wrap(roll_a - roll)
+            pitch = pitch + k * _wrap(pitch_a - pitch)
+        self._r = matrix_from_euler_zyx(roll, pitch, yaw)
+        return matrix_to_quat(self._r)
+
+
+# --- the drivers ---------------------------------------------------------------------------------
+
+
+class _RealSenseDriver(Driver):
+    """What the three drivers share: the lazy SDK, device lookup and the faults that SDK
+    callbacks queue from their threads."""
+
+    def __init__(self, name: str, clock: Clock):
+        super().__init__(name)
+        self._clock = clock
+        self._rs: Any = None
+        self._lock = threading.Lock()
+        # Bounded: a callback failing on every frame must not grow memory without end.
+        self._queued: collections.deque[tuple[float, str, str, FaultSeverity]] = collections.deque(
+            maxlen=200
+        )
+
+    def faults(self) -> list[Fault]:
+        self._flush()
+        return super().faults()
+
+    def fault_history(self) -> list[Fault]:
+        self._flush()
+        return super().fault_history()
+
+    def _queue_fault(
+        self, code: str, message: str, severity: FaultSeverity = FaultSeverity.WARNING
+    ) -> None:
+        """Record a fault from an SDK thread (moved to the log on the caller's thread)."""
+        self._queued.append((self._clock(), code, message, severity))
+
+    def _flush(self) -> None:
+        while True:
+            try:
+                stamp, code, message, severity = self._queued.popleft()
+            except IndexError:
+                return
+            self.fault(stamp, code, message, severity)
+
+    def _load_sdk(self) -> bool:
+        try:
+            self._rs = import_sdk()
+        except SdkMissingError as exc:
+            self.fault(self._clock(), "sdk_missing", str(exc))
+            return False
+        return True
+
+    def _find_device(self, device: Any, model: str, serial: str | None, serial_key: str) -> Any:
+        """The device to use (`device` itself when given, e.g. a software_device in tests,
+        else one of those connected), or None with a fault naming what was found."""
+        rs = self._rs
+        devices = [device] if device is not None else list(rs.context().query_devices())
+        found = [
+            (_info(d, rs.camera_info.name), _info(d, rs.camera_info.serial_number)) for d in devices
+        ]
+        index, why = select_device(found, model, serial, serial_key)
+        if index is None:
+            self.fault(self._clock(), "no_device", why)
+            return None
+        return devices[index]
+
+    def _not_active(self) -> None:
+        self.fault(
+            self._clock(), "not_active", f"read in state {self.state.value}", FaultSeverity.WARNING
+        )
+
+
+def _info(device: Any, key: Any) -> str:
+    return device.get_info(key) if device.supports(key) else "?"
+
+
+def _profiles(device: Any, stream: Any, fmt: Any = None) -> list[tuple[Any, Any]]:
+    """(sensor, profile) for every profile of `stream` (in format `fmt`, None: any) the device
+    offers. Sensors are found by their streams, not by their extension (a software_device's
+    sensors have none)."""
+    return [
+        (sensor, profile)
+        for sensor in device.query_sensors()
+        for profile in sensor.get_stream_profiles()
+        if profile.stream_type() == stream and (fmt is None or profile.format() == fmt)
+    ]
+
+
+def _describe(profile: Any) -> str:
+    """'depth z16 424x240 @ 30 fps' for a stream profile."""
+    kind = str(profile.stream_type()).split(".")[-1]
+    fmt = str(profile.format()).split(".")[-1]
+    if profile.is_video_stream_profile():
+        v = profile.as_video_stream_profile()
+        return f"{kind} {fmt} {v.width()}x{v.height()} @ {profile.fps()} fps"
+    return f"{kind} {fmt} @ {profile.fps()} fps"
+
+
+def _depth_scale(rs: Any, sensor: Any) -> float | None:
+    """Metres per z16 unit of a depth sensor, or None when it does not say."""
+    if sensor.is_depth_sensor():
+        return float(sensor.as_depth_sensor().get_depth_scale())
+    if sensor.supports(rs.option.depth_units):
+        return float(sensor.get_option(rs.option.depth_units))
+    return None
+
+
+class D435iDepthCamera(_RealSenseDriver, DepthCamera):
+    """Depth frames from a D435i, or from a recording of one, through the SDK's filters.
+
+    The chain, in the order Intel recommends: decimation (`cfg.decimation`, when above 1),
+    threshold (`cfg.range_min_m` .. `cfg.range_max_m`: pixels outside become 0), spatial and
+    temporal (when enabled). Frames are filtered on the SDK's thread as they arrive (the
+    temporal filter needs every frame, in order, whatever rate the runtime reads at) and kept
+    as the newest `DepthFrame`, with the filtered frame's own intrinsics (decimation scales them)
+    and the depth scale of the device's depth sensor. `read()` hands each frame over once.
+
+    Decimation by 3, 4 or 8 gives an image the SDK pads with empty columns (0, no return) to a
+    width that is a multiple of 4; by 2 it halves 424x240 exactly. The SDK scales the principal
+    point as cx / n, a quarter pixel from the decimated blocks' centres at n = 2: a few mm at
+    3 m, kept as is (it is the SDK's own intrinsics, which `rs.pointcloud` uses too).
+
+    Counters: `frames_received`; `frames_unread` (replaced by a newer frame before `read()` took
+    them: normal when the runtime reads slower than the camera streams); `frames_lost` (gaps in
+    the SDK's frame numbers: lost on USB or in the SDK's queues; a warning fault on the next
+    `read()`); `dropped_frames`, their sum.
+    """
+
+    def __init__(
+        self,
+        cfg: config.DepthCamera,
+        name: str = "depth_camera",
+        clock: Clock = time.monotonic,
+        bag_path: str | None = None,
+        device: Any = None,
+    ):
+        """`cfg`: the robot file's `sensors.depth_camera`. `clock`: the runtime's clock (s),
+        stamps frames at arrival. `bag_path`: play this recording once, in real time, instead of
+        a live camera (`.bag`, or `.db3`, the ROS 2 files recent librealsense releases record);
+        `cfg.serial` and `cfg.stream` are then ignored. `device`: use this pyrealsense2 device (a
+        `software_device` in tests) instead of the connected ones."""
+        super().__init__(name, clock)
+        self.cfg = cfg
+        self.bag_path = bag_path
+        self._device = device
+        self.body_from_camera = body_from_optical(cfg.position_m, cfg.pitch_down_rad)
+        self._sensor: Any = None  # live: the depth sensor and its profile
+        self._profile: Any = None
+        self._pipeline: Any = None  # recording: the playback pipeline and its config
+        self._pipeline_cfg: Any = None
+        self._playback: Any = None
+        self._stopping = False
+        self._filters: list[Any] = []
+        self._depth_scale_m: float | None = None
+        self._newest: DepthFrame | None = None
+        self._last_number: int | None = None
+        self._lost_reported = 0
+        self.frames_received = 0
+        self.frames_unread = 0
+        self.frames_lost = 0
+
+    @property
+    def dropped_frames(self) -> int:
+        """Frames that never reached `read()` (unread plus lost)."""
+        return self.frames_unread + self.frames_lost
+
+    def read(self) -> DepthFrame | None:
+        """The newest frame not returned yet, or None; never waits for one."""
+        self._flush()
+        if not self.active:
+            self._not_active()
+            return None
+        with self._lock:
+            frame, self._newest = self._newest, None
+            lost = self.frames_lost
+        if lost > self._lost_reported:
+            self.fault(
+                self._clock(),
+                "frames_lost",
+                f"{lost - self._lost_reported} depth frames lost ({lost} since activation)",
+                FaultSeverity.WARNING,
+            )
+            self._lost_reported = lost
+        return frame
+
+    # --- lifecycle -------------------------------------------------------------------------
+
+    def _on_configure(self) -> bool:
+        if not self._load_sdk():
+            return False
+        ok = self._open_recording() if self.bag_path is not None else self._open_live()
+        if not ok:
+            return False
+        self._filters = self._filter_chain()
+        return True
+
+    def _open_live(self) -> bool:
+        rs = self._rs
+        device = self._find_device(
+            self._device, "D435I", self.cfg.serial, "sensors.depth_camera.serial"
+        )
+        if device is None:
+            return False
+        width, height, fps = self.cfg.stream
+        modes = _profiles(device, rs.stream.depth)
+        for sensor, profile in _profiles(device, rs.stream.depth, rs.format.z16):
+            v = profile.as_video_stream_profile()
+            if (v.width(), v.height(), profile.fps()) == (width, height, fps):
+                self._sensor, self._profile = sensor, profile
+                self._depth_scale_m = _depth_scale(rs, sensor)
+                return True
+        offered = sorted({_describe(p) for _, p in modes}) or ["no depth stream"]
+        self.fault(
+            self._clock(),
+            "no_stream",
+            f"the D435i has no depth mode z16 {width}x{height} @ {fps} fps "
+            f"(sensors.depth_camera.stream); it offers: {', '.join(offered)}",
+        )
+        return False
+
+    def _open_recording(self) -> bool:
+        rs = self._rs
+        path = Path(self.bag_path)  # type: ignore[arg-type]
+        if not path.is_file():
+            self.fault(self._clock(), "no_file", f"no such recording: {path}")
+            return False
+        pipeline, request = rs.pipeline(), rs.config()
+        request.enable_device_from_file(str(path), repeat_playback=False)
+        # Resolved with no stream requested, the profile lists every stream in the file.
+        recorded = request.resolve(rs.pipeline_wrapper(pipeline))
+        streams = list(recorded.get_streams())
+        if not any(
+            p.stream_type() == rs.stream.depth and p.format() == rs.format.z16 for p in streams
+        ):
+            held = ", ".join(_describe(p) for p in streams) or "no streams"
+            self.fault(
+                self._clock(),
+                "recording_streams",
+                f"{path} has no z16 depth stream to play back; it holds: {held}",
+            )
+            return False
+        request.enable_stream(rs.stream.depth, rs.format.z16, 0)  # only depth is decoded
+        for sensor, _ in _profiles(recorded.get_device(), rs.stream.depth):
+            self._depth_scale_m = _depth_scale(rs, sensor)
+        self._pipeline, self._pipeline_cfg = pipeline, request
+        return True
+
+    def _filter_chain(self) -> list[Any]:
+        rs, cfg = self._rs, self.cfg
+        chain = []
+        if cfg.decimation > 1:
+            chain.append(rs.decimation_filter(float(cfg.decimation)))
+        chain.append(rs.threshold_filter(cfg.range_min_m, cfg.range_max_m))
+        # Both on depth, not disparity: the disparity transform needs the stereo baseline,
+        # which recordings and software devices may lack; Intel's defaults otherwise.
+        if cfg.spatial_filter:
+            chain.append(rs.spatial_filter())
+        if cfg.temporal_filter:
+            chain.append(rs.temporal_filter())
+        return chain
+
+    def _on_activate(self) -> bool:
+        with self._lock:
+            self._newest, self._last_number = None, None
+        self._stopping = False
+        if self._pipeline is not None:
+            started = self._pipeline.start(self._pipeline_cfg, self._on_frame)
+            # Kept: the callback lives only as long as this playback object does.
+            self._playback = started.get_device().as_playback()
+            self._playback.set_status_changed_callback(self._on_playback_status)
+        else:
+            self._sensor.open(self._profile)
+            self._sensor.start(self._on_frame)
+        return True
+
+    def _on_deactivate(self) -> bool:
+        self._stopping = True
+        if self._pipeline is not None:
+            self._pipeline.stop()
+        else:
+            self._sensor.stop()
+            self._sensor.close()
+        return True
+
+    def _on_shutdown(self) -> bool:
+        self._sensor = self._profile = self._pipeline = self._pipeline_cfg = None
+        self._playback = None
+        self._filters = []
+        return True
+
+    # --- SDK thread ------------------------------------------------------------------------
+
+    def _on_frame(self, frame: Any) -> None:
+        stamp = self._clock()
+        try:
+            if frame.is_frameset():  # the playback pipeline delivers framesets
+                frame = frame.as_frameset().get_depth_frame()
+                if not frame:
+                    return
+            number = int(frame.get_frame_number())
+            for f in self._filters:
+                frame = f.process(frame)
+            depth = frame.as_depth_frame()
+            k = depth.profile.as_video_stream_profile().get_intrinsics()
+            scale = self._depth_scale_m or depth.get_units()
+            out = DepthFrame(
+                # a copy: the SDK reuses the frame's memory once the callback returns
+                depth_m=np.asanyarray(depth.get_data()).astype(np.float32) * np.float32(scale),
+                intrinsics=CameraIntrinsics(
+                    int(k.width), int(k.height), float(k.fx), float(k.fy), k.ppx, k.ppy
+                ),
+                body_from_camera=self.body_from_camera.copy(),
+                stamp_s=stamp,
+            )
+        except Exception as exc:  # never raise into the SDK's thread
+            self._queue_fault("frame_error", f"{type(exc).__name__}: {exc}", FaultSeverity.ERROR)
+            return
+        with self._lock:
+            self.frames_received += 1
+            if self._last_number is not None and number > self._last_number + 1:
+                self.frames_lost += number - self._last_number - 1
+            self._last_number = number
+            if self._newest is not None:
+                self.frames_unread += 1
+            self._newest = out
+
+    def _on_playback_status(self, status: Any) -> None:
+        if status == self._rs.playback_status.stopped and not self._stopping:
+            self._queue_fault("recording_ended", f"{self.bag_path} played to its end")
+
+
+class D435iImu(_RealSenseDriver, Imu):
+    """The D435i's accelerometer and gyro as the body IMU (`cfg.use_imu`).
+
+    The SDK reports both in the depth camera's optical frame (accelerometer: specific force,
+    reads -g along y when the camera is level); the mount's rotation takes them to the body
+    frame (the lever arm between the IMU and the body origin is ignored). Orientation comes from
+    a `ComplementaryFilter` stepped at each gyro sample with the newest accelerometer sample,
+    using the device's timestamps for the step; yaw starts at 0 and drifts with the gyro's bias.
+    """
+
+    MAX_STEP_S = 0.1  # a longer gap between gyro samples is not integrated (samples were lost)
+
+    def __init__(
+        self,
+        cfg: config.DepthCamera,
+        name: str = "imu",
+        clock: Clock = time.monotonic,
+        device: Any = None,
+        tau_s: float = 1.0,
+    ):
+        """`cfg`: the robot file's `sensors.depth_camera` (mount and serial); `clock`: stamps
+        samples at arrival (s); `device`: a pyrealsense2 device to use instead of the connected
+        ones (tests); `tau_s`: the complementary filter's time constant (s)."""
+        super().__init__(name, clock)
+        self.cfg = cfg
+        self._device = device
+        self._body_from_imu = body_from_optical(cfg.position_m, cfg.pitch_down_rad)[:3, :3]
+        self._tau_s = tau_s
+        self._filter = ComplementaryFilter(tau_s)
+        self._sensor: Any = None
+        self._streams: list[Any] = []
+        self._accel: np.ndarray | None = None
+        self._gyro_ms: float | None = None
+        self._sample: ImuSample | None = None
+
+    def read(self) -> ImuSample | None:
+        """The newest sample, or None (a warning fault) before the first one."""
+        self._flush()
+        if not self.active:
+            self._not_active()
+            return None
+        with self._lock:
+            sample = self._sample
+        if sample is None:
+            self.fault(self._clock(), "no_sample", "no IMU sample yet", FaultSeverity.WARNING)
+        return sample
+
+    def _on_configure(self) -> bool:
+        if not self._load_sdk():
+            return False
+        rs = self._rs
+        device = self._find_device(
+            self._device, "D435I", self.cfg.serial, "sensors.depth_camera.serial"
+        )
+        if device is None:
+            return False
+        chosen = []
+        for stream in (rs.stream.accel, rs.stream.gyro):
+            modes = _profiles(device, stream, rs.format.motion_xyz32f)
+            if not modes:
+                self.fault(
+                    self._clock(), "no_stream", f"the D435i offers no {stream} stream (a D435?)"
+                )
+                return False
+            chosen.append(max(modes, key=lambda sp: sp[1].fps()))  # the fastest rate
+        (accel_sensor, accel), (gyro_sensor, gyro) = chosen
+        if accel_sensor.get_info(rs.camera_info.name) != gyro_sensor.get_info(rs.camera_info.name):
+            self.fault(self._clock(), "no_stream", "accel and gyro are on different sensors")
+            return False
+        self._sensor, self._streams = accel_sensor, [accel, gyro]
+        return True
+
+    def _on_activate(self) -> bool:
+        with self._lock:
+            self._filter = ComplementaryFilter(self._tau_s)
+            self._accel = self._gyro_ms = self._sample = None
+        self._sensor.open(self._streams)
+        self._sensor.start(self._on_motion)
+        return True
+
+    def _on_deactivate(self) -> bool:
+        self._sensor.stop()
+        self._sensor.close()
+        return True
+
+    def _on_shutdown(self) -> bool:
+        self._sensor, self._streams = None, []
+        return True
+
+    def _on_motion(self, frame: Any) -> None:
+        stamp = self._clock()
+        try:
+            data = frame.as_motion_frame().get_motion_data()
+            body = self._body_from_imu @ np.array([data.x, data.y, data.z], dtype=float)
+            is_accel = frame.profile.stream_type() == self._rs.stream.accel
+            t_ms = float(frame.get_timestamp())
+            with self._lock:
+                if is_accel:
+                    self._accel = body
+                    return
+                if self._accel is None:  # the first orientation needs gravity
+                    return
+                dt = 0.0 if self._gyro_ms is None else (t_ms - self._gyro_ms) / 1000.0
+                self._gyro_ms = t_ms
+                if not 0.0 <= dt <= self.MAX_STEP_S:
+                    dt = 0.0
+                q = self._filter.update(body, self._accel, dt)
+                self._sample = ImuSample(
+                    orientation_wxyz=q,
+                    angular_velocity_rad_s=body,
+                    linear_acceleration_mps2=self._accel.copy(),
+                    stamp_s=stamp,
+                )
+        except Exception as exc:  # never raise into the SDK's thread
+            self._queue_fault("sample_error", f"{type(exc).__name__}: {exc}", FaultSeverity.ERROR)
+
+
+class T265Odometry(_RealSenseDriver, Odometry):
+    """The body's pose from a T265's 6-DoF pose stream.
+
+    Poses arrive through the pose sensor's callback at 200 Hz. The odometry frame is the body
+    frame at the first pose the T265 tracks (confidence above 0), levelled: origin at the body's
+    start position, x along its start heading, z up (the T265's reference is gravity-aligned).
+    Confidence: the tracker's 0..3 as 0..1; covariance: `t265_covariance` (the T265 reports
+    none). Needs pyrealsense2 2.53.1 or older: configure() fails with one fault otherwise.
+    """
+
+    PATH_STEP_M = 0.01  # path length grows in steps at least this long (jitter is not travel)
+
+    def __init__(
+        self,
+        cfg: config.TrackingCamera,
+        name: str = "odometry",
+        clock: Clock = time.monotonic,
+        device: Any = None,
+    ):
+        """`cfg`: the robot file's `sensors.tracking_camera`; `clock`: stamps poses at arrival
+        (s); `device`: a pyrealsense2 device to use instead of the connected ones (tests)."""
+        super().__init__(name, clock)
+        self.cfg = cfg
+        self._device = device
+        self._mount = body_from_t265(cfg.position_m, cfg.pitch_down_rad)
+        self._sensor: Any = None
+        self._profile: Any = None
+        self._origin: np.ndarray | None = None
+        self._path_m = 0.0
+        self._path_from: np.ndarray | None = None
+        self._sample: OdometrySample | None = None
+
+    def read(self) -> OdometrySample | None:
+        """The newest pose, or None (a warning fault) before the first one."""
+        self._flush()
+        if not self.active:
+            self._not_active()
+            return None
+        with self._lock:
+            sample = self._sample
+        if sample is None:
+            self.fault(self._clock(), "no_pose", "no tracked T265 pose yet", FaultSeverity.WARNING)
+        return sample
+
+    def _on_configure(self) -> bool:
+        if not self._load_sdk():
+            return False
+        version = installed_sdk_version() or str(getattr(self._rs, "__version__", "unknown"))
+        try:
+            supported = t265_supported(version)
+        except ValueError:
+            supported = False
+        if not supported:
+            self.fault(self._clock(), "t265_unsupported", t265_unsupported_message(version))
+            return False
+        rs = self._rs
+        device = self._find_device(
+            self._device, "T265", self.cfg.serial, "sensors.tracking_camera.serial"
+        )
+        if device is None:
+            return False
+        modes = _profiles(device, rs.stream.pose, rs.format.six_dof)
+        if not modes:
+            self.fault(self._clock(), "no_stream", "the T265 offers no 6-DoF pose stream")
+            return False
+        self._sensor, self._profile = max(modes, key=lambda sp: sp[1].fps())
+        return True
+
+    def _on_activate(self) -> bool:
+        with self._lock:
+            self._origin, self._sample, self._path_from, self._path_m = None, None, None, 0.0
+        self._sensor.open(self._profile)
+        self._sensor.start(self._on_pose)
+        return True
+
+    def _on_deactivate(self) -> bool:
+        self._sensor.stop()
+        self._sensor.close()
+        return True
+
+    def _on_shutdown(self) -> bool:
+        self._sensor = self._profile = None
+        return True
+
+    def _on_pose(self, frame: Any) -> None:
+        stamp = self._clock()
+        try:
+            pose = frame.as_pose_frame().get_pose_data()
+            level = int(pose.tracker_confidence)
+            t, r = pose.translation, pose.rotation
+            zup_body = t265_body_pose((t.x, t.y, t.z), (r.w, r.x, r.y, r.z), self._mount)
+            with self._lock:
+                if self._origin is None:
+                    if level == 0:  # not tracking yet: no origin to anchor the frame to
+                        return
+                    self._origin = level_origin(zup_body)
+                body = self._origin @ zup_body
+                position = body[:3, 3].copy()
+                if self._path_from is None:
+                    self._path_from = position
+                step = float(np.linalg.norm(position - self._path_from))
+                if step >= self.PATH_STEP_M:
+                    self._path_m += step
+                    self._path_from = position
+                self._sample = OdometrySample(
+                    position_m=position,
+                    orientation_wxyz=matrix_to_quat(body[:3, :3]),
+                    covariance=t265_covariance(level, self._path_m),
+                    confidence=tracker_confidence(level),
+                    stamp_s=stamp,
+                )
+        except Exception as exc:  # never raise into the SDK's thread
+            self._queue_fault("pose_error", f"{type(exc).__name__}: {exc}", FaultSeverity.ERROR)
