@@ -1,16 +1,21 @@
 """`daisy-run`: the command line of daisy-runtime.
 
-Exit status: 0 success, 1 a dry run found a problem, 2 a bad configuration or bad arguments.
+Without `--sim`, `--dry-run` or `--check-config` it runs the real robot (`drivers/robot.py`).
+
+Exit status: 0 success, 1 a dry run found a problem or the robot (or sim) failed to start,
+2 a bad configuration or bad arguments.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import logging
 import os
 import signal
 import sys
+import threading
 from pathlib import Path
 
 import yaml
@@ -98,6 +103,12 @@ def build_parser() -> argparse.ArgumentParser:
         default=None,
         help="--sim: write the run summary as JSON to PATH",
     )
+    parser.add_argument(
+        "--depth-recording",
+        metavar="PATH",
+        default=None,
+        help="robot: play this D435i recording (.bag / .db3) instead of the live camera",
+    )
     parser.add_argument("-v", "--verbose", action="store_true", help="log at INFO level")
     return parser
 
@@ -151,8 +162,7 @@ def main(argv: list[str] | None = None) -> int:
             return EXIT_CHECK_FAILED
         return EXIT_OK
 
-    parser.error("the robot drivers are not built yet: use --sim, --dry-run or --check-config FILE")
-    return EXIT_BAD_CONFIG  # parser.error exits; kept for type checkers
+    return run_robot(args, scenario)
 
 
 def run_sim(parser: argparse.ArgumentParser, args: argparse.Namespace, scenario: Scenario) -> int:
@@ -167,34 +177,109 @@ def run_sim(parser: argparse.ArgumentParser, args: argparse.Namespace, scenario:
     backend = make_sim(scenario, seed)
     runtime = Runtime(scenario, backend.drivers, backend.observer, args.controller, seed)
     duration = 120.0 if args.duration is None else args.duration
-    previous = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)}
-
-    def on_signal(signum, frame):  # first Ctrl-C / SIGTERM: sit down; the second: stop now
-        if runtime.gait.phase.value in ("sit_down", "done"):
-            signal.signal(signum, previous[signum])
-        runtime.request_stop(signal.Signals(signum).name)
-
-    for sig in previous:
-        signal.signal(sig, on_signal)
     try:
-        if viewer:
-            summary = run_realtime(runtime, backend, duration, viewer=True)
-        else:
-            summary = runtime.run_stepped(duration, backend.world.step_to)
+        with stop_controls(runtime, scenario.safety.estop_key if viewer else None):
+            if viewer:
+                summary = run_realtime(runtime, backend, duration, viewer=True)
+            else:
+                summary = runtime.run_stepped(duration, backend.world.step_to)
     except StartupError as exc:
         print(f"daisy-run: start-up failed: {exc}", file=sys.stderr)
         return EXIT_CHECK_FAILED
-    finally:
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
+    _report(args, summary, "simulated")
+    return EXIT_OK
+
+
+def run_robot(args: argparse.Namespace, scenario: Scenario) -> int:
+    """daisy-run --config FILE: the same runtime on the real Daisy, on the wall clock."""
+    from daisy_runtime.drivers.robot import make_robot
+
+    holder: list[Runtime] = []
+    backend = make_robot(
+        scenario, clock=lambda: holder[0].scheduler.now_s if holder else 0.0,
+        depth_recording=args.depth_recording,
+    )  # fmt: skip
+    seed = 0 if args.seed is None else args.seed
+    runtime = Runtime(scenario, backend.drivers, backend.observer, args.controller, seed)
+    holder.append(runtime)
+    duration = float("inf") if args.duration is None else args.duration
+    print(
+        f"daisy-run: {scenario.scenario.name} on the robot ({args.controller}); Ctrl-C or "
+        f"'{scenario.safety.estop_key}' stops walking and sits down, a second Ctrl-C stops at once",
+        file=sys.stderr,
+    )
+    try:
+        with stop_controls(runtime, scenario.safety.estop_key):
+            summary = runtime.run_realtime(duration)
+    except StartupError as exc:
+        print(f"daisy-run: the robot did not start, nothing was commanded: {exc}", file=sys.stderr)
+        return EXIT_CHECK_FAILED
+    _report(args, summary, "on the robot")
+    return EXIT_OK
+
+
+def _report(args: argparse.Namespace, summary: dict, where: str) -> None:
     if args.summary is not None:
         args.summary.write_text(json.dumps(summary, indent=2) + "\n")
     print(
         f"{summary['scenario']}: {summary['distance_m']:.3f} m in {summary['sim_time_s']:.1f} s "
-        f"simulated ({summary['real_time_factor']}x real time), fell={summary['fell']}, "
+        f"{where} ({summary['real_time_factor']}x real time), fell={summary['fell']}, "
         f"success={summary['success']}, failed footholds={summary['failed_footholds']}"
     )
-    return EXIT_OK
+
+
+@contextlib.contextmanager
+def stop_controls(runtime: Runtime, estop_key: str | None):
+    """Ctrl-C, SIGTERM and (in a terminal) the e-stop key: the first stops walking and sits the
+    robot down; a second Ctrl-C or SIGTERM stops at once (the drivers are deactivated and the
+    modules stop by themselves when their command lifetime runs out)."""
+    signals = (signal.SIGINT, signal.SIGTERM)
+    previous = {sig: signal.getsignal(sig) for sig in signals}
+    count = [0]
+
+    def on_signal(signum, frame):
+        count[0] += 1
+        name = signal.Signals(signum).name
+        if count[0] == 1:
+            runtime.request_stop(name)
+        else:
+            runtime.abort(f"second {name}")
+
+    for sig in signals:
+        signal.signal(sig, on_signal)
+    done = threading.Event()
+    keys = None
+    if estop_key is not None and sys.stdin is not None and sys.stdin.isatty():
+        keys = threading.Thread(
+            target=_watch_key, args=(estop_key, runtime, done), daemon=True, name="estop-key"
+        )
+        keys.start()
+    try:
+        yield
+    finally:
+        done.set()
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+        if keys is not None:
+            keys.join(timeout=0.5)
+
+
+def _watch_key(key: str, runtime: Runtime, done: threading.Event) -> None:
+    """Read single keys from the terminal (no Enter needed) until `done`; `key` stops walking."""
+    import select
+    import termios
+    import tty
+
+    fd = sys.stdin.fileno()
+    saved = termios.tcgetattr(fd)
+    try:
+        tty.setcbreak(fd)
+        while not done.is_set():
+            ready, _, _ = select.select([fd], [], [], 0.1)
+            if ready and os.read(fd, 1).decode(errors="ignore") == key:
+                runtime.request_stop(f"e-stop key {key!r}")
+    finally:
+        termios.tcsetattr(fd, termios.TCSADRAIN, saved)
 
 
 if __name__ == "__main__":

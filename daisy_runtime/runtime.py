@@ -69,6 +69,7 @@ class Runtime:
         self._wall_start = 0.0
         self._last_print = 0.0
         self._stopped_by: str | None = None
+        self._aborted = False
         tasks = [TaskSpec("cpg", scenario.rates.base_rate_hz, self.gait.run)]
         if isinstance(drivers.odometry, LegOdometry):  # kinematic odometry: every base tick
             drivers.odometry.stance = self.gait.stance_now
@@ -104,9 +105,15 @@ class Runtime:
             log.info("stop requested: %s", reason)
         self.gait.request_stop()
 
+    def abort(self, reason: str) -> None:
+        """Stop at once (a second Ctrl-C): the loops end, the drivers are deactivated and the
+        modules stop by themselves when their command lifetime runs out."""
+        log.error("aborted: %s; no more commands (the modules stop on their lifetime)", reason)
+        self._aborted = True
+
     @property
     def finished(self) -> bool:
-        return self.gait.done or self.summary.fell
+        return self._aborted or self.gait.done or self.summary.fell
 
     # --- tasks ---
 

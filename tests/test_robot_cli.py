@@ -1,0 +1,75 @@
+"""`daisy-run --config FILE` on a machine with no robot, the robot's driver wiring, and the
+stop controls (Ctrl-C, SIGTERM) shared by the robot and the simulator."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+
+from daisy_runtime.cli import stop_controls
+from daisy_runtime.drivers.hebi_actuators import HebiActuators, HebiBaseImu
+from daisy_runtime.drivers.realsense import D435iDepthCamera, D435iImu, T265Odometry
+from daisy_runtime.drivers.robot import make_robot
+from daisy_runtime.gait_task import Phase
+from daisy_runtime.leg_odometry import LegOdometry
+from daisy_runtime.runtime import Runtime
+
+from .conftest import CONFIGS, REPO
+
+
+def test_no_robot_exits_non_zero_within_15_s_naming_the_family_and_missing_modules():
+    t0 = time.monotonic()
+    proc = subprocess.run(
+        [sys.executable, "-m", "daisy_runtime.cli", "--config", str(CONFIGS / "stairs.yaml")],
+        capture_output=True, text=True, timeout=30, cwd=REPO,
+    )  # fmt: skip
+    elapsed = time.monotonic() - t0
+    assert proc.returncode != 0 and elapsed < 15.0, (proc.returncode, elapsed)
+    err = proc.stderr
+    assert "family 'Daisy'" in err and "nothing was commanded" in err
+    assert all(name in err for name in ("L1_J1_base", "L4_J2_shoulder", "L6_J3_elbow"))
+
+
+def test_the_robot_drivers_follow_the_robot_file(stairs):
+    backend = make_robot(stairs, clock=time.monotonic)
+    d = backend.drivers
+    assert isinstance(d.actuators, HebiActuators) and isinstance(d.imu, HebiBaseImu)
+    assert isinstance(d.odometry, T265Odometry) and isinstance(d.depth_camera, D435iDepthCamera)
+    sensors = stairs.robot.sensors.model_copy(
+        update={
+            "odometry": "legs",
+            "depth_camera": stairs.robot.sensors.depth_camera.model_copy(update={"use_imu": True}),
+        }
+    )
+    robot = stairs.robot.model_copy(update={"sensors": sensors})
+    d = make_robot(stairs.model_copy(update={"robot": robot}), clock=time.monotonic).drivers
+    assert isinstance(d.odometry, LegOdometry) and isinstance(d.imu, D435iImu)
+    assert [x.name for x in d.all()][0] == "actuators", "the modules are looked up first"
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_first_signal_sits_down_the_second_stops_at_once(flat, sig):
+    from daisy_runtime.sim.launch import make_sim
+
+    backend = make_sim(flat, seed=0, depth_camera=False)
+    rt = Runtime(flat, backend.drivers, backend.observer, "open-loop", 0, progress=False)
+    phases = []
+
+    def advance(t):
+        backend.world.step_to(t)
+        phases.append((t, rt.gait.phase))
+        if abs(t - 5.0) < 1e-9 or abs(t - 6.0) < 1e-9:
+            os.kill(os.getpid(), sig)
+
+    with stop_controls(rt, estop_key=None):
+        summary = rt.run_stepped(60.0, advance)
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler, "handlers restored"
+    after_first = [p for t, p in phases if 5.1 < t < 6.0]
+    assert after_first and all(p is Phase.SIT_DOWN for p in after_first)
+    assert phases[-1][0] < 6.1, "the second signal ended the run at once"
+    assert summary["sim_time_s"] < 6.1
