@@ -39,6 +39,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
+from scipy.spatial.transform import Rotation
 
 from daisy_runtime.drivers.interface import (
     CameraIntrinsics,
@@ -150,60 +151,30 @@ def body_from_t265(position_m: Sequence[float], pitch_down_rad: float) -> np.nda
     return t
 
 
+# Rotations through scipy (well tested, handles the near-singular cases); quaternions here are
+# (w, x, y, z) as in the driver interface, scipy's are (x, y, z, w).
 def quat_to_matrix(q_wxyz: Sequence[float]) -> np.ndarray:
-    """(3, 3) rotation of a unit quaternion (w, x, y, z) (normalised first)."""
-    w, x, y, z = np.asarray(q_wxyz, dtype=float) / np.linalg.norm(q_wxyz)
-    return np.array(
-        [
-            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-        ]
-    )
+    """(3, 3) rotation of a quaternion (w, x, y, z) (normalised first)."""
+    w, x, y, z = q_wxyz
+    return Rotation.from_quat([x, y, z, w]).as_matrix()
 
 
 def matrix_to_quat(r: np.ndarray) -> np.ndarray:
     """Unit quaternion (w, x, y, z), w >= 0, of a (3, 3) rotation matrix."""
-    m = np.asarray(r, dtype=float)
-    tr = m[0, 0] + m[1, 1] + m[2, 2]
-    # Shepperd's method: divide by the largest of the four candidates for accuracy.
-    if tr > max(m[0, 0], m[1, 1], m[2, 2]):
-        s = 2.0 * math.sqrt(1.0 + tr)
-        q = [0.25 * s, (m[2, 1] - m[1, 2]) / s, (m[0, 2] - m[2, 0]) / s, (m[1, 0] - m[0, 1]) / s]
-    elif m[0, 0] >= m[1, 1] and m[0, 0] >= m[2, 2]:
-        s = 2.0 * math.sqrt(1.0 + m[0, 0] - m[1, 1] - m[2, 2])
-        q = [(m[2, 1] - m[1, 2]) / s, 0.25 * s, (m[0, 1] + m[1, 0]) / s, (m[0, 2] + m[2, 0]) / s]
-    elif m[1, 1] >= m[2, 2]:
-        s = 2.0 * math.sqrt(1.0 + m[1, 1] - m[0, 0] - m[2, 2])
-        q = [(m[0, 2] - m[2, 0]) / s, (m[0, 1] + m[1, 0]) / s, 0.25 * s, (m[1, 2] + m[2, 1]) / s]
-    else:
-        s = 2.0 * math.sqrt(1.0 + m[2, 2] - m[0, 0] - m[1, 1])
-        q = [(m[1, 0] - m[0, 1]) / s, (m[0, 2] + m[2, 0]) / s, (m[1, 2] + m[2, 1]) / s, 0.25 * s]
-    out = np.array(q)
-    out /= np.linalg.norm(out)
+    x, y, z, w = Rotation.from_matrix(r).as_quat()
+    out = np.array([w, x, y, z])
     return -out if out[0] < 0 else out
 
 
 def euler_zyx(r: np.ndarray) -> tuple[float, float, float]:
     """(roll, pitch, yaw) rad of a rotation R = Rz(yaw) Ry(pitch) Rx(roll)."""
-    roll = math.atan2(r[2, 1], r[2, 2])
-    pitch = math.atan2(-r[2, 0], math.hypot(r[2, 1], r[2, 2]))
-    yaw = math.atan2(r[1, 0], r[0, 0])
-    return roll, pitch, yaw
+    yaw, pitch, roll = Rotation.from_matrix(r).as_euler("ZYX")
+    return float(roll), float(pitch), float(yaw)
 
 
 def matrix_from_euler_zyx(roll: float, pitch: float, yaw: float) -> np.ndarray:
     """(3, 3) rotation Rz(yaw) Ry(pitch) Rx(roll)."""
-    cr, sr = math.cos(roll), math.sin(roll)
-    cp, sp = math.cos(pitch), math.sin(pitch)
-    cy, sy = math.cos(yaw), math.sin(yaw)
-    return np.array(
-        [
-            [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
-            [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
-            [-sp, cp * sr, cp * cr],
-        ]
-    )
+    return Rotation.from_euler("ZYX", [yaw, pitch, roll]).as_matrix()
 
 
 def t265_body_pose(
@@ -399,6 +370,19 @@ class _RealSenseDriver(Driver):
             self.fault(self._clock(), "no_device", why)
             return None
         return devices[index]
+
+    def _newest_sample(self, code: str, missing: str) -> Any:
+        """`self._sample` (set by the SDK callback), or None with a warning fault when the
+        driver is not active or nothing has arrived yet."""
+        self._flush()
+        if not self.active:
+            self._not_active()
+            return None
+        with self._lock:
+            sample = self._sample
+        if sample is None:
+            self.fault(self._clock(), code, missing, FaultSeverity.WARNING)
+        return sample
 
     def _not_active(self) -> None:
         self.fault(
@@ -702,15 +686,7 @@ class D435iImu(_RealSenseDriver, Imu):
 
     def read(self) -> ImuSample | None:
         """The newest sample, or None (a warning fault) before the first one."""
-        self._flush()
-        if not self.active:
-            self._not_active()
-            return None
-        with self._lock:
-            sample = self._sample
-        if sample is None:
-            self.fault(self._clock(), "no_sample", "no IMU sample yet", FaultSeverity.WARNING)
-        return sample
+        return self._newest_sample("no_sample", "no IMU sample yet")
 
     def _on_configure(self) -> bool:
         if not self._load_sdk():
@@ -816,15 +792,7 @@ class T265Odometry(_RealSenseDriver, Odometry):
 
     def read(self) -> OdometrySample | None:
         """The newest pose, or None (a warning fault) before the first one."""
-        self._flush()
-        if not self.active:
-            self._not_active()
-            return None
-        with self._lock:
-            sample = self._sample
-        if sample is None:
-            self.fault(self._clock(), "no_pose", "no tracked T265 pose yet", FaultSeverity.WARNING)
-        return sample
+        return self._newest_sample("no_pose", "no tracked T265 pose yet")
 
     def _on_configure(self) -> bool:
         if not self._load_sdk():

@@ -71,18 +71,23 @@ class SimImu(Imu):
         self._gyro_sigma = sim.imu_gyro_noise_rad_s
         self._acc_sigma = sim.imu_accel_noise_mps2
         self._rng = np.random.default_rng(world.rng.integers(2**63))
+        self._sample: ImuSample | None = None
 
     def read(self) -> ImuSample | None:
+        """The newest sample. Its noise is drawn once per sample, as a real sensor's is: reading
+        twice gives the same sample, and how often the runtime reads changes nothing."""
         sample = _latest(self, self.world.imu, "no_sample", "IMU sample")
         if sample is None:
             return None
         quat, gyro, acc, stamp = sample
-        return ImuSample(
-            orientation_wxyz=quat.copy(),
-            angular_velocity_rad_s=gyro + self._rng.normal(0.0, self._gyro_sigma, 3),
-            linear_acceleration_mps2=acc + self._rng.normal(0.0, self._acc_sigma, 3),
-            stamp_s=stamp,
-        )
+        if self._sample is None or self._sample.stamp_s != stamp:
+            self._sample = ImuSample(
+                orientation_wxyz=quat.copy(),
+                angular_velocity_rad_s=gyro + self._rng.normal(0.0, self._gyro_sigma, 3),
+                linear_acceleration_mps2=acc + self._rng.normal(0.0, self._acc_sigma, 3),
+                stamp_s=stamp,
+            )
+        return self._sample
 
 
 def _yaw_quat(yaw: float) -> np.ndarray:
@@ -119,30 +124,33 @@ class SimOdometry(Odometry):
         self._travel = 0.0
         self._last_true = world.body_pose()[0]  # drift accumulates along the path from here
         self._last_stamp = None
+        self._sample: OdometrySample | None = None
 
     def read(self) -> OdometrySample | None:
         sample = _latest(self, self.world.odometry, "no_pose", "odometry pose")
         if sample is None:
             return None
         pos, quat, stamp = sample
-        if self._last_stamp != stamp:
-            step = float(np.linalg.norm(pos[:2] - self._last_true[:2]))
-            self._travel += step
-            self._drift += self._rng.normal(0.0, self._drift_per_m * np.sqrt(step + 1e-12), 3)
-            self._yaw += self._yaw_bias * step
-            self._last_true, self._last_stamp = pos.copy(), stamp
+        if self._last_stamp == stamp:  # noise and drift once per pose, however often it is read
+            return self._sample
+        step = float(np.linalg.norm(pos[:2] - self._last_true[:2]))
+        self._travel += step
+        self._drift += self._rng.normal(0.0, self._drift_per_m * np.sqrt(step + 1e-12), 3)
+        self._yaw += self._yaw_bias * step
+        self._last_true, self._last_stamp = pos.copy(), stamp
         sigma_p = self._noise + self._drift_per_m * self._travel
         sigma_yaw = 1e-3 + self._yaw_per_m * self._travel
         cov = np.diag([sigma_p**2] * 3 + [1e-6, 1e-6, sigma_yaw**2])
         c, s = np.cos(self._yaw), np.sin(self._yaw)
         drifted = np.array([c * pos[0] - s * pos[1], s * pos[0] + c * pos[1], pos[2]])
-        return OdometrySample(
+        self._sample = OdometrySample(
             position_m=drifted + self._drift + self._rng.normal(0.0, self._noise, 3),
             orientation_wxyz=_quat_mul(_yaw_quat(self._yaw), quat),
             covariance=cov,
             confidence=1.0,
             stamp_s=stamp,
         )
+        return self._sample
 
 
 class SimDepthCamera(DepthCamera):

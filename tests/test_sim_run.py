@@ -159,6 +159,32 @@ def test_imu_at_rest_reads_gravity_and_odometry_drifts_with_distance(flat60):
     assert odo.covariance[0, 0] > scenario.sim.odometry_noise_m**2  # grew with distance
 
 
+def test_sensor_noise_is_per_sample_not_per_read():
+    """A real IMU or tracker measures once per sample: reading twice returns that sample, and
+    reading more often (a watchdog also looking) changes nothing the controller sees."""
+
+    def imu_and_odometry(extra_reads: int):
+        scenario = load_scenario(CONFIGS / "flat.yaml")
+        backend = make_sim(scenario, 3, depth_camera=False)
+        d = backend.drivers
+        for drv in (d.imu, d.odometry):
+            drv.configure(), drv.activate()
+        seen = []
+        for k in range(1, 51):
+            backend.world.step_to(k * 0.02)
+            for _ in range(extra_reads):
+                d.imu.read(), d.odometry.read()
+            imu, odo = d.imu.read(), d.odometry.read()
+            if imu is not None and odo is not None:
+                seen.append(np.concatenate([imu.angular_velocity_rad_s, odo.position_m]))
+        return np.array(seen)
+
+    once, thrice = imu_and_odometry(0), imu_and_odometry(2)
+    assert len(once) > 40
+    np.testing.assert_array_equal(once, thrice)
+    assert np.std(once[:, 0]) > 0  # the noise is there
+
+
 def test_depth_frames_see_the_ground_at_the_camera_rate():
     scenario = load_scenario(CONFIGS / "flat.yaml")
     backend = make_sim(scenario, 0)
