@@ -14,37 +14,30 @@ grid and gives each a magnitude g (a dimensionless slope):
 Eq. 7 puts a normalised Gaussian of variance sigma_i^2 = eta / g_i on every dangerous cell
 centre mu_i: P(X) = sum_i exp(-|X - mu_i|^2 / (2 sigma_i^2)) / (2 pi sigma_i^2), in 1/m^2.
 
-Fast construction (`build_field`): instead of one full-grid Gaussian per cell (O(cells^2)),
-sigma is quantised onto K = `sigma_bins` log-spaced nodes s_0..s_K-1 spanning the smallest and
-largest sigma present (node ratio rho = (s_max / s_min)^(1/(K-1))). Each cell's unit weight is
-split between its two neighbouring nodes linearly in 1/sigma^2 (i.e. in g), which keeps both
-its mass and its peak exact. Per node the weight grid is filtered separably with
-`scipy.ndimage.gaussian_filter1d` (mode "constant", cval 0), order 0 for P and order 1 for the
-gradient (the exact derivative of the smoothed field, not a finite difference). scipy
-normalises its sampled kernel to unit sum; each pass is rescaled by sum(kernel) / (sqrt(2 pi)
-sigma), so the result is the continuous Gaussian sampled at cell centres even for sigma below
-half a cell. Dividing by res^2 (res^3 for the gradient) gives metres. Per node: 4 1-D passes.
-
-Cost of the binning, for one Gaussian, relative to its own peak value / peak slope (measured):
-P <= 0.23 ln(rho)^2, |grad P| <= 0.56 ln(rho)^2. With K = 8: s_max / s_min = 2 -> 0.2 % / 0.6 %;
-= 10 (g from 0.03 to 3) -> 2.5 % / 6 %; K = 16 at 10 -> 0.5 % / 1.3 %. A single sigma is exact.
-(Snapping each cell to its nearest node instead costs 10-15x more.) Noisy maps, with g from the
-threshold up, are the wide case: use sigma_bins = 16 there if a few % matter.
-The kernels are truncated at 4 sigma, at least 1 cell (error ~3e-4 of the peak).
+Fast construction (`build_field`), exact: each Gaussian is separable,
+exp(-|X - mu|^2 / 2 s^2) = exp(-(x - mu_x)^2 / 2 s^2) exp(-(y - mu_y)^2 / 2 s^2), so the sum over
+the K dangerous cells is a product of two (n x K) matrices of 1-D Gaussians, P = Ey A Ex^T with
+A = diag(1 / 2 pi s_k^2), and the gradient is the same product with one factor differentiated
+(dP/dX = Ey A Ex'^T, dP/dY = Ey' A Ex^T). Two matrix products (BLAS) of n x K x n instead of the
+paper's n^2 x K exponentials: no truncation, no binning, equal to the brute-force sum to
+rounding (1e-15 relative, tested). Cost is linear in K (200 cells on a 60 x 60 grid: ~0.2 ms).
+The distance transform behind `PotentialField.clearance` is built on its first use.
 """
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.ndimage import distance_transform_edt, gaussian_filter1d
+from scipy.ndimage import distance_transform_edt
 
 DangerField = Callable[[np.ndarray, float, "FieldSpec", "float | None"], np.ndarray]
 DANGER_FIELDS: dict[str, DangerField] = {}
+_EXP_FLOOR = 60.0
+_TAIL = float(np.exp(-_EXP_FLOOR))
 GROUND_PERCENTILE = 20.0  # height field's ground level when `ground_m` is not given
-_TRUNCATE = 4.0  # kernel half-width in sigmas
 
 
 def register_danger_field(name: str) -> Callable[[DangerField], DangerField]:
@@ -69,29 +62,25 @@ class FieldSpec:
 
     kind: registry name (`DANGER_FIELDS`). threshold: gradient field, slope (dimensionless);
     height field, metres above ground. eta_m2: Eq. 7's scale, sigma^2 = eta / g (m^2).
-    unknown_g: g of unknown cells (0: unknown cells are safe). sigma_bins: sigma nodes K.
+    unknown_g: g of unknown cells (0: unknown cells are safe).
     """
 
     kind: str = "gradient"
     threshold: float = 0.03
     eta_m2: float = 0.05
     unknown_g: float = 0.0
-    sigma_bins: int = 8
 
     def __post_init__(self) -> None:
         if not (self.threshold >= 0 and self.eta_m2 > 0 and self.unknown_g >= 0):
             raise ValueError("need threshold >= 0, eta_m2 > 0, unknown_g >= 0")
-        if self.sigma_bins < 1:
-            raise ValueError("sigma_bins must be >= 1")
 
 
 @dataclass(frozen=True, eq=False)
 class PotentialField:
     """Eq. 7 on a grid, at cell centres origin + (i + 0.5) * res; arrays indexed [iy, ix].
 
-    p: P (1/m^2); dp_dx, dp_dy: its gradient (1/m^3); danger: g of dangerous cells, 0 elsewhere;
-    clearance_m: from each cell centre to the border of the nearest dangerous cell (m; 0 on
-    them, the grid's diagonal where nothing is dangerous).
+    p: P (1/m^2); dp_dx, dp_dy: its gradient (1/m^3); danger: g of dangerous cells, 0 elsewhere.
+    All read-only, so a field can be handed between threads as it is.
     """
 
     origin_xy_m: np.ndarray
@@ -100,7 +89,19 @@ class PotentialField:
     dp_dx: np.ndarray
     dp_dy: np.ndarray
     danger: np.ndarray
-    clearance_m: np.ndarray
+
+    @functools.cached_property
+    def clearance_m(self) -> np.ndarray:
+        """From each cell centre to the border of the nearest dangerous cell (m; 0 on them, the
+        grid's diagonal where nothing is dangerous). Built on first use: only the local-optimum
+        fallback needs it, and it costs as much as the field itself."""
+        res, safe = self.resolution_m, self.danger <= 0
+        if safe.all():
+            out = np.full(safe.shape, np.hypot(*safe.shape) * res)
+        else:  # Euclidean distance between cell centres, less the dangerous cell's half width
+            out = np.maximum(distance_transform_edt(safe) * res - 0.5 * res, 0.0)
+        out.setflags(write=False)
+        return out
 
     def sample(self, x, y) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """P, dP/dX, dP/dY at world points (x, y) in metres (broadcast), bilinear between cell
@@ -181,54 +182,34 @@ def danger_map(height_m, resolution_m, spec: FieldSpec, ground_m=None) -> np.nda
     return np.where(np.isnan(h), np.maximum(g, spec.unknown_g), g)
 
 
-def _sigma_nodes(sigma: np.ndarray, bins: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Log-spaced nodes over sigma's range, and per sigma: lower node index, upper node weight
-    (linear in 1/sigma^2, so the split keeps mass and peak)."""
-    lo, hi = float(sigma.min()), float(sigma.max())
-    if bins == 1 or hi <= lo * (1 + 1e-9):
-        nodes = np.array([np.sqrt(lo * hi)])
-        return nodes, np.zeros(sigma.size, int), np.zeros(sigma.size)
-    nodes = lo * (hi / lo) ** (np.arange(bins) / (bins - 1))
-    k = np.clip(np.searchsorted(nodes, sigma, side="right") - 1, 0, bins - 2)
-    p0, p1 = nodes[k] ** -2.0, nodes[k + 1] ** -2.0
-    return nodes, k, np.clip((p0 - sigma**-2.0) / (p0 - p1), 0.0, 1.0)
-
-
-def _pass(a: np.ndarray, sd: float, axis: int, order: int) -> np.ndarray:
-    """1-D filter with the continuous, unit-mass Gaussian (sd in cells) sampled at the taps."""
-    radius = min(max(int(_TRUNCATE * sd + 0.5), 1), a.shape[axis] - 1)
-    taps = np.arange(-radius, radius + 1)
-    scale = np.exp(-0.5 * (taps / sd) ** 2).sum() / (np.sqrt(2 * np.pi) * sd)
-    out = gaussian_filter1d(a, sd, axis=axis, order=order, mode="constant", radius=radius)
-    return out * scale
-
-
 def build_field(height_m, origin_xy_m, resolution_m, spec: FieldSpec, ground_m=None):
-    """Eq. 7's P and gradient at cell centres, built by sigma binning (module docstring)."""
+    """Eq. 7's P and gradient at cell centres, exactly, as separable products (module
+    docstring). height_m (ny, nx) m, world frame, indexed [iy, ix]; origin_xy_m: the grid's
+    corner (m); resolution_m: cell size (m)."""
     res = float(resolution_m)
     danger = danger_map(height_m, res, spec, ground_m)
-    p, dx, dy = (np.zeros(danger.shape) for _ in range(3))
-    cells = np.flatnonzero(danger > 0)
-    if cells.size:
-        nodes, k, t = _sigma_nodes(np.sqrt(spec.eta_m2 / danger.flat[cells]), spec.sigma_bins)
-        weights = np.zeros((nodes.size, danger.size))
-        weights[k, cells] = 1.0 - t
-        if nodes.size > 1:
-            weights[k + 1, cells] += t
-        for s, w in zip(nodes, weights, strict=True):
-            if not w.any():
-                continue
-            sd, w = s / res, w.reshape(danger.shape)
-            along_x, d_along_x = _pass(w, sd, 1, 0), _pass(w, sd, 1, 1)
-            p += _pass(along_x, sd, 0, 0)
-            dy += _pass(along_x, sd, 0, 1)
-            dx += _pass(d_along_x, sd, 0, 0)
-    safe = danger <= 0
-    if safe.all():
-        clearance = np.full(danger.shape, np.hypot(*danger.shape) * res)
-    else:  # Euclidean distance between cell centres, less the dangerous cell's half width
-        clearance = np.maximum(distance_transform_edt(safe) * res - 0.5 * res, 0.0)
-    arrays = [p / res**2, dx / res**3, dy / res**3, danger, clearance]
+    ny, nx = danger.shape
+    iy, ix = np.nonzero(danger)
+    if iy.size:
+        inv_var = danger[iy, ix] / spec.eta_m2  # 1 / sigma_k^2 (1/m^2), Eq. 7
+        # offsets (m) from every cell centre to every dangerous centre, one axis at a time
+        dx = (np.arange(nx) - ix[:, None]) * res  # (K, nx)
+        dy = (np.arange(ny)[:, None] - iy) * res  # (ny, K)
+        # Tails below e^-60 (1e-26 of the peak) are set to exactly 0: no subnormal numbers,
+        # which would slow the matrix products several times over.
+        ex = np.exp(np.maximum(dx * dx * (-0.5 * inv_var[:, None]), -_EXP_FLOOR)) - _TAIL
+        ey = np.exp(np.maximum(dy * dy * (-0.5 * inv_var), -_EXP_FLOOR)) - _TAIL
+        ey *= inv_var / (2.0 * np.pi)  # the normalisation 1 / (2 pi sigma^2)
+        dx *= ex
+        dx *= -inv_var[:, None]  # d/dX of ex
+        both = ey @ np.concatenate([ex, dx], axis=1)  # (ny, 2 nx): P | dP/dX
+        p, dp_dx = both[:, :nx], both[:, nx:]
+        dy *= ey
+        dy *= -inv_var  # d/dY of ey (normalised)
+        dp_dy = dy @ ex
+    else:
+        p = dp_dx = dp_dy = np.zeros((ny, nx))
+    arrays = [np.ascontiguousarray(a) for a in (p, dp_dx, dp_dy)] + [danger]
     for a in arrays:
         a.setflags(write=False)
     origin = np.array(origin_xy_m, float).reshape(2)

@@ -1,4 +1,4 @@
-"""Potential fields over an elevation map (Eq. 6-7): danger maps, the binned Gaussian sum
+"""Potential fields over an elevation map (Eq. 6-7): danger maps, the separable Gaussian sum
 against the paper's brute-force sum, the descent direction at edges, the registry, sampling."""
 
 from __future__ import annotations
@@ -49,7 +49,7 @@ def relative_errors(height, spec, ground_m=None) -> tuple[float, float]:
     [
         FieldSpec(kind="gradient"),
         FieldSpec(kind="height"),
-        FieldSpec(kind="gradient", unknown_g=0.5),  # wider sigma range: the bins matter
+        FieldSpec(kind="gradient", unknown_g=0.5),  # unknown cells dangerous too
         FieldSpec(kind="gradient", eta_m2=5e-4),  # sigma ~ 0.4 cell
         FieldSpec(kind="height", eta_m2=3e-4),  # sigma ~ 0.25 cell
         FieldSpec(kind="height", eta_m2=5e-5),  # sigma ~ 0.1 cell
@@ -58,24 +58,22 @@ def relative_errors(height, spec, ground_m=None) -> tuple[float, float]:
 def test_matches_brute_force_on_box_and_step(spec):
     h = box_and_step()
     h[45:52, 5:12] = np.nan  # an unseen patch
-    sigma = np.sqrt(spec.eta_m2 / danger_map(h, RES, spec)[danger_map(h, RES, spec) > 0])
-    assert sigma.max() / sigma.min() > 1.2  # several sigmas present: binning is exercised
     err_p, err_g = relative_errors(h, spec)
-    assert err_p < 0.03 and err_g < 0.03
+    # Exact to rounding and to the tails cut below e^-60 of each peak; those show only where
+    # sigma is a tenth of a cell and the gradient at cell centres is itself ~1e-11 of its scale.
+    assert err_p < 1e-12 and err_g < 1e-8
 
 
-def test_noisy_stairs_within_documented_bound():
-    """A noisy map puts g anywhere from the threshold to the risers': the wide case."""
+def test_noisy_map_with_every_sigma_is_exact():
+    """A noisy map puts g anywhere from the threshold to the risers' (sigma over a range of 10)."""
     rng = np.random.default_rng(3)
     h = box_and_step() + rng.normal(0.0, 0.003, (N, N))
-    for bins in (8, 16):
-        spec = FieldSpec(sigma_bins=bins)
-        g = danger_map(h, RES, spec)
-        sigma = np.sqrt(spec.eta_m2 / g[g > 0])
-        log_rho = np.log(sigma.max() / sigma.min()) / (bins - 1)
-        err_p, err_g = relative_errors(h, spec)
-        assert err_p < 0.23 * log_rho**2 + 1e-3
-        assert err_g < 0.56 * log_rho**2 + 1e-3
+    spec = FieldSpec()
+    g = danger_map(h, RES, spec)
+    sigma = np.sqrt(spec.eta_m2 / g[g > 0])
+    assert sigma.max() / sigma.min() > 5 and (g > 0).sum() > 500
+    err_p, err_g = relative_errors(h, spec)
+    assert err_p < 1e-12 and err_g < 1e-12
 
 
 @pytest.fixture
@@ -92,28 +90,21 @@ def field_named():
         DANGER_FIELDS.pop(name, None)
 
 
-def test_binning_error_per_gaussian_within_documented_bound(field_named):
-    """Isolated cells, g encoded as the height: each Gaussian's error against its own peak."""
+def test_one_gaussian_has_eq7s_peak_and_slope(field_named):
+    """An isolated cell, g encoded as the height: Eq. 7's normalised Gaussian, its peak
+    1 / (2 pi sigma^2) at the cell and its steepest slope at one sigma."""
     field_named("g_is_height", lambda h, res, spec, ground: np.nan_to_num(h))
-    spec = FieldSpec(kind="g_is_height", eta_m2=0.05, sigma_bins=4)
+    spec = FieldSpec(kind="g_is_height", eta_m2=0.05)
     g = np.zeros((N, N))
-    g[8, 8], g[8, 51] = 0.2, 5.0  # sigma range 0.1 to 0.5 m: log(rho) = log(5) / 3
-    cells = [(51, 8), (51, 51), (30, 30)]
-    for (iy, ix), value in zip(cells, (0.35, 1.1, 3.0), strict=True):  # between nodes
-        g[iy, ix] = value
-    log_rho = np.log(5.0) / 3
-    fast = build_field(g, ORIGIN, RES, spec)
-    for (iy, ix), value in zip(cells, (0.35, 1.1, 3.0), strict=True):
-        one = np.zeros_like(g)
-        one[iy, ix] = value
-        p, gx, gy = brute_force_potential(one, ORIGIN, RES, spec, gradient=True)
-        var = spec.eta_m2 / value
-        near = (slice(iy - 6, iy + 7), slice(ix - 6, ix + 7))  # others are > 10 sigma away
-        err_p = np.abs(fast.p[near] - p[near]).max() * (2 * np.pi * var)
-        err_g = np.hypot(fast.dp_dx[near] - gx[near], fast.dp_dy[near] - gy[near]).max()
-        err_g *= 2 * np.pi * var**1.5 * np.exp(0.5)
-        assert err_p < 0.23 * log_rho**2 and err_g < 0.56 * log_rho**2
-    assert abs(fast.p[8, 8] * 2 * np.pi * spec.eta_m2 / 0.2 - 1) < 1e-3  # nodes are exact
+    g[30, 30] = 0.2  # sigma = 0.5 m = 10 cells
+    field = build_field(g, ORIGIN, RES, spec)
+    var = spec.eta_m2 / 0.2
+    assert field.p[30, 30] == pytest.approx(1 / (2 * np.pi * var), rel=1e-12)
+    # one sigma (10 cells) to the right: dP/dX = -x / var * P
+    x = 10 * RES
+    expect = -x / var * np.exp(-0.5 * x * x / var) / (2 * np.pi * var)
+    assert field.dp_dx[30, 40] == pytest.approx(expect, rel=1e-12)
+    assert field.dp_dy[30, 40] == pytest.approx(0.0, abs=1e-12)
 
 
 def test_descent_points_away_from_box_and_step():
@@ -210,7 +201,7 @@ def test_sample_is_bilinear_and_zero_outside():
     linear = 1.0 + 2.0 * ix - 3.0 * iy
     values = rng.normal(size=(8, 10))
     field = PotentialField(
-        ORIGIN, RES, values, linear, -linear, np.zeros((8, 10)), np.full((8, 10), 1.0)
+        ORIGIN, RES, values, linear, -linear, np.zeros((8, 10))
     )
     p, dx, dy = field.sample(centre(ix), centre(iy))
     np.testing.assert_allclose(p, values, rtol=0, atol=1e-12)  # float rounding of the centres
