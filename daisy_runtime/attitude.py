@@ -10,6 +10,7 @@ d c_y_i = -dz_i / rho_i. The correction integrates the attitude error, decays ba
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -24,10 +25,10 @@ class AttitudeGains:
 
 def roll_pitch(q_wxyz: np.ndarray) -> tuple[float, float]:
     """Roll and pitch (rad) of a body-to-world quaternion (w, x, y, z)."""
-    w, x, y, z = q_wxyz
-    roll = np.arctan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
-    pitch = np.arcsin(np.clip(2 * (w * y - z * x), -1.0, 1.0))
-    return float(roll), float(pitch)
+    w, x, y, z = (float(c) for c in q_wxyz)
+    roll = math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
+    pitch = math.asin(min(max(2 * (w * y - z * x), -1.0), 1.0))
+    return roll, pitch
 
 
 def attitude_step(
@@ -47,4 +48,4 @@ def attitude_step(
     d_cy = -dz / np.maximum(reach_m, 0.05)
     new = offset_rad + dt_s * (gains.rate_per_s * d_cy - gains.restore_per_s * offset_rad)
     held = np.abs(new) > gains.limit_rad
-    return np.clip(new, -gains.limit_rad, gains.limit_rad), held
+    return np.minimum(np.maximum(new, -gains.limit_rad), gains.limit_rad), held

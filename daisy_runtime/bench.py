@@ -1,8 +1,14 @@
-"""`daisy-bench`: measured speed of the stepped simulation, printed as figures.
+"""`daisy-bench`: every loop of the runtime measured, each figure printed beside its target.
 
+    daisy-bench [--json PATH] [--quick]
     daisy-bench sim [--config FILE] [--duration S] [--repeat N] [--no-camera] [--json PATH]
 
-Runs the open-loop controller headless on the stepped clock, pinned to one CPU core, N times,
+The first form runs the suite of `daisy_runtime/benchmarks.py` (the 50 Hz tick, the foothold
+step, the field build against the paper's method, the map update, the stepped sim's speed, the
+real-time scheduler's lateness, peak memory); `--quick` shortens the runs (for tests and a
+first look), the figures to quote come from a full run.
+
+`daisy-bench sim` runs a controller headless on the stepped clock, pinned to one CPU core, N times,
 and prints the real-time factor (best and median) and where the wall time of one simulated
 second goes: physics (MuJoCo stepping and the servo law), the depth camera's ray casting, the
 50 Hz task and the rest (scheduler, supervisor, summary). Machines are shared and noisy: quote
@@ -90,7 +96,85 @@ def pin_to_one_core() -> str:
     return "not pinned (no sched_setaffinity here)"
 
 
+STAIRS = DEFAULT_CONFIG.parent / "stairs.yaml"
+FIFO_PRIORITY = 80
+
+
+def suite(quick: bool, progress=print) -> dict:
+    """Every figure of daisy-bench; `progress(text)` hears what runs."""
+    from daisy_runtime import benchmarks as b
+
+    machine = {"cpus": os.cpu_count(), "python": sys.version.split()[0]}
+    out: dict = {"quick": quick, "machine": machine}
+    steps = [
+        ("the 50 Hz tick, the foothold step, the stepped sim (stairs, adaptive, camera on)",
+         lambda: b.bench_loops(STAIRS, 20.0 if quick else 60.0)),
+        ("the potential field against the paper's method",
+         lambda: b.bench_field(200 if quick else 2000, 5 if quick else 30)),
+        ("the map update (one full-resolution frame)",
+         lambda: b.bench_map_update(STAIRS, 20 if quick else 200)),
+        ("the real-time scheduler (stairs, adaptive, camera on)",
+         lambda: b.bench_scheduler(STAIRS, 10.0 if quick else 60.0, FIFO_PRIORITY)),
+        ("peak memory of a headless sim run",
+         lambda: b.bench_rss(STAIRS, 20.0 if quick else 60.0)),
+    ]  # fmt: skip
+    for what, run in steps:
+        progress(f"  ... {what}")
+        out.update(run())
+    return out
+
+
+def print_table(figures: dict, out=sys.stdout) -> None:
+    from daisy_runtime.benchmarks import TARGETS, verdict
+
+    print(f"{'figure':24s} {'p50':>10s} {'p99':>10s} {'max':>10s}   target", file=out)
+    for key in TARGETS:
+        f = figures[key]
+        value, target, met = verdict(key, figures)
+        stat, _, kind = TARGETS[key]
+        cols = [f.get(k) for k in ("p50", "p99", "max")] if "p99" in f else [None, None, None]
+        if "p99" not in f:
+            cols[1] = value
+        text = " ".join(f"{c:10.3f}" if isinstance(c, float) else f"{'':10s}" for c in cols)
+        bound = f"{stat} {'<=' if kind == 'max' else '>='} {target:g}"
+        flag = "met" if met else "NOT MET"
+        print(f"{key:24s} {text}   {bound}: {flag}", file=out)
+    ref = figures["field_build_reference_ms"]
+    sched = figures["scheduler_lateness_ms"]
+    hand = figures["handover_us"]
+    print(f"  field_build_reference_ms p50 {ref['p50']:.2f}, p99 {ref['p99']:.2f} (the paper's "
+          f"method); map update of {figures['map_update_ms']['points']} points "
+          f"({figures['map_update_ms']['image']})", file=out)  # fmt: skip
+    print(f"  scheduler: {sched['ticks']} ticks in {sched['duration_s']:.1f} s, missed "
+          f"{sched['missed_ticks']}, overruns {sched['overruns']}, max {sched['max']:.3f} ms "
+          f"(target <= 2), SCHED_FIFO {'used' if sched['sched_fifo'] else 'not used'} "
+          f"{sched['sched_fifo_status']}; hand-over to the 50 Hz task p99 {hand['p99']:.1f} us, "
+          f"max {hand['max']:.1f} us", file=out)  # fmt: skip
+
+
 def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    if not argv or argv[0] != "sim":
+        return main_suite(argv)
+    return main_sim(argv)
+
+
+def main_suite(argv: list[str]) -> int:
+    parser = argparse.ArgumentParser(prog="daisy-bench", description=__doc__.splitlines()[0])
+    parser.add_argument("--json", type=Path, default=None, metavar="PATH",
+                        help="write every figure as JSON")  # fmt: skip
+    parser.add_argument("--quick", action="store_true", help="short runs (a first look, tests)")
+    args = parser.parse_args(argv)
+    logging.basicConfig(level=logging.ERROR)
+    print(f"daisy-bench{' --quick' if args.quick else ''}: {os.cpu_count()} CPUs", flush=True)
+    figures = suite(args.quick, progress=lambda text: print(text, flush=True))
+    print_table(figures)
+    if args.json is not None:
+        args.json.write_text(json.dumps(figures, indent=2) + "\n")
+    return 0
+
+
+def main_sim(argv: list[str]) -> int:
     parser = argparse.ArgumentParser(prog="daisy-bench", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="what", required=True)
     sim = sub.add_parser("sim", help="real-time factor of the stepped simulation")

@@ -49,22 +49,23 @@ class CommandGate:
     def check(self, q: np.ndarray, t_s: float) -> np.ndarray | None:
         """The position targets (18,) safe to send, or None when there is nothing safe yet."""
         q = np.asarray(q, dtype=float)
-        if not np.all(np.isfinite(q)):
+        if not np.isfinite(q).all():
             self.counts.nan_commands += 1
             bad = [self.names[i] for i in np.flatnonzero(~np.isfinite(q))]
             log.error("t=%.3f s: non-finite joint targets for %s; holding the last good", t_s, bad)
             return None if self._last_good is None else self._last_good.copy()
-        safe = np.clip(q, self.q_min, self.q_max)
-        outside = np.flatnonzero(safe != q)
-        self.counts.limit_violations += int(outside.size)
+        # np.minimum / np.maximum: np.clip's Python wrapper costs more than the work here
+        safe = np.minimum(np.maximum(q, self.q_min), self.q_max)
+        outside = np.flatnonzero(safe != q) if (safe != q).any() else ()
+        self.counts.limit_violations += len(outside)
         for i in outside:
             self._log_once("limit", i, t_s, "target %.4f rad outside [%.4f, %.4f]; clamped",
                            q[i], self.q_min[i], self.q_max[i])  # fmt: skip
         if self._last_good is not None:
             lo, hi = self._last_good - self.max_step_rad, self._last_good + self.max_step_rad
-            stepped = np.clip(safe, lo, hi)
-            cut = np.flatnonzero(stepped != safe)
-            self.counts.step_limited += int(cut.size)
+            stepped = np.minimum(np.maximum(safe, lo), hi)
+            cut = np.flatnonzero(stepped != safe) if (stepped != safe).any() else ()
+            self.counts.step_limited += len(cut)
             for i in cut:
                 self._log_once("step", i, t_s, "step %.4f rad beyond %.4f rad; limited",
                                safe[i] - self._last_good[i], self.max_step_rad)  # fmt: skip
@@ -75,10 +76,10 @@ class CommandGate:
     def velocity(self, v: np.ndarray, t_s: float) -> np.ndarray:
         """The velocity targets (18,) within the joints' limits (non-finite entries: 0)."""
         v = np.asarray(v, dtype=float)
-        safe = np.clip(np.nan_to_num(v, nan=0.0, posinf=np.inf, neginf=-np.inf),
-                       -self.v_max, self.v_max)  # fmt: skip
-        changed = np.flatnonzero(~(safe == v))
-        self.counts.velocity_limited += int(changed.size)
+        finite = v if not np.isnan(v).any() else np.where(np.isnan(v), 0.0, v)
+        safe = np.minimum(np.maximum(finite, -self.v_max), self.v_max)
+        changed = np.flatnonzero(~(safe == v)) if not (safe == v).all() else ()
+        self.counts.velocity_limited += len(changed)
         for i in changed:
             self._log_once("velocity", i, t_s, "velocity %.3f rad/s beyond %.3f; clamped",
                            v[i], self.v_max[i])  # fmt: skip

@@ -246,6 +246,10 @@ class Rates(Model):
     base_rate_hz: float = Field(default=50.0, gt=0, le=1000)
     foothold_rate_hz: float = Field(default=10.0, gt=0)
     map_rate_hz: float = Field(default=2.0, gt=0)
+    # Real time only: SCHED_FIFO priority of the base-rate tasks' threads (the foothold, map and
+    # supervisor threads get 10, 20 and 5 less); null: the default scheduler. Needs
+    # CAP_SYS_NICE or an rtprio limit; refused, it is logged and the tasks run unprioritised.
+    fifo_priority: int | None = Field(default=None, ge=21, le=99)
 
     @model_validator(mode="after")
     def _divides(self) -> Rates:

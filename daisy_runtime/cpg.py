@@ -26,10 +26,12 @@ oscillator is above the ground level c_y); psi in [pi, 2 pi) is stance.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, replace
 from functools import cached_property
 
 import numpy as np
+from numba import njit
 
 from daisy_runtime.gaits import wrap_angle
 
@@ -64,6 +66,20 @@ class CpgGains:
     def _phase_sin(self) -> np.ndarray:
         return np.sin(self.phase_matrix)
 
+    @cached_property
+    def kernel_args(self) -> tuple:
+        """The gains as the compiled integrator takes them."""
+        n = self.phase_matrix.shape[0]
+        return (
+            float(self.omega0_rad_s),
+            np.broadcast_to(np.asarray(self.alpha, float), (n,)).copy(),
+            np.broadcast_to(np.asarray(self.beta, float), (n,)).copy(),
+            float(self.mu),
+            float(self.coupling),
+            np.ascontiguousarray(self._phase_cos),
+            np.ascontiguousarray(self._phase_sin),
+        )
+
 
 @dataclass(frozen=True)
 class CpgParameters:
@@ -75,12 +91,23 @@ class CpgParameters:
     c_y: np.ndarray
 
     def as_array(self) -> np.ndarray:
-        """(4, n) stack a, b, c_x, c_y."""
-        return np.stack([self.a, self.b, self.c_x, self.c_y])
+        """(4, n) stack a, b, c_x, c_y (a read-only array, made once per parameter set)."""
+        return self._stacked
+
+    @cached_property
+    def _stacked(self) -> np.ndarray:
+        out = np.stack([self.a, self.b, self.c_x, self.c_y])
+        out.setflags(write=False)
+        return out
 
     @classmethod
     def from_array(cls, p: np.ndarray) -> CpgParameters:
-        return cls(a=p[0].copy(), b=p[1].copy(), c_x=p[2].copy(), c_y=p[3].copy())
+        """From a (4, n) stack, whose rows it keeps as read-only views."""
+        p = np.array(p, dtype=float)
+        p.setflags(write=False)
+        params = cls(a=p[0], b=p[1], c_x=p[2], c_y=p[3])
+        params.__dict__["_stacked"] = p  # frozen dataclass: cached_property's own slot
+        return params
 
 
 @dataclass(frozen=True)
@@ -128,46 +155,108 @@ def hamiltonian(theta: np.ndarray, params: CpgParameters) -> np.ndarray:
     return x * x + y * y
 
 
-def _coupling_sum(c: np.ndarray, s: np.ndarray, gains: CpgGains) -> np.ndarray:
-    """Eq. 3's sum_j sin(psi_j - psi_i - dphi_ij), from c = cos psi, s = sin psi without
+@njit(cache=True)
+def _coupling_sum(c, s, cos_m, sin_m):  # pragma: no cover
+    """Eq. 3's sum_j sin(psi_j - psi_i - dphi_ij) (n,), from c = cos psi, s = sin psi without
     trigonometry: with C = cos dphi, S = sin dphi it is c_i (C s - S c)_i - s_i (S s + C c)_i.
     omega_i = omega_0 + lambda times this."""
-    cm, sm = gains._phase_cos, gains._phase_sin
-    return c * (cm @ s - sm @ c) - s * (sm @ s + cm @ c)
-
-
-def _derivative(x: np.ndarray, p: np.ndarray, gains: CpgGains) -> np.ndarray:
-    """Eq. 1 in oscillator units: x (n, 2) state, p (4, n) scaled a, b, c_x, c_y."""
-    # Rows are (theta1, theta2) and (a, b), (c_x, c_y): one array operation for both axes.
-    e = x.T - p[2:]  # (2, n) offsets from the centre
-    norm = e / p[:2]  # (2, n) on the unit circle at the limit cycle
-    h = (norm * norm).sum(axis=0)
-    unit = norm / np.sqrt(np.maximum(h, 1e-24))
-    coupling = _coupling_sum(unit[0], unit[1], gains)  # Eq. 3
-    rot = p[0] * p[1] * (gains.omega0_rad_s + gains.coupling * coupling)  # (ab/2) omega * 2
-    grad = norm / p[:2]  # dH/dtheta / 2
-    excess = 2.0 * (gains.mu**2 - h)
-    out = np.empty_like(x)
-    out[:, 0] = -rot * grad[1] + gains.alpha * excess * grad[0]
-    out[:, 1] = rot * grad[0] + gains.beta * excess * grad[1]
+    n = c.shape[0]
+    out = np.empty(n)
+    for i in range(n):
+        acc = 0.0
+        for j in range(n):
+            acc += c[i] * (cos_m[i, j] * s[j] - sin_m[i, j] * c[j])
+            acc -= s[i] * (sin_m[i, j] * s[j] + cos_m[i, j] * c[j])
+        out[i] = acc
     return out
 
 
-def _fastest_rate(x: np.ndarray, p: np.ndarray, gains: CpgGains) -> float:
-    """Upper estimate (1/s) of the largest eigenvalue of Eq. 1's Jacobian at x.
+@njit(cache=True)
+def _derivative(x, p, omega0, alpha, beta, mu, lam, cos_m, sin_m, out):  # pragma: no cover
+    """Eq. 1 in oscillator units into out (n, 2): x (n, 2) state, p (4, n) scaled a, b, c_x,
+    c_y; the rotation at Eq. 3's omega (Kuramoto coupling through cos_m, sin_m of the phase
+    matrix, see `_coupling_sum`), the forcing toward H = mu^2 (alpha along theta1, beta along
+    theta2)."""
+    n = x.shape[0]
+    e0, e1, u0, u1 = np.empty(n), np.empty(n), np.empty(n), np.empty(n)
+    for i in range(n):
+        e0[i] = (x[i, 0] - p[2, i]) / p[0, i]  # on the unit circle at the limit cycle
+        e1[i] = (x[i, 1] - p[3, i]) / p[1, i]
+        r = np.sqrt(max(e0[i] * e0[i] + e1[i] * e1[i], 1e-24))
+        u0[i], u1[i] = e0[i] / r, e1[i] / r  # cos psi, sin psi
+    coupling = _coupling_sum(u0, u1, cos_m, sin_m)  # Eq. 3
+    for i in range(n):
+        a, b = p[0, i], p[1, i]
+        rot = a * b * (omega0 + lam * coupling[i])  # (ab/2) omega * 2
+        g0, g1 = e0[i] / a, e1[i] / b  # dH/dtheta / 2
+        excess = 2.0 * (mu * mu - (e0[i] * e0[i] + e1[i] * e1[i]))
+        out[i, 0] = -rot * g1 + alpha[i] * excess * g0
+        out[i, 1] = rot * g0 + beta[i] * excess * g1
+
+
+@njit(cache=True)
+def _integrate(theta, p_rad, target_rad, k, n_sub, h, blend, comoving, gains):  # pragma: no cover
+    """n_sub classical RK4 substeps of h (s) of Eq. 1, in oscillator units (radians times k),
+    with the parameters following their targets exactly (dp/dt = (p_target - p) / tau,
+    `blend` = 1 - exp(-h / tau)); returns the new (theta (n, 2), p (4, n)) in radians.
+    gains = (omega0, alpha, beta, mu, lambda, cos_m, sin_m)."""
+    omega0, alpha, beta, mu, lam, cos_m, sin_m = gains
+    n = theta.shape[0]
+    x = theta * k
+    p = p_rad * k
+    p_target = target_rad * k
+    settled = np.array_equal(p, p_target)  # the common case: nothing to blend
+    k1, k2, k3, k4 = np.empty((n, 2)), np.empty((n, 2)), np.empty((n, 2)), np.empty((n, 2))
+    xs = np.empty((n, 2))
+    p_next = p.copy()
+    p_mid = p.copy()
+    for _ in range(n_sub):
+        if not settled:
+            p_next = p + blend * (p_target - p)
+            p_mid = 0.5 * (p + p_next)
+            if comoving:
+                # Carry the state with its cycle: same normalised position (same phase, same
+                # H) on the changed ellipse, so a parameter change moves the joint trajectory
+                # rather than the oscillator's phase (IV-B's "already converged", made exact).
+                for i in range(n):
+                    x[i, 0] = p_next[2, i] + p_next[0, i] * (x[i, 0] - p[2, i]) / p[0, i]
+                    x[i, 1] = p_next[3, i] + p_next[1, i] * (x[i, 1] - p[3, i]) / p[1, i]
+                p = p_next
+                p_mid = p_next
+        else:
+            p_next = p
+            p_mid = p
+        _derivative(x, p, omega0, alpha, beta, mu, lam, cos_m, sin_m, k1)
+        xs[:] = x + 0.5 * h * k1
+        _derivative(xs, p_mid, omega0, alpha, beta, mu, lam, cos_m, sin_m, k2)
+        xs[:] = x + 0.5 * h * k2
+        _derivative(xs, p_mid, omega0, alpha, beta, mu, lam, cos_m, sin_m, k3)
+        xs[:] = x + h * k3
+        _derivative(xs, p_next, omega0, alpha, beta, mu, lam, cos_m, sin_m, k4)
+        x += (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+        p = p_next
+    return x / k, p / k
+
+
+@njit(cache=True)
+def _fastest_rate(theta, p_rad, k, omega0, alpha, beta, mu, lam):  # pragma: no cover
+    """Upper estimate (1/s) of the largest eigenvalue of Eq. 1's Jacobian at theta (rad; the
+    oscillators run at k times that).
 
     The forcing is cubic in the distance from the cycle: far from it (a random start, or a
     sudden jump of c_x) it is many times stiffer than on it, so the step must follow.
     """
-    a, b, cx, cy = p
-    h = ((x[:, 0] - cx) / a) ** 2 + ((x[:, 1] - cy) / b) ** 2
-    forcing = np.maximum(gains.alpha * 2.0 / a**2, gains.beta * 2.0 / b**2) * (
-        np.abs(gains.mu**2 - h) + 2.0 * h
-    )
+    x, p = theta * k, p_rad * k
+    n = x.shape[0]
+    forcing = 0.0
+    for i in range(n):
+        a, b = p[0, i], p[1, i]
+        h = ((x[i, 0] - p[2, i]) / a) ** 2 + ((x[i, 1] - p[3, i]) / b) ** 2
+        f = max(alpha[i] * 2.0 / a**2, beta[i] * 2.0 / b**2) * (abs(mu * mu - h) + 2.0 * h)
+        forcing = max(forcing, f)
     # Rotation along the cycle is at |omega| <= omega_0 + lambda n; the Kuramoto term relaxes
     # phase errors at up to lambda n.
-    coupling = gains.coupling * x.shape[0]
-    return float(np.max(forcing)) + abs(gains.omega0_rad_s) + 2.0 * coupling
+    return forcing + abs(omega0) + 2.0 * lam * n
 
 
 def step(
@@ -178,61 +267,56 @@ def step(
     Classical RK4 with as many equal substeps as the stiffness needs (at least one). On the
     limit cycle with Table I gains one substep of 20 ms suffices; after a random start or a
     parameter jump the cubic forcing is much stiffer and the step count rises for a few ticks.
+    The integration is compiled (numba): in plain numpy its ~40 small array operations per
+    substep were a third of the 50 Hz tick.
     """
     k = gains.scale
-    x = state.theta * k
-    p = state.params.as_array() * k
-    p_target = targets.as_array() * k
-    rate = _fastest_rate(x, p, gains)
-    n_sub = int(np.clip(np.ceil(dt_s * rate / _STEP_RATE_FRACTION), 1, gains.max_substeps))
+    p_now = state.params.as_array()
+    rate = _fastest_rate(state.theta, p_now, k, *gains.kernel_args[:5])
+    n_sub = min(max(math.ceil(dt_s * rate / _STEP_RATE_FRACTION), 1), gains.max_substeps)
     h = dt_s / n_sub
-    # Exact solution of dp/dt = (p_target - p) / tau over one substep.
-    blend = 1.0 - np.exp(-h / gains.parameter_tau_s)
-    settled = np.array_equal(p, p_target)  # the common case: nothing to blend
-    for _ in range(n_sub):
-        p_next = p if settled else p + blend * (p_target - p)
-        p_mid = p if settled else 0.5 * (p + p_next)
-        if gains.comoving and not settled:
-            # Carry the state with its cycle: same normalised position (same phase, same H) on
-            # the changed ellipse, so a parameter change moves the joint trajectory rather than
-            # the oscillator's phase (the "already converged" assumption of IV-B, made exact).
-            x = np.column_stack(
-                [
-                    p_next[2] + p_next[0] * (x[:, 0] - p[2]) / p[0],
-                    p_next[3] + p_next[1] * (x[:, 1] - p[3]) / p[1],
-                ]
-            )
-            p_mid = p = p_next
-        k1 = _derivative(x, p, gains)
-        k2 = _derivative(x + 0.5 * h * k1, p_mid, gains)
-        k3 = _derivative(x + 0.5 * h * k2, p_mid, gains)
-        k4 = _derivative(x + h * k3, p_next, gains)
-        x = x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
-        p = p_next
-    new = CpgState(theta=x / k, params=CpgParameters.from_array(p / k), time_s=state.time_s + dt_s)
+    blend = 1.0 - math.exp(-h / gains.parameter_tau_s)  # exact over one substep
+    theta, p = _integrate(state.theta, p_now, targets.as_array(), k, n_sub, h, blend,
+                          gains.comoving, gains.kernel_args)  # fmt: skip
+    new = CpgState(theta=theta, params=CpgParameters.from_array(p), time_s=state.time_s + dt_s)
     return new, observe(new, gains, substeps=n_sub)
 
 
 def observe(state: CpgState, gains: CpgGains, substeps: int = 0) -> CpgOutput:
     """Outputs of a CPG state: clamped joint commands, phase, stance and remaining swing."""
-    params = state.params
-    x = (state.theta[:, 0] - params.c_x) / params.a
-    y = (state.theta[:, 1] - params.c_y) / params.b
-    h = x * x + y * y
-    r = np.sqrt(np.maximum(h, 1e-24))
-    psi = np.mod(np.arctan2(y, x), 2.0 * np.pi)
+    p = state.params
+    omega0, _, _, _, lam, cos_m, sin_m = gains.kernel_args
+    theta2, psi, omega, h = _observe(state.theta, p.a, p.b, p.c_x, p.c_y, omega0, lam, cos_m,
+                                     sin_m)  # fmt: skip
     stance = psi >= np.pi
-    theta2 = np.maximum(state.theta[:, 1], params.c_y)  # ground contact clamp (Section V)
     return CpgOutput(
         theta1=state.theta[:, 0].copy(),
         theta2=theta2,
         phase=psi,
-        omega=gains.omega0_rad_s + gains.coupling * _coupling_sum(x / r, y / r, gains),
+        omega=omega,
         stance=stance,
         swing_phase_remaining=np.where(stance, 0.0, np.pi - psi),
         hamiltonian=h,
         substeps=substeps,
     )
+
+
+@njit(cache=True)
+def _observe(theta, a, b, c_x, c_y, omega0, lam, cos_m, sin_m):  # pragma: no cover
+    """(theta2 clamped at c_y, psi in [0, 2 pi), Eq. 3's omega, H) of a state, each (n,)."""
+    n = theta.shape[0]
+    theta2, psi, h = np.empty(n), np.empty(n), np.empty(n)
+    u0, u1 = np.empty(n), np.empty(n)
+    for i in range(n):
+        x = (theta[i, 0] - c_x[i]) / a[i]
+        y = (theta[i, 1] - c_y[i]) / b[i]
+        h[i] = x * x + y * y
+        r = np.sqrt(max(h[i], 1e-24))
+        u0[i], u1[i] = x / r, y / r
+        psi[i] = np.arctan2(y, x) % (2.0 * np.pi)
+        theta2[i] = max(theta[i, 1], c_y[i])  # ground contact clamp (Section V)
+    omega = omega0 + lam * _coupling_sum(u0, u1, cos_m, sin_m)
+    return theta2, psi, omega, h
 
 
 def phase_error(psi: np.ndarray, phase_matrix: np.ndarray) -> np.ndarray:

@@ -16,6 +16,7 @@ from __future__ import annotations
 from dataclasses import dataclass, replace
 
 import numpy as np
+from scipy.spatial import ConvexHull, QhullError
 
 from daisy_runtime.cpg import CpgParameters
 from daisy_runtime.kinematics import LegGeometry, elbow_ik, forward_kinematics
@@ -185,8 +186,6 @@ def body_shift_needed(
     """Eq. 14's Delta R: the smallest shift of the body along its x axis (m) that puts the CoM
     at least margin_m inside the support polygon (the convex hull of support_xy_b, body frame).
     0 when it is already inside; None when no shift along x can (degenerate or too narrow)."""
-    from scipy.spatial import ConvexHull, QhullError
-
     pts = support_xy_b[np.all(np.isfinite(support_xy_b), axis=1)]
     if len(pts) < 3:
         return None

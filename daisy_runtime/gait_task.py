@@ -32,7 +32,6 @@ from daisy_runtime.kinematics import (
     forward_kinematics,
     horizontal_reach,
     level_stance_c_y,
-    paper_from_actuator,
 )
 from daisy_runtime.locomotion import (
     StanceGeometry,
@@ -45,13 +44,8 @@ from daisy_runtime.locomotion import (
     stance_foot_dz,
     swing_track,
 )
-from daisy_runtime.statics import (
-    GRAVITY_MPS2,
-    feed_forward_efforts,
-    load_share,
-    support_forces,
-)
-from daisy_runtime.summary import RunSummary, quat_to_matrix
+from daisy_runtime.statics import GRAVITY_MPS2, feed_forward, load_share
+from daisy_runtime.summary import RunSummary
 
 log = logging.getLogger(__name__)
 
@@ -145,7 +139,8 @@ class GaitTask:
         self.active_dy = np.zeros(6)
         self.lift_dy = np.zeros(6)  # dY of the track each leg lifted off from (stance: its own)
         self._params_key: tuple | None = None
-        self._cpg_targets = self.nominal_params
+        self._stroke = self._cpg_targets = self.nominal_params
+        self._cpg_targets_for: np.ndarray | None = None  # the c_y offset _cpg_targets has
         self.last_output = None
         self.last_feedback = None
         self._stance = observe(self.state, self.gains).stance
@@ -222,15 +217,16 @@ class GaitTask:
 
     def _targets_now(self) -> CpgParameters:
         """c_x and a (Eq. 10-11) for the offsets in force; c_y with the attitude correction."""
-        key = (
-            self.active_dx.tobytes(),
-            self.active_dy.tobytes(),
-            self.targets.body_shift_m,
-            self.c_y_offset.tobytes(),
-        )
+        # The stroke (c_x, a) changes when an offset or the body shift does; c_y (attitude)
+        # changes every tick and costs one addition.
+        key = (self.active_dx.tobytes(), self.active_dy.tobytes(), self.targets.body_shift_m)
         if key != self._params_key:
-            self._cpg_targets = self._stroke_params(self.active_dx, self.active_dy)[1]
+            self._stroke = self._stroke_params(self.active_dx, self.active_dy)[1]
             self._params_key = key
+            self._cpg_targets_for = None
+        if self._cpg_targets_for is not self.c_y_offset:
+            self._cpg_targets = replace(self._stroke, c_y=self.nominal_params.c_y + self.c_y_offset)
+            self._cpg_targets_for = self.c_y_offset
         return self._cpg_targets
 
     def _stroke_params(
@@ -296,6 +292,16 @@ class GaitTask:
     @property
     def done(self) -> bool:
         return self.phase is Phase.DONE
+
+    def warm_up(self) -> None:
+        """Run the tick's compiled kernels once (CPG step, joint command, feed-forward) on the
+        nominal gait, sending nothing and changing no state: their first call loads or compiles
+        them (~20 ms), which must not happen inside a 20 ms tick."""
+        _, out = step(self.state, self.state.params, self.gains, self.dt)
+        cmd = joint_command(self.geom, out, self.track_at(out.phase), self.state.params.c_x,
+                            self.foot_dz)  # fmt: skip
+        self._feed_forward(cmd.q.reshape(-1), np.ones(6), None)
+        self.stroke_reachable(np.zeros(6), np.zeros(6))
 
     def run(self, t_s: float) -> None:
         act = self.drivers.actuators
@@ -400,22 +406,9 @@ class GaitTask:
         self.phase, self._phase_start_s, self._from_q = phase, t_s, np.array(q, dtype=float)
 
     def _feed_forward(self, q_measured: np.ndarray, share: np.ndarray, imu) -> np.ndarray:
-        """Weight support through the measured pose, in the gravity frame when the IMU knows it:
-        the CoM projected along gravity, each foot pushing along gravity (a pitched body's
-        downhill legs carry more)."""
-        theta = paper_from_actuator(self.geom, q_measured.reshape(6, 3))
-        feet = forward_kinematics(self.geom, theta)
-        com = np.append(self.com_xy, 0.0)
-        down_b = None
-        if imu is not None:
-            tilt = quat_to_matrix(imu.orientation_wxyz)
-            yaw = np.arctan2(tilt[1, 0], tilt[0, 0])  # keep roll and pitch only
-            c, s = np.cos(yaw), np.sin(yaw)
-            tilt = np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]]) @ tilt
-            feet, com = feet @ tilt.T, tilt @ com
-            down_b = tilt.T @ np.array([0.0, 0.0, -1.0])
-        forces = support_forces(feet[:, :2], share, com[:2], self.weight_n)
-        tau = feed_forward_efforts(
-            self.geom, theta, forces, self.thigh_kg, self.shin_kg, down_b=down_b
-        )
-        return tau.reshape(-1)
+        """Weight support through the measured pose, in the gravity frame when the IMU knows it
+        (statics.feed_forward)."""
+        return feed_forward(
+            self.geom, q_measured, share, None if imu is None else imu.orientation_wxyz,
+            self.com_xy, self.weight_n, self.thigh_kg, self.shin_kg,
+        )  # fmt: skip

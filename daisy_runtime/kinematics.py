@@ -32,6 +32,7 @@ from dataclasses import dataclass
 from functools import cached_property
 
 import numpy as np
+from numba import njit
 
 N_LEGS = 6
 
@@ -64,6 +65,17 @@ class LegGeometry:
         g = self.mount_angle_rad
         return np.stack([self.mount_radius_m * np.cos(g), self.mount_radius_m * np.sin(g)], axis=1)
 
+    @cached_property
+    def kernel_args(self) -> tuple:
+        """(base x, base y, side, f, L2, L3, z of the joint-2 axes): the compiled kernels'
+        view of the geometry."""
+        base = self.base_xy_m
+        return (
+            np.ascontiguousarray(base[:, 0]), np.ascontiguousarray(base[:, 1]), self.side,
+            float(self.foot_forward_offset_m), float(self.upper_link_m), float(self.lower_link_m),
+            float(self.mount_height_m + self.shoulder_height_m),
+        )  # fmt: skip
+
     def track_v(self, track_y_m: np.ndarray) -> np.ndarray:
         """Outward distance v of a foot track at body-frame y = track_y_m from each joint-1 axis."""
         return self.side * (np.asarray(track_y_m, dtype=float) - self.base_xy_m[:, 1])
@@ -85,42 +97,48 @@ def foot_track_uv(geom: LegGeometry, theta1: np.ndarray, rho: np.ndarray) -> tup
 
 
 def forward_kinematics(geom: LegGeometry, theta: np.ndarray) -> np.ndarray:
-    """Foot centres in the body frame, (6, 3) m, from paper joint angles theta (6, 3) rad."""
-    theta = np.asarray(theta, dtype=float)
-    t1, t2, t3 = theta[:, 0], theta[:, 1], theta[:, 2]
-    u, v = foot_track_uv(geom, t1, horizontal_reach(geom, t2, t3))
-    base = geom.base_xy_m
-    feet = np.empty((theta.shape[0], 3))
-    feet[:, 0] = base[:, 0] - u
-    feet[:, 1] = base[:, 1] + geom.side * v
-    feet[:, 2] = (
-        geom.mount_height_m
-        + geom.shoulder_height_m
-        + geom.upper_link_m * np.sin(t2)
-        - geom.lower_link_m * np.sin(t2 + t3)
-    )
-    return feet
+    """Foot centres in the body frame, (n, 3) m, from paper joint angles theta (n, 3) rad."""
+    return _fk_jac(geom, theta)[0]
 
 
 def foot_jacobian(geom: LegGeometry, theta: np.ndarray) -> np.ndarray:
-    """d(foot position, body frame) / d(paper joint angles): (6, 3, 3), row = x, y, z (m/rad)."""
-    theta = np.asarray(theta, dtype=float)
-    t1, t2, t3 = theta[:, 0], theta[:, 1], theta[:, 2]
-    l2, l3 = geom.upper_link_m, geom.lower_link_m
-    rho = horizontal_reach(geom, t2, t3)
-    u, v = foot_track_uv(geom, t1, rho)
-    drho2 = -l2 * np.sin(t2) + l3 * np.sin(t2 + t3)
-    drho3 = l3 * np.sin(t2 + t3)
-    s1, c1 = np.sin(t1), np.cos(t1)
-    side = geom.side
-    jac = np.empty((theta.shape[0], 3, 3))
-    # x = bx - u, with du/dtheta1 = v and du/drho = sin(theta1)
-    jac[:, 0, 0], jac[:, 0, 1], jac[:, 0, 2] = -v, -s1 * drho2, -s1 * drho3
-    # y = by + side v, with dv/dtheta1 = -u and dv/drho = cos(theta1)
-    jac[:, 1, 0], jac[:, 1, 1], jac[:, 1, 2] = -side * u, side * c1 * drho2, side * c1 * drho3
-    # z = const + L2 sin(theta2) - L3 sin(theta2 + theta3)
-    jac[:, 2, 0], jac[:, 2, 1], jac[:, 2, 2] = 0.0, rho, -l3 * np.cos(t2 + t3)
-    return jac
+    """d(foot position, body frame) / d(paper joint angles): (n, 3, 3), row = x, y, z (m/rad)."""
+    return _fk_jac(geom, theta)[1]
+
+
+def _fk_jac(geom: LegGeometry, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    return fk_jacobian_kernel(np.ascontiguousarray(theta, dtype=float), *geom.kernel_args)
+
+
+@njit(cache=True)
+def fk_jacobian_kernel(theta, base_x, base_y, side, f, l2, l3, z0):  # pragma: no cover
+    """Feet (n, 3) and their Jacobians (n, 3, 3) (compiled: the 50 Hz task's feed-forward and
+    attitude read them every tick). Foot track (u, v) = (rho sin t1 - f cos t1, rho cos t1 +
+    f sin t1) with rho = L2 cos t2 - L3 cos(t2 + t3); x = bx - u, y = by + side v,
+    z = z0 + L2 sin t2 - L3 sin(t2 + t3)."""
+    n = theta.shape[0]
+    feet = np.empty((n, 3))
+    jac = np.empty((n, 3, 3))
+    for i in range(n):
+        t1, t2, t3 = theta[i, 0], theta[i, 1], theta[i, 2]
+        s1, c1 = np.sin(t1), np.cos(t1)
+        s23, c23 = np.sin(t2 + t3), np.cos(t2 + t3)
+        rho = l2 * np.cos(t2) - l3 * c23
+        u = rho * s1 - f * c1
+        v = rho * c1 + f * s1
+        feet[i, 0] = base_x[i] - u
+        feet[i, 1] = base_y[i] + side[i] * v
+        feet[i, 2] = z0 + l2 * np.sin(t2) - l3 * s23
+        drho2 = -l2 * np.sin(t2) + l3 * s23
+        drho3 = l3 * s23
+        # x = bx - u, with du/dtheta1 = v and du/drho = sin(theta1)
+        jac[i, 0, 0], jac[i, 0, 1], jac[i, 0, 2] = -v, -s1 * drho2, -s1 * drho3
+        # y = by + side v, with dv/dtheta1 = -u and dv/drho = cos(theta1)
+        jac[i, 1, 0] = -side[i] * u
+        jac[i, 1, 1], jac[i, 1, 2] = side[i] * c1 * drho2, side[i] * c1 * drho3
+        # z = const + L2 sin(theta2) - L3 sin(theta2 + theta3)
+        jac[i, 2, 0], jac[i, 2, 1], jac[i, 2, 2] = 0.0, rho, -l3 * c23
+    return feet, jac
 
 
 def actuator_jacobian(geom: LegGeometry, theta: np.ndarray) -> np.ndarray:
@@ -149,13 +167,34 @@ def elbow_ik(
     d_i / cos(theta1) for the reach; with the foot's forward offset f the reach is
     (v - f sin theta1) / cos theta1, which is Eq. 5's term for f = 0.
     """
-    v = geom.track_v(track_y_m)
+    t1, t2, v = np.broadcast_arrays(
+        np.asarray(theta1, float), np.asarray(theta2, float), geom.track_v(track_y_m)
+    )
+    theta3, reachable = _elbow_many(
+        t1.ravel(), t2.ravel(), v.ravel(), geom.foot_forward_offset_m, geom.upper_link_m,
+        geom.lower_link_m,
+    )  # fmt: skip
+    return ElbowSolution(theta3=theta3.reshape(t1.shape), reachable=reachable.reshape(t1.shape))
+
+
+@njit(cache=True)
+def elbow_theta3(theta1, theta2, v, f, l2, l3):  # pragma: no cover
+    """Eq. 5 / Eq. 12 for one leg (compiled, scalars): (theta3, reachable) for the foot on the
+    track at outward distance v (m) from the joint-1 axis."""
     cos1 = np.cos(theta1)
-    rho = (v - geom.foot_forward_offset_m * np.sin(theta1)) / cos1
-    arg = (rho - geom.upper_link_m * np.cos(theta2)) / geom.lower_link_m
-    reachable = (np.abs(arg) <= 1.0) & (cos1 > 1e-6)
-    theta3 = np.pi / 2 + np.arcsin(np.clip(arg, -1.0, 1.0)) - theta2  # Eq. 5 / Eq. 12
-    return ElbowSolution(theta3=theta3, reachable=reachable)
+    rho = (v - f * np.sin(theta1)) / cos1
+    arg = (rho - l2 * np.cos(theta2)) / l3
+    reachable = abs(arg) <= 1.0 and cos1 > 1e-6
+    return np.pi / 2 + np.arcsin(min(max(arg, -1.0), 1.0)) - theta2, reachable
+
+
+@njit(cache=True)
+def _elbow_many(theta1, theta2, v, f, l2, l3):  # pragma: no cover
+    n = theta1.shape[0]
+    theta3, reachable = np.empty(n), np.empty(n, dtype=np.bool_)
+    for i in range(n):
+        theta3[i], reachable[i] = elbow_theta3(theta1[i], theta2[i], v[i], f, l2, l3)
+    return theta3, reachable
 
 
 def leg_plane_ik(geom: LegGeometry, rho: np.ndarray, dz: np.ndarray) -> tuple[np.ndarray, ...]:
@@ -165,11 +204,27 @@ def leg_plane_ik(geom: LegGeometry, rho: np.ndarray, dz: np.ndarray) -> tuple[np
     With phi = theta2 + theta3 - pi the lower link's angle above horizontal, the leg is the
     planar two-link arm rho = L2 cos theta2 + L3 cos phi, dz = L2 sin theta2 + L3 sin phi.
     """
-    l2, l3 = geom.upper_link_m, geom.lower_link_m
-    cos_bend = (rho**2 + dz**2 - l2**2 - l3**2) / (2.0 * l2 * l3)
-    bend = np.arccos(np.clip(cos_bend, -1.0, 1.0))  # theta2 - phi
+    rho, dz = np.broadcast_arrays(np.asarray(rho, float), np.asarray(dz, float))
+    theta2, theta3 = _plane_many(rho.ravel(), dz.ravel(), geom.upper_link_m, geom.lower_link_m)
+    return theta2.reshape(rho.shape), theta3.reshape(rho.shape)
+
+
+@njit(cache=True)
+def plane_ik(rho, dz, l2, l3):  # pragma: no cover
+    """`leg_plane_ik` for one leg (compiled, scalars): (theta2, theta3)."""
+    cos_bend = (rho * rho + dz * dz - l2 * l2 - l3 * l3) / (2.0 * l2 * l3)
+    bend = np.arccos(min(max(cos_bend, -1.0), 1.0))  # theta2 - phi
     theta2 = np.arctan2(dz, rho) + np.arctan2(l3 * np.sin(bend), l2 + l3 * np.cos(bend))
     return theta2, np.pi - bend
+
+
+@njit(cache=True)
+def _plane_many(rho, dz, l2, l3):  # pragma: no cover
+    n = rho.shape[0]
+    theta2, theta3 = np.empty(n), np.empty(n)
+    for i in range(n):
+        theta2[i], theta3[i] = plane_ik(rho[i], dz[i], l2, l3)
+    return theta2, theta3
 
 
 def level_stance_c_y(
@@ -256,18 +311,33 @@ def actuator_from_paper(geom: LegGeometry, theta: np.ndarray) -> np.ndarray:
     lateral heading (+pi/2 on the left, -pi/2 on the right), positive toward the back.
     Joints 2 and 3 turn about +y (left-inside bracket) or -y (right-inside) of the leg frame.
     """
-    theta = np.asarray(theta, dtype=float)
-    side = geom.side
-    q1 = side * (np.pi / 2 + theta[:, 0]) - geom.mount_angle_rad
-    q2 = -side * theta[:, 1]
-    q3 = side * (theta[:, 2] - np.pi)
-    return np.stack([q1, q2, q3], axis=1)
+    theta = np.ascontiguousarray(theta, dtype=float)
+    return actuator_from_paper_kernel(theta, geom.mount_angle_rad, geom.side)
 
 
 def paper_from_actuator(geom: LegGeometry, q: np.ndarray) -> np.ndarray:
     """Inverse of `actuator_from_paper`: paper joint angles (6, 3) from HEBI angles (6, 3)."""
-    q = np.asarray(q, dtype=float)
-    side = geom.side
-    theta1 = side * (q[:, 0] + geom.mount_angle_rad) - np.pi / 2
-    theta1 = (theta1 + np.pi) % (2 * np.pi) - np.pi
-    return np.stack([theta1, -side * q[:, 1], side * q[:, 2] + np.pi], axis=1)
+    q = np.ascontiguousarray(q, dtype=float)
+    return paper_from_actuator_kernel(q, geom.mount_angle_rad, geom.side)
+
+
+@njit(cache=True)
+def actuator_from_paper_kernel(theta, gamma, side):  # pragma: no cover
+    """`actuator_from_paper` compiled: theta (n, 3), mount angles gamma (n,), side (n,)."""
+    q = np.empty_like(theta)
+    for i in range(theta.shape[0]):
+        q[i, 0] = side[i] * (np.pi / 2 + theta[i, 0]) - gamma[i]
+        q[i, 1] = -side[i] * theta[i, 1]
+        q[i, 2] = side[i] * (theta[i, 2] - np.pi)
+    return q
+
+
+@njit(cache=True)
+def paper_from_actuator_kernel(q, gamma, side):  # pragma: no cover
+    """`paper_from_actuator` compiled; theta1 wrapped to [-pi, pi)."""
+    theta = np.empty_like(q)
+    for i in range(q.shape[0]):
+        theta[i, 0] = (side[i] * (q[i, 0] + gamma[i]) - np.pi / 2 + np.pi) % (2 * np.pi) - np.pi
+        theta[i, 1] = -side[i] * q[i, 1]
+        theta[i, 2] = side[i] * q[i, 2] + np.pi
+    return theta

@@ -10,6 +10,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 from daisy_runtime.config import Cpg, leg_geometry
 from daisy_runtime.config import Robot as RobotConfig
@@ -17,10 +18,11 @@ from daisy_runtime.cpg import CpgGains, CpgOutput, CpgParameters
 from daisy_runtime.gaits import phase_lags, phase_matrix
 from daisy_runtime.kinematics import (
     LegGeometry,
-    actuator_from_paper,
-    elbow_ik,
+    actuator_from_paper_kernel,
+    elbow_theta3,
     leg_plane_ik,
     level_stance_c_y,
+    plane_ik,
     stance_back_end,
     stance_parameters,
 )
@@ -151,9 +153,31 @@ def joint_command(
     option, on by default in config); without, theta2 is the CPG's output untouched, as in the
     paper.
     """
-    theta2 = out.theta2
-    if foot_dz_m is not None and c_x is not None:
-        theta2 = theta2 + level_ground_offset(geom, out.theta1, c_x, track_y_m, foot_dz_m)
-    ik = elbow_ik(geom, out.theta1, theta2, track_y_m)
-    theta = np.stack([out.theta1, theta2, ik.theta3], axis=1)
-    return JointCommand(theta=theta, q=actuator_from_paper(geom, theta), reachable=ik.reachable)
+    level = foot_dz_m is not None and c_x is not None
+    theta, q, reachable = _joint_command(
+        out.theta1, out.theta2, out.theta1 if c_x is None else np.asarray(c_x, float),
+        np.broadcast_to(np.asarray(track_y_m, float), out.theta1.shape), level,
+        0.0 if foot_dz_m is None else float(foot_dz_m), geom.mount_angle_rad, *geom.kernel_args,
+    )  # fmt: skip
+    return JointCommand(theta=theta, q=q, reachable=reachable)
+
+
+@njit(cache=True)
+def _joint_command(theta1, theta2, c_x, track_y, level, foot_dz, gamma, base_x, base_y, side, f,
+                   l2, l3, z0):  # fmt: skip  # pragma: no cover
+    """`joint_command` compiled (it runs every 50 Hz tick): the level-ground offset
+    (`level_ground_offset`), the elbow IK (Eq. 5 / 12) and the HEBI mapping
+    (`actuator_from_paper`), per leg, from the same compiled formulas."""
+    n = theta1.shape[0]
+    theta = np.empty((n, 3))
+    reachable = np.empty(n, dtype=np.bool_)
+    for i in range(n):
+        v = side[i] * (track_y[i] - base_y[i])
+        t2 = theta2[i]
+        if level:
+            now = plane_ik((v - f * np.sin(theta1[i])) / np.cos(theta1[i]), foot_dz, l2, l3)[0]
+            centre = plane_ik((v - f * np.sin(c_x[i])) / np.cos(c_x[i]), foot_dz, l2, l3)[0]
+            t2 += now - centre
+        t3, reachable[i] = elbow_theta3(theta1[i], t2, v, f, l2, l3)
+        theta[i, 0], theta[i, 1], theta[i, 2] = theta1[i], t2, t3
+    return theta, actuator_from_paper_kernel(theta, gamma, side), reachable

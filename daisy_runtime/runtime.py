@@ -13,6 +13,7 @@ The runtime never imports a simulator: it sees only the `DriverSet` and an `Obse
 
 from __future__ import annotations
 
+import gc
 import logging
 import sys
 import threading
@@ -34,6 +35,9 @@ log = logging.getLogger(__name__)
 CONTROLLERS = ("open-loop", "adaptive")
 SUPERVISOR_RATE_HZ = 10.0
 PROGRESS_RATE_HZ = 1.0
+# Real time: how long a thread may hold the GIL while another waits for it (CPython's default
+# is 5 ms, a quarter of a 50 Hz period); daisy-bench measures the 50 Hz lateness with it.
+SWITCH_INTERVAL_S = 0.0005
 
 
 class StartupError(RuntimeError):
@@ -49,7 +53,9 @@ class Runtime:
         controller: str,
         seed: int,
         progress: bool = True,
+        wrap_task: Callable[[str, Callable[[float], None]], Callable[[float], None]] | None = None,
     ):
+        """wrap_task(name, run) -> run: replaces each task's function (benchmarks time them)."""
         if controller not in CONTROLLERS:
             raise ValueError(f"controller {controller!r}: expected one of {CONTROLLERS}")
         self.scenario = scenario
@@ -74,16 +80,15 @@ class Runtime:
         if isinstance(drivers.odometry, LegOdometry):  # kinematic odometry: every base tick
             drivers.odometry.stance = self.gait.stance_now
             tasks.append(TaskSpec("odometry", scenario.rates.base_rate_hz, drivers.odometry.update))
-        self.scheduler = Scheduler(
-            scenario.rates.base_rate_hz,
-            [
-                *tasks,
-                TaskSpec("foothold", scenario.rates.foothold_rate_hz, self.vision.foothold_task),
-                TaskSpec("map", scenario.rates.map_rate_hz, self.vision.map_task),
-                TaskSpec("supervisor", SUPERVISOR_RATE_HZ, self._supervise),
-                TaskSpec("progress", PROGRESS_RATE_HZ, self._progress),
-            ],
-        )
+        tasks += [
+            TaskSpec("foothold", scenario.rates.foothold_rate_hz, self.vision.foothold_task),
+            TaskSpec("map", scenario.rates.map_rate_hz, self.vision.map_task),
+            TaskSpec("supervisor", SUPERVISOR_RATE_HZ, self._supervise),
+            TaskSpec("progress", PROGRESS_RATE_HZ, self._progress),
+        ]
+        if wrap_task is not None:
+            tasks = [TaskSpec(t.name, t.rate_hz, wrap_task(t.name, t.run)) for t in tasks]
+        self.scheduler = Scheduler(scenario.rates.base_rate_hz, tasks)
 
     # --- lifecycle ---
 
@@ -94,6 +99,12 @@ class Runtime:
                     faults = "; ".join(f"{f.code}: {f.message}" for f in driver.faults())
                     self.shutdown()
                     raise StartupError(f"{driver.name} refused to {step}: {faults}")
+        self.gait.warm_up()
+        # Everything built so far (models, compiled kernels, configuration) lives as long as
+        # the run: freeze it out of the garbage collector's sight, or each full collection
+        # scans it all again (it cost the 50 Hz tick ~30 % on average, daisy-bench).
+        gc.collect()
+        gc.freeze()
 
     def shutdown(self) -> None:
         for driver in self.drivers.all():
@@ -195,12 +206,24 @@ class Runtime:
         stop_event = stop_event or threading.Event()
         watcher = threading.Thread(target=self._watch, args=(stop_event,), daemon=True)
         watcher.start()
+        switch = sys.getswitchinterval()
+        sys.setswitchinterval(SWITCH_INTERVAL_S)
         try:
-            self.scheduler.run_realtime(duration_s + self._tail_s(), stop_event=stop_event)
+            self.scheduler.run_realtime(
+                duration_s + self._tail_s(), stop_event=stop_event, fifo_priority=self._fifo()
+            )
         finally:
+            sys.setswitchinterval(switch)
             stop_event.set()
             self.shutdown()
         return self._finish(self.scheduler.now_s)
+
+    def _fifo(self) -> dict[str, int] | None:
+        prio = self.scenario.rates.fifo_priority
+        if prio is None:
+            return None
+        return {"cpg": prio, "odometry": prio, "supervisor": prio - 5, "foothold": prio - 10,
+                "map": prio - 20}  # fmt: skip
 
     def _watch(self, stop_event: threading.Event) -> None:
         while not stop_event.is_set():

@@ -23,13 +23,17 @@ the statistics.
 
 from __future__ import annotations
 
+import logging
 import math
+import os
 import threading
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import asdict, dataclass
 
 import numpy as np
+
+log = logging.getLogger(__name__)
 
 _RATE_TOL = 1e-9  # relative tolerance on base_rate / rate being a whole number
 _RING = 100_000  # samples kept per task for the percentiles
@@ -114,6 +118,18 @@ def _divisor(spec: TaskSpec, base_rate_hz: float) -> int:
     return n
 
 
+def _set_fifo(priority: int, name: str) -> bool | str:
+    """The calling thread to SCHED_FIFO at `priority`: True, or why not (logged)."""
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+        return True
+    except (AttributeError, OSError, ValueError) as exc:  # not Linux, not permitted, bad value
+        why = f"{type(exc).__name__}: {exc}"
+        log.warning("task %r: SCHED_FIFO priority %d refused (%s); runs unprioritised",
+                    name, priority, why)  # fmt: skip
+        return why
+
+
 def _is_set(stop: threading.Event, stop_event: threading.Event | None) -> bool:
     return stop.is_set() or (stop_event is not None and stop_event.is_set())
 
@@ -139,6 +155,8 @@ class Scheduler:
         self._tick = 0  # index of the next base tick
         self._now_s = 0.0
         self._rt: tuple[Callable[[], float], float, float] | None = None  # clock, start, t0_s
+        self._fifo_wanted: dict[str, int] = {}
+        self.fifo_status: dict[str, bool | str] = {}  # per task of the last real-time run
 
     @property
     def tick_period_s(self) -> float:
@@ -216,6 +234,7 @@ class Scheduler:
         clock: Callable[[], float] = time.monotonic,
         sleep: Callable[[float], object] | None = None,
         join_timeout_s: float = 1.0,
+        fifo_priority: Mapping[str, int] | None = None,
     ) -> None:
         """Run every task in its own thread at absolute deadlines until `duration_s` (s, on
         `clock`) has elapsed or `stop_event` is set.
@@ -225,6 +244,10 @@ class Scheduler:
         woken at once on stop; inject it with `clock` to run on virtual time). Threads are joined
         within `join_timeout_s` (s) of being told to stop, else RuntimeError naming them. A task's
         exception is recorded, stops all tasks and is re-raised here after joining.
+
+        fifo_priority: task name -> SCHED_FIFO priority (1-99) that task's thread asks for at
+        its start (Linux; needs CAP_SYS_NICE or an rtprio limit). Whether each got it is in
+        `fifo_status` (True, or the reason it did not); a refusal is logged, the task runs on.
         """
         if duration_s is not None and not duration_s >= 0.0:
             raise ValueError(f"duration_s must be >= 0 or None, got {duration_s}")
@@ -236,6 +259,8 @@ class Scheduler:
             tick0, t_start = self._tick, clock()
             t_end = None if duration_s is None else t_start + duration_s
             self._rt = (clock, t_start, tick0 / self._base)
+            self._fifo_wanted = dict(fifo_priority or {})
+            self.fifo_status = {}
             wait = stop.wait if sleep is None else sleep
             grid = (tick0, t_start, t_end, clock, wait, stop, stop_event)
             threads = {threading.Thread(target=self._task_loop, args=(spec, grid), daemon=True,
@@ -281,6 +306,8 @@ class Scheduler:
         tick0, t_start, t_end, clock, sleep, stop, stop_event = grid
         base, div, rec = self._base, self._div[spec.name], self._rec[spec.name]
         period = div / base
+        if spec.name in self._fifo_wanted:
+            self.fifo_status[spec.name] = _set_fifo(self._fifo_wanted[spec.name], spec.name)
         j = -(-tick0 // div) * div  # first tick of this task's grid at or after tick0
         while not _is_set(stop, stop_event):
             deadline = t_start + (j - tick0) / base

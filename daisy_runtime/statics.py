@@ -7,8 +7,14 @@ The body is treated as quasi-static and purely kinematic, as in the paper (Secti
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 
-from daisy_runtime.kinematics import LegGeometry, actuator_jacobian, horizontal_reach
+from daisy_runtime.kinematics import (
+    LegGeometry,
+    fk_jacobian_kernel,
+    foot_jacobian,
+    paper_from_actuator_kernel,
+)
 
 GRAVITY_MPS2 = 9.81
 
@@ -34,24 +40,33 @@ def support_forces(
     support polygon asks for a negative force somewhere: those are clipped to zero and the rest
     rescaled to carry the weight (the robot would tip; Eq. 14's body pose correction avoids it).
     """
-    forces = np.zeros(len(share))
+    return _support_forces(
+        np.ascontiguousarray(feet_xy_m, dtype=float), np.ascontiguousarray(share, dtype=float),
+        float(com_xy_m[0]), float(com_xy_m[1]), float(weight_n),
+    )  # fmt: skip
+
+
+@njit(cache=True)
+def _support_forces(feet_xy, share, com_x, com_y, weight):  # pragma: no cover
+    n = share.shape[0]
+    forces = np.zeros(n)
     if not np.any(share > 0):
         return forces
-    rel = feet_xy_m - com_xy_m
-    a = np.vstack([np.ones(len(share)), rel[:, 0], rel[:, 1]])  # (3, 6)
-    b = np.array([weight_n, 0.0, 0.0])
+    a = np.empty((3, n))  # force and moment balance about the CoM
+    for i in range(n):
+        a[0, i], a[1, i], a[2, i] = 1.0, feet_xy[i, 0] - com_x, feet_xy[i, 1] - com_y
     ad = a * share
     gram = ad @ a.T
-    try:
+    b = np.array([weight, 0.0, 0.0])
+    if abs(np.linalg.det(gram)) > 1e-12 * max(1.0, np.abs(gram).max()) ** 3:
         f = ad.T @ np.linalg.solve(gram, b)
-    except np.linalg.LinAlgError:  # fewer than three loaded feet, or collinear ones
+    else:  # fewer than three loaded feet, or collinear ones
         f = ad.T @ (np.linalg.pinv(gram) @ b)
-    if np.any(f < 0) or abs(f.sum() - weight_n) > 1e-6 * weight_n:
-        f = np.clip(f, 0.0, None)
+    if np.any(f < 0) or abs(f.sum() - weight) > 1e-6 * weight:
+        f = np.maximum(f, 0.0)
         total = f.sum()
-        f = f * (weight_n / total) if total > 0 else share * (weight_n / share.sum())
-    forces[:] = f
-    return forces
+        f = f * (weight / total) if total > 0 else share * (weight / share.sum())
+    return f
 
 
 def feed_forward_efforts(
@@ -72,15 +87,77 @@ def feed_forward_efforts(
     sign of the mapping.
     """
     down = np.array([0.0, 0.0, -1.0]) if down_b is None else np.asarray(down_b, dtype=float)
-    f = vertical_forces_n[:, None] * down[None, :]  # the force each foot applies to the ground
-    tau = np.einsum("lij,li->lj", actuator_jacobian(geom, theta), f)
-    t2, t3 = theta[:, 1], theta[:, 2]
-    dz_elbow = geom.upper_link_m * np.cos(t2)  # d z_elbow / d theta2
-    dz_foot2 = horizontal_reach(geom, t2, t3)  # d z_foot / d theta2
-    dz_foot3 = -geom.lower_link_m * np.cos(t2 + t3)  # d z_foot / d theta3
-    dv2 = GRAVITY_MPS2 * (thigh_kg * 0.5 * dz_elbow + shin_kg * 0.5 * (dz_elbow + dz_foot2))
-    dv3 = GRAVITY_MPS2 * shin_kg * 0.5 * dz_foot3
-    signs = geom.joint_signs  # d theta / d q
-    tau[:, 1] += dv2 * signs[:, 1]
-    tau[:, 2] += dv3 * signs[:, 2]
+    theta = np.ascontiguousarray(theta, dtype=float)
+    return _efforts(
+        foot_jacobian(geom, theta), theta, np.asarray(vertical_forces_n, dtype=float), down,
+        geom.joint_signs, geom.upper_link_m, geom.lower_link_m, thigh_kg, shin_kg,
+    )  # fmt: skip
+
+
+@njit(cache=True)
+def _efforts(jac, theta, forces, down, signs, l2, l3, thigh, shin):  # pragma: no cover
+    n = theta.shape[0]
+    tau = np.empty((n, 3))
+    for i in range(n):
+        for j in range(3):  # tau_j = d foot / d q_j . f, f the force the foot applies
+            tau[i, j] = signs[i, j] * forces[i] * (
+                jac[i, 0, j] * down[0] + jac[i, 1, j] * down[1] + jac[i, 2, j] * down[2]
+            )
+        t2, t3 = theta[i, 1], theta[i, 2]
+        dz_elbow = l2 * np.cos(t2)  # d z_elbow / d theta2
+        dz_foot2 = l2 * np.cos(t2) - l3 * np.cos(t2 + t3)  # d z_foot / d theta2 (the reach)
+        dz_foot3 = -l3 * np.cos(t2 + t3)  # d z_foot / d theta3
+        dv2 = GRAVITY_MPS2 * (thigh * 0.5 * dz_elbow + shin * 0.5 * (dz_elbow + dz_foot2))
+        dv3 = GRAVITY_MPS2 * shin * 0.5 * dz_foot3
+        tau[i, 1] += dv2 * signs[i, 1]  # d theta / d q
+        tau[i, 2] += dv3 * signs[i, 2]
     return tau
+
+
+def feed_forward(
+    geom: LegGeometry,
+    q_measured: np.ndarray,
+    share: np.ndarray,
+    orientation_wxyz: np.ndarray | None,
+    com_xy_m: np.ndarray,
+    weight_n: float,
+    thigh_kg: float,
+    shin_kg: float,
+) -> np.ndarray:
+    """The 50 Hz task's feed-forward efforts (18,) N m in one compiled call: weight support
+    (`support_forces`) through the measured pose q_measured (18,) HEBI rad, in the gravity
+    frame when the IMU's orientation (w, x, y, z) is given (the CoM projected along gravity,
+    each foot pushing along gravity: a pitched body's downhill legs carry more), and the leg
+    efforts that carry it (`feed_forward_efforts`)."""
+    use_imu = orientation_wxyz is not None
+    quat = np.asarray(orientation_wxyz if use_imu else (1.0, 0.0, 0.0, 0.0), dtype=float)
+    q = np.ascontiguousarray(q_measured, dtype=float).reshape(-1, 3)
+    return _feed_forward(
+        q, np.ascontiguousarray(share, dtype=float), quat, use_imu, float(com_xy_m[0]),
+        float(com_xy_m[1]), float(weight_n), float(thigh_kg), float(shin_kg),
+        geom.mount_angle_rad, geom.joint_signs, *geom.kernel_args,
+    ).reshape(-1)  # fmt: skip
+
+
+@njit(cache=True)
+def _feed_forward(q, share, quat, use_imu, com_x, com_y, weight, thigh, shin, gamma, signs,
+                  base_x, base_y, side, f, l2, l3, z0):  # fmt: skip  # pragma: no cover
+    theta = paper_from_actuator_kernel(q, gamma, side)
+    feet, jac = fk_jacobian_kernel(theta, base_x, base_y, side, f, l2, l3, z0)
+    com = np.array([com_x, com_y, 0.0])
+    down = np.array([0.0, 0.0, -1.0])
+    if use_imu:
+        w, x, y, z = quat[0], quat[1], quat[2], quat[3]
+        r = np.array([
+            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+        ])  # fmt: skip
+        yaw = np.arctan2(r[1, 0], r[0, 0])  # keep roll and pitch only
+        c, s = np.cos(yaw), np.sin(yaw)
+        tilt = np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]]) @ r
+        feet = feet @ tilt.T
+        com = tilt @ com
+        down = tilt.T @ down
+    forces = _support_forces(np.ascontiguousarray(feet[:, :2]), share, com[0], com[1], weight)
+    return _efforts(jac, theta, forces, down, signs, l2, l3, thigh, shin)

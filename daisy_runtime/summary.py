@@ -53,8 +53,15 @@ def yaw_of(q: np.ndarray) -> float:
 
 def body_acceleration(imu: ImuSample) -> float:
     """|acceleration| of the body (m/s^2): specific force rotated to the world, plus gravity."""
-    f_world = quat_to_matrix(imu.orientation_wxyz) @ imu.linear_acceleration_mps2
-    return float(np.linalg.norm(f_world + GRAVITY))
+    w, x, y, z = (float(c) for c in imu.orientation_wxyz)
+    vx, vy, vz = (float(c) for c in imu.linear_acceleration_mps2)
+    # v + 2 w (q x v) + 2 q x (q x v): the quaternion's rotation, in floats (50 Hz path)
+    tx, ty, tz = 2 * (y * vz - z * vy), 2 * (z * vx - x * vz), 2 * (x * vy - y * vx)
+    fx = vx + w * tx + (y * tz - z * ty)
+    fy = vy + w * ty + (z * tx - x * tz)
+    fz = vz + w * tz + (x * ty - y * tx)
+    g = GRAVITY
+    return math.sqrt((fx + g[0]) ** 2 + (fy + g[1]) ** 2 + (fz + g[2]) ** 2)
 
 
 @dataclass

@@ -183,7 +183,7 @@ class VisionController:
         frame = camera.read() if camera is not None else None
         if frame is not None:
             self.last_frame_s = t_s
-            self._fuse(frame, odo)
+            self.fuse_frame(frame, odo)
         snap = self.map.snapshot(t_s)
         # The field serves only foothold correction, which the open loop does not run (the
         # paper: both controllers build the map; the open loop runs no foothold mechanism).
@@ -213,7 +213,9 @@ class VisionController:
         self.map.set_known_ground(odo.position_m[:2], 0.6, ground, 1e-4)
         self._prior_done = True
 
-    def _fuse(self, frame: DepthFrame, odo: OdometrySample) -> None:
+    def fuse_frame(self, frame: DepthFrame, odo: OdometrySample) -> None:
+        """Fuse one depth frame into the map: deproject, drop the robot's own legs (from the
+        newest joint feedback), transform camera -> body -> odometry frame, fuse."""
         pts_c = frame.points()
         if len(pts_c) == 0:
             return

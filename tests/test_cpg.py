@@ -228,4 +228,82 @@ def test_trig_free_coupling_equals_eq3(gait):
     gains = table1_gains(gait)
     psi = np.random.default_rng(3).uniform(0, 2 * np.pi, 6)
     direct = np.sin(psi[None, :] - psi[:, None] - gains.phase_matrix).sum(axis=1)
-    np.testing.assert_allclose(_coupling_sum(np.cos(psi), np.sin(psi), gains), direct, atol=1e-12)
+    c, s = np.cos(psi), np.sin(psi)
+    got = _coupling_sum(c, s, np.cos(gains.phase_matrix), np.sin(gains.phase_matrix))
+    np.testing.assert_allclose(got, direct, atol=1e-12)
+
+
+def eq1_rate(x, p, gains):
+    """Eq. 1-3 written out plainly (numpy, the sine form of the coupling): the oracle for the
+    compiled integrator. x (n, 2), p (4, n), oscillator units."""
+    a, b, cx, cy = p
+    nx, ny = (x[:, 0] - cx) / a, (x[:, 1] - cy) / b
+    h = nx**2 + ny**2
+    psi = np.arctan2(ny, nx)
+    omega = gains.omega0_rad_s + gains.coupling * np.sin(
+        psi[None, :] - psi[:, None] - gains.phase_matrix
+    ).sum(axis=1)
+    excess = 2.0 * (gains.mu**2 - h)
+    return np.stack(
+        [-a * b * omega * ny / b + gains.alpha * excess * nx / a,
+         a * b * omega * nx / a + gains.beta * excess * ny / b],
+        axis=1,
+    )  # fmt: skip
+
+
+@pytest.mark.parametrize("comoving", [False, True])
+def test_compiled_rk4_equals_eq1_integrated_plainly(comoving):
+    """One tick toward moved targets from a random state, against RK4 of the plain Eq. 1 with
+    the same substeps and the parameters following their targets exactly."""
+    from dataclasses import replace
+
+    gains = replace(table1_gains(), comoving=comoving)
+    rng = np.random.default_rng(5)
+    params = daisy_params()
+    state = CpgState(theta=rng.normal(0.0, 0.3, (6, 2)), params=params)
+    targets = replace(params, c_x=params.c_x + 0.1, a=params.a * 1.2)
+    new, out = step(state, targets, gains, DT)
+    k, n = gains.scale, out.substeps
+    x, p, pt = state.theta * k, params.as_array() * k, targets.as_array() * k
+    h = DT / n
+    blend = 1.0 - np.exp(-h / gains.parameter_tau_s)
+    for _ in range(n):
+        p_next = p + blend * (pt - p)
+        p_mid = 0.5 * (p + p_next)
+        if comoving:
+            x = np.stack([p_next[2] + p_next[0] * (x[:, 0] - p[2]) / p[0],
+                          p_next[3] + p_next[1] * (x[:, 1] - p[3]) / p[1]], axis=1)  # fmt: skip
+            p = p_mid = p_next
+        k1 = eq1_rate(x, p, gains)
+        k2 = eq1_rate(x + 0.5 * h * k1, p_mid, gains)
+        k3 = eq1_rate(x + 0.5 * h * k2, p_mid, gains)
+        k4 = eq1_rate(x + h * k3, p_next, gains)
+        x = x + h / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
+        p = p_next
+    assert n > 1  # off the cycle: the stiffness asked for substeps
+    np.testing.assert_allclose(new.theta, x / k, rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(new.params.as_array(), p / k, rtol=1e-12)
+
+
+@pytest.mark.parametrize("level", [False, True])
+def test_compiled_joint_command_is_the_ik_and_mapping_it_names(stairs, geom, level):
+    """joint_command (compiled) against its parts: level_ground_offset, elbow_ik (Eq. 5 / 12)
+    and actuator_from_paper, at random phases and tracks."""
+    from daisy_runtime.kinematics import actuator_from_paper, elbow_ik
+    from daisy_runtime.locomotion import level_ground_offset, stance_foot_dz
+
+    gains = cpg_gains(stairs.cpg)
+    params = nominal_parameters(stairs.robot, stairs.cpg)
+    rng = np.random.default_rng(2)
+    state = initial_state(params, rng.uniform(0, 2 * np.pi, 6))
+    out = observe(state, gains)
+    track = geom.base_xy_m[:, 1] + geom.side * rng.uniform(0.15, 0.3, 6)
+    dz = stance_foot_dz(stairs.robot, stairs.cpg) if level else None
+    cmd = joint_command(geom, out, track, params.c_x if level else None, dz)
+    theta2 = out.theta2 + (level_ground_offset(geom, out.theta1, params.c_x, track, dz)
+                           if level else 0.0)  # fmt: skip
+    ik = elbow_ik(geom, out.theta1, theta2, track)
+    np.testing.assert_allclose(cmd.theta[:, 1], theta2, atol=1e-12)
+    np.testing.assert_allclose(cmd.theta[:, 2], ik.theta3, atol=1e-12)
+    np.testing.assert_array_equal(cmd.reachable, ik.reachable)
+    np.testing.assert_allclose(cmd.q, actuator_from_paper(geom, cmd.theta), atol=1e-12)

@@ -249,3 +249,17 @@ def test_cli_runs_the_adaptive_controller(tmp_path):
     summary = json.loads(path.read_text())
     assert summary["controller"] == "adaptive" and {"foothold", "map"} <= summary["loops"].keys()
     assert summary["loops"]["map"]["ticks"] == pytest.approx(2 * summary["sim_time_s"], abs=2)
+
+
+def test_body_acceleration_rotates_the_specific_force_to_the_world():
+    from daisy_runtime.drivers.interface import ImuSample
+    from daisy_runtime.summary import GRAVITY, body_acceleration, quat_to_matrix
+
+    rng = np.random.default_rng(4)
+    for _ in range(20):
+        q = rng.normal(size=4)
+        q /= np.linalg.norm(q)
+        f = rng.normal(0.0, 5.0, 3)
+        imu = ImuSample(q, np.zeros(3), f, 0.0)
+        expect = np.linalg.norm(quat_to_matrix(q) @ f + GRAVITY)
+        assert body_acceleration(imu) == pytest.approx(expect, rel=1e-12, abs=1e-12)

@@ -1,0 +1,297 @@
+"""The figures of `daisy-bench`: every loop of the runtime timed in-process, beside its target.
+
+Each function returns a JSON-ready dict. Times come from `time.perf_counter` around the real
+code (the same functions the runtime calls), after a warm-up; percentiles are over all the
+repetitions. The machine is shared and noisy: compare figures from one run.
+
+- `bench_loops`: one stepped run of Daisy climbing the stairs, adaptive controller, depth camera
+  on. The 50 Hz task (CPG integration, IK, attitude, command gate, command assembly, and the
+  fake drivers' read and write), the 10 Hz foothold task while walking (prediction, field
+  lookups, correction, body pose), and the run's real-time factor.
+- `bench_field`: Eq. 7's field and gradient from a 60 x 60 map with 200 dangerous cells, against
+  `paper_reference_field`, the same field built the way the paper's code builds it.
+- `bench_map_update`: one 411 x 240 depth frame (the D435i's fov at 240 rows, ~99k rays ray
+  cast by the simulator onto the stairs) fused: deprojection, self filter, transform, fusion.
+- `bench_scheduler`: the real-time clock, all tasks live against the sim drivers (physics in
+  its own thread); lateness of the 50 Hz task, missed ticks, the hand-overs between tasks.
+- `bench_rss`: peak resident memory of a headless `daisy-run --sim` in a child process.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import resource
+import subprocess
+import sys
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+
+from daisy_runtime.config import Scenario, load_scenario
+from daisy_runtime.potential_field import FieldSpec, build_field, danger_map
+from daisy_runtime.runtime import Runtime
+
+# key -> (statistic compared, target, "max" (figure must be at most) or "min")
+TARGETS = {
+    "cpg_tick_us": ("p99", 200.0, "max"),
+    "foothold_step_us": ("p99", 1000.0, "max"),
+    "field_build_ms": ("p99", 1.0, "max"),
+    "field_build_speedup": ("ratio", 100.0, "min"),
+    "map_update_ms": ("p99", 5.0, "max"),
+    "sim_real_time_factor": ("value", 20.0, "min"),
+    "scheduler_lateness_ms": ("p99", 0.5, "max"),
+    "rss_mb": ("peak", 250.0, "max"),
+}
+LATENESS_MAX_MS = 2.0  # the second scheduler target: max lateness at 50 Hz
+
+
+def stats(samples_s, scale: float) -> dict:
+    """p50, p99, max and count of samples (s) in the unit `scale` per second."""
+    a = np.asarray(samples_s, float) * scale
+    if a.size == 0:
+        return {"p50": None, "p99": None, "max": None, "n": 0}
+    p50, p99 = np.percentile(a, [50.0, 99.0])
+    return {"p50": float(p50), "p99": float(p99), "max": float(a.max()), "n": int(a.size)}
+
+
+def _timed(samples: list[float], fn: Callable, keep: Callable[[], bool] | None = None):
+    def run(*args):
+        t0 = time.perf_counter()
+        try:
+            return fn(*args)
+        finally:
+            if keep is None or keep():
+                samples.append(time.perf_counter() - t0)
+
+    return run
+
+
+def _sim():
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    from daisy_runtime.sim import launch
+
+    return launch
+
+
+# --- the stepped loops ---------------------------------------------------------------------------
+
+
+def bench_loops(config: Path, duration_s: float, seed: int = 1) -> dict:
+    """One stepped adaptive run of `config` (the stairs): the 50 Hz tick, the 10 Hz foothold
+    step while walking, and the real-time factor of the whole run."""
+    launch = _sim()
+    scenario = load_scenario(config)
+    backend = launch.make_sim(scenario, seed)
+    cpg: list[float] = []
+    foothold: list[float] = []
+    holder: list[Runtime] = []
+
+    def wrap(name, fn):
+        if name == "cpg":
+            return _timed(cpg, fn)
+        if name == "foothold":
+            return _timed(foothold, fn, keep=lambda: holder[0].gait.walking)
+        return fn
+
+    runtime = Runtime(scenario, backend.drivers, backend.observer, "adaptive", seed,
+                      progress=False, wrap_task=wrap)  # fmt: skip
+    holder.append(runtime)
+    summary = runtime.run_stepped(duration_s, backend.world.step_to)
+    warm = int(scenario.rates.base_rate_hz)  # the first second: imports, caches, first calls
+    return {
+        "cpg_tick_us": stats(cpg[warm:], 1e6),
+        "foothold_step_us": stats(foothold[5:], 1e6),
+        "sim_real_time_factor": {
+            "value": summary["real_time_factor"],
+            "sim_time_s": summary["sim_time_s"],
+            "wall_time_s": summary["wall_time_s"],
+            "distance_m": summary["distance_m"],
+            "fell": summary["fell"],
+        },
+    }
+
+
+# --- the potential field -------------------------------------------------------------------------
+
+
+def field_test_map(n: int = 60, dangerous: int = 200, seed: int = 0) -> np.ndarray:
+    """A flat n x n height map (m) with `dangerous` random cells raised 4-30 cm: as many
+    dangerous cells for the height field, each with its own g (and sigma)."""
+    rng = np.random.default_rng(seed)
+    h = np.zeros((n, n))
+    h.flat[rng.choice(n * n, dangerous, replace=False)] = rng.uniform(0.04, 0.30, dangerous)
+    return h
+
+
+def paper_reference_field(height_m, resolution_m: float, spec: FieldSpec, ground_m=None):
+    """Eq. 7 as the paper's code builds it: per dangerous cell, a grid of cell coordinates and a
+    full-grid bivariate normal (with its correlation term, here 0) added to the cost map; then
+    the gradient by finite differences (`np.gradient`). (P, dP/dX, dP/dY), 1/m^2 and 1/m^3."""
+    danger = danger_map(height_m, resolution_m, spec, ground_m)
+    ny, nx = danger.shape
+    cost = np.zeros((ny, nx))
+    for iy, ix in zip(*np.nonzero(danger), strict=True):
+        var = spec.eta_m2 / danger[iy, ix] / resolution_m**2  # cells^2
+        rows, cols = np.meshgrid(np.linspace(0, ny - 1, ny), np.linspace(0, nx - 1, nx),
+                                 indexing="ij")  # fmt: skip
+        sx = sy = math.sqrt(var)
+        r = 0.0  # correlation
+        coeff = 1.0 / (2 * math.pi * sx * sy * math.sqrt(1 - r * r))
+        q = (rows - iy) ** 2 / var - 2 * r * (rows - iy) * (cols - ix) / (sx * sy)
+        q += (cols - ix) ** 2 / var
+        cost = coeff * np.exp(-q / (2 * (1 - r * r))) + cost
+    cost /= resolution_m**2
+    dy, dx = np.gradient(cost, resolution_m)
+    return cost, dx, dy
+
+
+def bench_field(reps: int, ref_reps: int) -> dict:
+    h = field_test_map()
+    spec = FieldSpec(kind="height", threshold=0.03, eta_m2=0.02)
+    origin, res = (-1.5, -1.5), 0.05
+    fast: list[float] = []
+    ref: list[float] = []
+    build = _timed(fast, build_field)
+    for _ in range(5):
+        build_field(h, origin, res, spec, 0.0)
+    for _ in range(reps):
+        build(h, origin, res, spec, 0.0)
+    reference = _timed(ref, paper_reference_field)
+    paper_reference_field(h, res, spec, 0.0)
+    for _ in range(ref_reps):
+        reference(h, res, spec, 0.0)
+    field = build_field(h, origin, res, spec, 0.0)
+    p_ref = paper_reference_field(h, res, spec, 0.0)[0]
+    fast_ms, ref_ms = stats(fast, 1e3), stats(ref, 1e3)
+    return {
+        "field_build_ms": {**fast_ms, "dangerous_cells": int((field.danger > 0).sum())},
+        "field_build_reference_ms": ref_ms,
+        "field_build_speedup": {
+            "ratio": ref_ms["p50"] / fast_ms["p50"],
+            "max_abs_difference_of_p": float(np.abs(field.p - p_ref).max() / p_ref.max()),
+        },
+    }
+
+
+# --- the map update ------------------------------------------------------------------------------
+
+
+def _with_depth_rows(scenario: Scenario, rows: int) -> Scenario:
+    return scenario.model_copy(update={"sim": scenario.sim.model_copy(
+        update={"depth_height_px": rows})})  # fmt: skip
+
+
+def bench_map_update(config: Path, reps: int, seed: int = 1) -> dict:
+    """One full-resolution depth frame of the stairs, fused `reps` times into the map."""
+    launch = _sim()
+    scenario = _with_depth_rows(load_scenario(config), 240)
+    backend = launch.make_sim(scenario, seed)
+    runtime = Runtime(scenario, backend.drivers, backend.observer, "adaptive", seed,
+                      progress=False)  # fmt: skip
+    runtime.start()
+    try:
+        runtime.scheduler.run_stepped(50, advance=backend.world.step_to)  # standing, fed back
+        camera, frame = backend.drivers.depth_camera, None
+        for k in range(51, 200):
+            backend.world.step_to(k / scenario.rates.base_rate_hz)
+            frame = camera.read()
+            if frame is not None:
+                break
+        if frame is None:
+            raise RuntimeError("the simulated D435i gave no frame in 3 s")
+        odo = backend.drivers.odometry.read()
+        fuse = runtime.vision.fuse_frame
+        for _ in range(3):
+            fuse(frame, odo)
+        samples: list[float] = []
+        timed = _timed(samples, fuse)
+        for _ in range(reps):
+            timed(frame, odo)
+    finally:
+        runtime.shutdown()
+    return {
+        "map_update_ms": {
+            **stats(samples, 1e3),
+            "image": f"{frame.depth_m.shape[1]}x{frame.depth_m.shape[0]}",
+            "points": int(np.count_nonzero(frame.depth_m > 0)),
+        }
+    }
+
+
+# --- real time -----------------------------------------------------------------------------------
+
+
+def bench_scheduler(config: Path, duration_s: float, fifo_priority: int | None, seed: int = 1):
+    """All tasks on the real-time clock against the sim drivers for `duration_s` (s)."""
+    launch = _sim()
+    scenario = load_scenario(config)
+    if fifo_priority is not None:
+        scenario = scenario.model_copy(update={"rates": scenario.rates.model_copy(
+            update={"fifo_priority": fifo_priority})})  # fmt: skip
+    backend = launch.make_sim(scenario, seed)
+    runtime = Runtime(scenario, backend.drivers, backend.observer, "adaptive", seed,
+                      progress=False)  # fmt: skip
+    handover: list[float] = []
+    runtime.gait.set_targets = _timed(handover, runtime.gait.set_targets)
+    summary = launch.run_realtime(runtime, backend, duration_s)
+    loops = {s.name: s for s in runtime.scheduler.stats()}
+    cpg = loops["cpg"]
+    fifo = runtime.scheduler.fifo_status
+    return {
+        "scheduler_lateness_ms": {
+            "p50": cpg.lateness_p50_ms,
+            "p99": cpg.lateness_p99_ms,
+            "max": cpg.lateness_max_ms,
+            "ticks": cpg.ticks,
+            "missed_ticks": cpg.skipped,
+            "overruns": cpg.overruns,
+            "duration_s": summary["sim_time_s"],
+            "sched_fifo": fifo.get("cpg") is True,
+            "sched_fifo_status": {k: (v if v is True else str(v)) for k, v in fifo.items()},
+            "switch_interval_ms": 1e3 * _switch_interval(),
+            "exec_p99_ms": cpg.exec_p99_ms,
+            "other_tasks": {n: {"lateness_p99_ms": s.lateness_p99_ms, "skipped": s.skipped,
+                                "overruns": s.overruns}
+                            for n, s in loops.items() if n != "cpg"},  # fmt: skip
+        },
+        "handover_us": stats(handover, 1e6),
+    }
+
+
+def _switch_interval() -> float:
+    from daisy_runtime.runtime import SWITCH_INTERVAL_S
+
+    return SWITCH_INTERVAL_S
+
+
+def bench_rss(config: Path, duration_s: float) -> dict:
+    """Peak RSS (MB) of `daisy-run --sim --headless` for `duration_s` in a child process."""
+    code = "import sys; from daisy_runtime.cli import main; sys.exit(main(sys.argv[1:]))"
+    cmd = [sys.executable, "-c", code, "--sim", "--headless", "--config", str(config),
+           "--controller", "adaptive", "--seed", "1", "--duration", str(duration_s)]  # fmt: skip
+    env = {**os.environ, "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}
+    before = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
+    done = subprocess.run(cmd, env=env, capture_output=True, text=True, check=False)
+    if done.returncode != 0:
+        raise RuntimeError(f"daisy-run for rss_mb failed ({done.returncode}): {done.stderr[-500:]}")
+    peak_kb = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
+    if peak_kb <= before:
+        raise RuntimeError("rss_mb: the child's peak is hidden by an earlier, larger child")
+    return {"rss_mb": {"peak": peak_kb / 1024.0, "duration_s": duration_s,
+                       "run": " ".join(cmd[3:])}}  # fmt: skip
+
+
+def verdict(key: str, figures: dict) -> tuple[float | None, float, bool | None]:
+    """(figure, target, met) of a key of TARGETS in `figures`."""
+    stat, target, kind = TARGETS[key]
+    value = figures.get(key, {}).get(stat)
+    if value is None:
+        return None, target, None
+    met = value <= target if kind == "max" else value >= target
+    if key == "scheduler_lateness_ms":
+        f = figures[key]
+        met = met and f["max"] <= LATENESS_MAX_MS and f["missed_ticks"] == 0
+    return value, target, met
