@@ -47,6 +47,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 
 @dataclass(frozen=True)
@@ -128,25 +129,37 @@ class MapSnapshot:
         centres (the outer half cell included) or at non-finite x, y.
         """
         x, y = np.broadcast_arrays(np.asarray(x, float), np.asarray(y, float))
-        ny, nx = self.height_m.shape
-        u = (x - self.origin_xy_m[0]) / self.resolution_m - 0.5
-        v = (y - self.origin_xy_m[1]) / self.resolution_m - 0.5
-        eps = 1e-9  # cells: rounding must not make the outermost cell centres unknown
-        ok = (u >= -eps) & (u <= nx - 1 + eps) & (v >= -eps) & (v <= ny - 1 + eps)  # NaN: False
-        u = np.clip(np.where(ok, u, 0.0), 0, nx - 1)
-        v = np.clip(np.where(ok, v, 0.0), 0, ny - 1)
-        i = np.clip(np.floor(u), 0, max(nx - 2, 0)).astype(np.intp)
-        j = np.clip(np.floor(v), 0, max(ny - 2, 0)).astype(np.intp)
-        fu, fv = u - i, v - j
-        i1, j1 = np.minimum(i + 1, nx - 1), np.minimum(j + 1, ny - 1)
-        h = self.height_m  # NaN * 0 is NaN: one unknown neighbour makes the result unknown
-        top = (1 - fu) * h[j1, i] + fu * h[j1, i1]
-        bottom = (1 - fu) * h[j, i] + fu * h[j, i1]
-        return np.where(ok, (1 - fv) * bottom + fv * top, np.nan)
+        out = _height_at(self.height_m, float(self.origin_xy_m[0]), float(self.origin_xy_m[1]),
+                         self.resolution_m, x.ravel(), y.ravel())  # fmt: skip
+        return out.reshape(x.shape)
 
     def known(self) -> np.ndarray:
         """(n, n) bool, True where the cell has been observed (or given a prior)."""
         return np.isfinite(self.height_m)
+
+
+@njit(cache=True)
+def _height_at(h, ox, oy, res, x, y):  # pragma: no cover
+    """`MapSnapshot.height_at` compiled (the foothold prediction reads ~100 points a tick)."""
+    ny, nx = h.shape
+    eps = 1e-9  # cells: rounding must not make the outermost cell centres unknown
+    out = np.full(x.shape[0], np.nan)
+    for m in range(x.shape[0]):
+        u = (x[m] - ox) / res - 0.5
+        v = (y[m] - oy) / res - 0.5
+        if not (u >= -eps and u <= nx - 1 + eps and v >= -eps and v <= ny - 1 + eps):
+            continue  # outside the cell centres' span, or NaN
+        u = min(max(u, 0.0), nx - 1.0)
+        v = min(max(v, 0.0), ny - 1.0)
+        i = min(max(int(np.floor(u)), 0), max(nx - 2, 0))
+        j = min(max(int(np.floor(v)), 0), max(ny - 2, 0))
+        fu, fv = u - i, v - j
+        i1, j1 = min(i + 1, nx - 1), min(j + 1, ny - 1)
+        # NaN * 0 is NaN: one unknown neighbour makes the result unknown
+        top = (1 - fu) * h[j1, i] + fu * h[j1, i1]
+        bottom = (1 - fu) * h[j, i] + fu * h[j, i1]
+        out[m] = (1 - fv) * bottom + fv * top
+    return out
 
 
 def _shifted(a: np.ndarray, sx: int, sy: int, fill: float) -> np.ndarray:

@@ -13,14 +13,16 @@ frame.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, replace
 
 import numpy as np
+from numba import njit
 from scipy.spatial import ConvexHull, QhullError
 
 from daisy_runtime.cpg import CpgParameters
-from daisy_runtime.kinematics import LegGeometry, elbow_ik, forward_kinematics
-from daisy_runtime.locomotion import level_ground_offset, swing_track
+from daisy_runtime.kinematics import LegGeometry, elbow_theta3, foot_point
+from daisy_runtime.locomotion import level_offset
 
 
 @dataclass(frozen=True)
@@ -65,46 +67,93 @@ def predict_footholds(
     The descending half of the swing (psi >= pi/2) is searched for the first sample whose
     foot bottom reaches the mapped ground; between samples the crossing is interpolated.
     """
-    n = len(psi)
-    frac = np.linspace(0.0, 1.0, samples)  # (K,)
     start = np.where(swing, psi, np.pi)
-    psi_k = start[:, None] + (np.pi - start)[:, None] * frac[None, :]  # (6, K)
-    theta1 = params.a[:, None] * np.cos(psi_k) + params.c_x[:, None]
-    theta2 = params.b[:, None] * np.sin(psi_k) + params.c_y[:, None]
-    theta2 = np.maximum(theta2, params.c_y[:, None])
-    # the joint commands the gait task will send at those phases (same IK, same level clamp)
-    flat1, flat2 = theta1.T.reshape(-1), theta2.T.reshape(-1)  # sample-major, leg-minor
-    track_k = swing_track(track_lift_m[:, None], track_land_m[:, None], psi_k).T.reshape(-1)
-    if foot_dz_m is not None:
-        flat2 = flat2 + level_ground_offset(
-            geom_k, flat1, np.tile(params.c_x, samples), track_k, foot_dz_m
-        )
-    theta3 = elbow_ik(geom_k, flat1, flat2, track_k).theta3
-    feet_b = forward_kinematics(geom_k, np.stack([flat1, flat2, theta3], axis=1))
-    feet_b = feet_b.reshape(samples, n, 3).transpose(1, 0, 2)  # (6, K, 3)
-    dt = (psi_k - start[:, None]) / np.maximum(omega, 1e-6)[:, None]  # s until each sample
-    moved = dt[..., None] * velocity_body_mps  # body displacement, body frame (6, K, 3)
-    path = body_to_world(feet_b + moved, position_m, rotation)
+    path, dt, psi_k = _swing_paths(
+        params.as_array(), np.ascontiguousarray(start, dtype=float),
+        np.ascontiguousarray(omega, dtype=float), np.asarray(track_lift_m, float),
+        np.asarray(track_land_m, float), foot_dz_m is not None,
+        0.0 if foot_dz_m is None else float(foot_dz_m), np.asarray(position_m, float),
+        np.ascontiguousarray(rotation, dtype=float), np.asarray(velocity_body_mps, float),
+        samples, *geom_k.kernel_args,
+    )  # fmt: skip
     ground = height_at(path[..., 0], path[..., 1])
-    clearance = path[..., 2] - foot_radius_m - ground  # (6, K), NaN where unknown
-    descending = psi_k >= np.pi / 2
-    hit = descending & (clearance <= 0.0)
-    has_hit = hit.any(axis=1) & swing
-    k = np.where(has_hit, hit.argmax(axis=1), samples - 1)
-    rows = np.arange(n)
-    k0 = np.maximum(k - 1, 0)
-    c0, c1 = clearance[rows, k0], clearance[rows, k]
-    w = np.where(has_hit & (k > 0) & (c0 > 0), c0 / np.where(c0 - c1 == 0, 1, c0 - c1), 1.0)
-    w = np.clip(np.nan_to_num(w, nan=1.0), 0.0, 1.0)
-    xy = path[rows, k0, :2] + w[:, None] * (path[rows, k, :2] - path[rows, k0, :2])
-    t_td = dt[rows, k0] + w * (dt[rows, k] - dt[rows, k0])
-    nan = np.full(n, np.nan)
+    xy, t_td, has_hit = _first_contact(path, dt, psi_k, ground, np.asarray(swing, np.bool_),
+                                       float(foot_radius_m))  # fmt: skip
     return Prediction(
-        foothold_xy_m=np.where(swing[:, None], xy, np.nan),
-        touchdown_in_s=np.where(swing, t_td, nan),
+        foothold_xy_m=xy,
+        touchdown_in_s=t_td,
         path_m=np.where(swing[:, None, None], path, np.nan),
         on_map=has_hit,
     )
+
+
+@njit(cache=True)
+def _first_contact(path, dt, psi_k, ground, swing, foot_radius):  # pragma: no cover
+    """Where each swing leg's path first meets the mapped ground in the descending half of the
+    swing (psi >= pi/2; between samples the crossing is interpolated), else the swing's end:
+    footholds (n, 2) m and times to touchdown (n,) s (NaN for stance legs), and whether the
+    ground was met (n,)."""
+    n, samples = dt.shape
+    xy = np.full((n, 2), np.nan)
+    t_td = np.full(n, np.nan)
+    met = np.zeros(n, dtype=np.bool_)
+    for i in range(n):
+        if not swing[i]:
+            continue
+        k = samples - 1
+        for j in range(samples):
+            clear = path[i, j, 2] - foot_radius - ground[i, j]  # NaN where unknown
+            if psi_k[i, j] >= np.pi / 2 and clear <= 0.0:
+                k, met[i] = j, True
+                break
+        k0 = max(k - 1, 0)
+        c0 = path[i, k0, 2] - foot_radius - ground[i, k0]
+        c1 = path[i, k, 2] - foot_radius - ground[i, k]
+        w = 1.0
+        if met[i] and k > 0 and c0 > 0:
+            w = c0 / (c0 - c1) if c0 != c1 else c0
+        if not np.isfinite(w):
+            w = 1.0
+        w = min(max(w, 0.0), 1.0)
+        for d in range(2):
+            xy[i, d] = path[i, k0, d] + w * (path[i, k, d] - path[i, k0, d])
+        t_td[i] = dt[i, k0] + w * (dt[i, k] - dt[i, k0])
+    return xy, t_td, met
+
+
+@njit(cache=True)
+def _swing_paths(p, start, omega, lift, land, level, foot_dz, pos, rot, vel, samples,
+                 base_x, base_y, side, f, l2, l3, z0):  # fmt: skip  # pragma: no cover
+    """Eq. 8's foot paths, compiled: for each leg from phase start[i] to pi in `samples` steps,
+    the joint commands the gait task will send at those phases (the ground clamp, the swing
+    track `swing_track`, the level offset `level_ground_offset` when `level`, the elbow IK),
+    the foot by forward kinematics, moved with the body at vel (body frame) for the time to
+    each sample, in the world (rotation rot, position pos). Geometry rows are the tiled legs
+    (sample-major). Returns path (n, K, 3) m, dt (n, K) s, psi (n, K) rad."""
+    n = start.shape[0]
+    path = np.empty((n, samples, 3))
+    dt = np.empty((n, samples))
+    psi_k = np.empty((n, samples))
+    for i in range(n):
+        a, b, c_x, c_y = p[0, i], p[1, i], p[2, i], p[3, i]
+        w = max(omega[i], 1e-6)
+        for k in range(samples):
+            row = k * n + i
+            psi = start[i] + (np.pi - start[i]) * (k / (samples - 1) if samples > 1 else 0.0)
+            psi_k[i, k] = psi
+            t1 = a * np.cos(psi) + c_x
+            t2 = max(b * np.sin(psi) + c_y, c_y)
+            track = lift[i] + (land[i] - lift[i]) * 0.5 * (1.0 - np.cos(psi))  # swing_track
+            v = side[row] * (track - base_y[row])
+            if level:
+                t2 += level_offset(t1, c_x, v, f, foot_dz, l2, l3)
+            t3 = elbow_theta3(t1, t2, v, f, l2, l3)[0]
+            x, y, z = foot_point(t1, t2, t3, base_x[row], base_y[row], side[row], f, l2, l3, z0)
+            dt[i, k] = (psi - start[i]) / w  # s until this sample
+            bx, by, bz = x + dt[i, k] * vel[0], y + dt[i, k] * vel[1], z + dt[i, k] * vel[2]
+            for j in range(3):
+                path[i, k, j] = rot[j, 0] * bx + rot[j, 1] * by + rot[j, 2] * bz + pos[j]
+    return path, dt, psi_k
 
 
 def tiled_legs(geom: LegGeometry, times: int) -> LegGeometry:
@@ -128,12 +177,12 @@ def correction_step(
 ) -> tuple[np.ndarray, np.ndarray]:
     """Eq. 9: one descent step -zeta grad P per swing leg, in the BODY frame (6, 2) m, and a mask
     of the legs whose step was clipped to `max_step_m`."""
-    step_w = -limits.zeta * np.nan_to_num(grad_world)
-    norm = np.linalg.norm(step_w, axis=1)
+    step_w = -limits.zeta * np.where(np.isfinite(grad_world), grad_world, 0.0)
+    norm = np.hypot(step_w[:, 0], step_w[:, 1])
     clipped = norm > limits.max_step_m
     scale = np.where(clipped, limits.max_step_m / np.maximum(norm, 1e-12), 1.0)
     step_w = step_w * scale[:, None]
-    c, s = np.cos(yaw_rad), np.sin(yaw_rad)
+    c, s = math.cos(yaw_rad), math.sin(yaw_rad)
     step_b = np.stack(
         [c * step_w[:, 0] + s * step_w[:, 1], -s * step_w[:, 0] + c * step_w[:, 1]], 1
     )
@@ -180,6 +229,20 @@ def escape_candidates(
     return out
 
 
+def _triangle_edges(pts: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+    """Outward unit normals (3, 2) and offsets (3,) of a triangle's edges, n . p + o <= 0
+    inside (as `ConvexHull.equations`); None when it is degenerate."""
+    a, b, c = pts
+    area2 = (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0])
+    scale = max(float(np.ptp(pts[:, 0])), float(np.ptp(pts[:, 1])), 1e-12)
+    if abs(area2) <= 1e-9 * scale * scale:
+        return None
+    ccw = pts if area2 > 0 else pts[::-1]
+    d = np.roll(ccw, -1, axis=0) - ccw  # edge vectors, counter-clockwise
+    normal = np.stack([d[:, 1], -d[:, 0]], axis=1) / np.hypot(d[:, 0], d[:, 1])[:, None]
+    return normal, -(normal * ccw).sum(axis=1)
+
+
 def body_shift_needed(
     support_xy_b: np.ndarray, com_xy_b: np.ndarray, margin_m: float
 ) -> float | None:
@@ -189,11 +252,17 @@ def body_shift_needed(
     pts = support_xy_b[np.all(np.isfinite(support_xy_b), axis=1)]
     if len(pts) < 3:
         return None
-    try:
-        hull = ConvexHull(pts)
-    except QhullError:
-        return None
-    normal, offset = hull.equations[:, :2], hull.equations[:, 2]  # n . p + o <= 0 inside
+    if len(pts) == 3:  # a tripod's landing legs: the triangle is its own hull (~10x faster)
+        edges = _triangle_edges(pts)
+        if edges is None:
+            return None
+        normal, offset = edges
+    else:
+        try:
+            hull = ConvexHull(pts)
+        except QhullError:
+            return None
+        normal, offset = hull.equations[:, :2], hull.equations[:, 2]  # n . p + o <= 0 inside
     # n . (c + (r, 0)) + o <= -margin  ->  n_x r <= -margin - o - n . c
     rhs = -margin_m - offset - normal @ com_xy_b
     lo, hi = -np.inf, np.inf

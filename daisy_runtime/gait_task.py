@@ -249,18 +249,14 @@ class GaitTask:
         elbow IK's reach, and the grounded foot no closer to its joint-1 axis than min_reach_m (a
         folded leg under load buckles)."""
         moved, sp = self._stroke_params(dx_m, dy_m)
-        ok = np.ones(6, dtype=bool)
-        for theta1, theta2 in (
-            (sp.c_x - sp.a, sp.c_y),
-            (sp.c_x + sp.a, sp.c_y),
-            (sp.c_x, sp.c_y + sp.b),
-        ):
-            ok &= elbow_ik(self.geom, theta1, theta2, moved.track_y_m).reachable
+        ends = np.stack([sp.c_x - sp.a, sp.c_x + sp.a])  # (2, 6) theta1 at the stroke's ends
+        theta1 = np.concatenate([ends, sp.c_x[None]])  # ... and at the apex
+        theta2 = np.stack([sp.c_y, sp.c_y, sp.c_y + sp.b])
+        ok = elbow_ik(self.geom, theta1, theta2, moved.track_y_m).reachable.all(axis=0)
         v = self.geom.track_v(moved.track_y_m)
         f = self.geom.foot_forward_offset_m
-        for theta1 in (sp.c_x - sp.a, sp.c_x + sp.a):
-            ok &= (v - f * np.sin(theta1)) / np.cos(theta1) >= self.min_reach_m
-        return ok
+        reach = (v - f * np.sin(ends)) / np.cos(ends)
+        return ok & (reach >= self.min_reach_m).all(axis=0)
 
     def _attitude(self, imu, theta: np.ndarray) -> None:
         if not self.attitude_on or imu is None:

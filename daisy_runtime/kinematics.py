@@ -111,24 +111,34 @@ def _fk_jac(geom: LegGeometry, theta: np.ndarray) -> tuple[np.ndarray, np.ndarra
 
 
 @njit(cache=True)
+def foot_point(t1, t2, t3, base_x, base_y, side, f, l2, l3, z0):  # pragma: no cover
+    """One foot centre (x, y, z) in the body frame (compiled, scalars): the track point
+    (u, v) = (rho sin t1 - f cos t1, rho cos t1 + f sin t1), rho = L2 cos t2 - L3 cos(t2 + t3);
+    x = bx - u, y = by + side v, z = z0 + L2 sin t2 - L3 sin(t2 + t3)."""
+    rho = l2 * np.cos(t2) - l3 * np.cos(t2 + t3)
+    s1, c1 = np.sin(t1), np.cos(t1)
+    u = rho * s1 - f * c1
+    v = rho * c1 + f * s1
+    return base_x - u, base_y + side * v, z0 + l2 * np.sin(t2) - l3 * np.sin(t2 + t3)
+
+
+@njit(cache=True)
 def fk_jacobian_kernel(theta, base_x, base_y, side, f, l2, l3, z0):  # pragma: no cover
-    """Feet (n, 3) and their Jacobians (n, 3, 3) (compiled: the 50 Hz task's feed-forward and
-    attitude read them every tick). Foot track (u, v) = (rho sin t1 - f cos t1, rho cos t1 +
-    f sin t1) with rho = L2 cos t2 - L3 cos(t2 + t3); x = bx - u, y = by + side v,
-    z = z0 + L2 sin t2 - L3 sin(t2 + t3)."""
+    """Feet (n, 3) (`foot_point`) and their Jacobians (n, 3, 3) (compiled: the 50 Hz task's
+    feed-forward and attitude read them every tick)."""
     n = theta.shape[0]
     feet = np.empty((n, 3))
     jac = np.empty((n, 3, 3))
     for i in range(n):
         t1, t2, t3 = theta[i, 0], theta[i, 1], theta[i, 2]
+        feet[i, 0], feet[i, 1], feet[i, 2] = foot_point(
+            t1, t2, t3, base_x[i], base_y[i], side[i], f, l2, l3, z0
+        )
         s1, c1 = np.sin(t1), np.cos(t1)
         s23, c23 = np.sin(t2 + t3), np.cos(t2 + t3)
         rho = l2 * np.cos(t2) - l3 * c23
         u = rho * s1 - f * c1
         v = rho * c1 + f * s1
-        feet[i, 0] = base_x[i] - u
-        feet[i, 1] = base_y[i] + side[i] * v
-        feet[i, 2] = z0 + l2 * np.sin(t2) - l3 * s23
         drho2 = -l2 * np.sin(t2) + l3 * s23
         drho3 = l3 * s23
         # x = bx - u, with du/dtheta1 = v and du/drho = sin(theta1)

@@ -20,7 +20,6 @@ from daisy_runtime.kinematics import (
     LegGeometry,
     actuator_from_paper_kernel,
     elbow_theta3,
-    leg_plane_ik,
     level_stance_c_y,
     plane_ik,
     stance_back_end,
@@ -125,11 +124,27 @@ def level_ground_offset(
     stance's body height) at the present reach minus the one at the stroke's centre c_x, so it
     is zero at the centre and c_y keeps its meaning (ground level, attitude correction).
     """
-    v = geom.track_v(track_y_m)
-    f = geom.foot_forward_offset_m
-    dz = np.full(len(v), foot_dz_m)
-    now, _ = leg_plane_ik(geom, (v - f * np.sin(theta1)) / np.cos(theta1), dz)
-    centre, _ = leg_plane_ik(geom, (v - f * np.sin(c_x)) / np.cos(c_x), dz)
+    t1, cx, v = np.broadcast_arrays(
+        np.asarray(theta1, float), np.asarray(c_x, float), geom.track_v(track_y_m)
+    )
+    out = _level_many(t1.ravel(), cx.ravel(), v.ravel(), geom.foot_forward_offset_m,
+                      float(foot_dz_m), geom.upper_link_m, geom.lower_link_m)  # fmt: skip
+    return out.reshape(t1.shape)
+
+
+@njit(cache=True)
+def _level_many(theta1, c_x, v, f, foot_dz, l2, l3):  # pragma: no cover
+    out = np.empty(theta1.shape[0])
+    for i in range(theta1.shape[0]):
+        out[i] = level_offset(theta1[i], c_x[i], v[i], f, foot_dz, l2, l3)
+    return out
+
+
+@njit(cache=True)
+def level_offset(theta1, c_x, v, f, foot_dz, l2, l3):  # pragma: no cover
+    """`level_ground_offset` for one leg (compiled, scalars; v the track's outward distance)."""
+    now = plane_ik((v - f * np.sin(theta1)) / np.cos(theta1), foot_dz, l2, l3)[0]
+    centre = plane_ik((v - f * np.sin(c_x)) / np.cos(c_x), foot_dz, l2, l3)[0]
     return now - centre
 
 
@@ -175,9 +190,7 @@ def _joint_command(theta1, theta2, c_x, track_y, level, foot_dz, gamma, base_x, 
         v = side[i] * (track_y[i] - base_y[i])
         t2 = theta2[i]
         if level:
-            now = plane_ik((v - f * np.sin(theta1[i])) / np.cos(theta1[i]), foot_dz, l2, l3)[0]
-            centre = plane_ik((v - f * np.sin(c_x[i])) / np.cos(c_x[i]), foot_dz, l2, l3)[0]
-            t2 += now - centre
+            t2 += level_offset(theta1[i], c_x[i], v, f, foot_dz, l2, l3)
         t3, reachable[i] = elbow_theta3(theta1[i], t2, v, f, l2, l3)
         theta[i, 0], theta[i, 1], theta[i, 2] = theta1[i], t2, t3
     return theta, actuator_from_paper_kernel(theta, gamma, side), reachable

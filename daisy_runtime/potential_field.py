@@ -31,6 +31,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 from scipy.ndimage import distance_transform_edt
 
 DangerField = Callable[[np.ndarray, float, "FieldSpec", "float | None"], np.ndarray]
@@ -107,32 +108,48 @@ class PotentialField:
         """P, dP/dX, dP/dY at world points (x, y) in metres (broadcast), bilinear between cell
         centres. In the half-cell border the edge values hold; outside the grid's extent
         [origin, origin + n * res) and at NaN points all three read 0."""
-        return self._bilinear(x, y, (self.p, self.dp_dx, self.dp_dy))
+        return self._bilinear(x, y, None)
 
     def clearance(self, x, y) -> np.ndarray:
         """Distance (m) from world points (x, y) to the nearest dangerous cell, bilinear between
         cell centres; 0 outside the grid and at NaN points (unknown is not clear)."""
-        return self._bilinear(x, y, (self.clearance_m,))[0]
+        return self._bilinear(x, y, self.clearance_m)[0]
 
-    def _bilinear(self, x, y, grids: tuple[np.ndarray, ...]) -> list[np.ndarray]:
+    def _bilinear(self, x, y, grid: np.ndarray | None) -> list[np.ndarray]:
+        """Reads of `grid` (ny, nx), or of P and its gradient when None."""
         x, y = np.broadcast_arrays(np.asarray(x, float), np.asarray(y, float))
-        ny, nx = self.p.shape
-        fx = (x - self.origin_xy_m[0]) / self.resolution_m - 0.5
-        fy = (y - self.origin_xy_m[1]) / self.resolution_m - 0.5
-        inside = (fx >= -0.5) & (fx < nx - 0.5) & (fy >= -0.5) & (fy < ny - 0.5)
-        fx = np.clip(np.where(inside, fx, 0.0), 0, nx - 1)
-        fy = np.clip(np.where(inside, fy, 0.0), 0, ny - 1)
-        ix = np.minimum(np.floor(fx).astype(int), max(nx - 2, 0))
-        iy = np.minimum(np.floor(fy).astype(int), max(ny - 2, 0))
-        jx, jy = np.minimum(ix + 1, nx - 1), np.minimum(iy + 1, ny - 1)
+        stack = self._stack if grid is None else grid[None]
+        out = _bilinear(stack, float(self.origin_xy_m[0]), float(self.origin_xy_m[1]),
+                        self.resolution_m, x.ravel(), y.ravel())  # fmt: skip
+        return [row.reshape(x.shape) for row in out]
+
+    @functools.cached_property
+    def _stack(self) -> np.ndarray:
+        return np.stack([self.p, self.dp_dx, self.dp_dy])
+
+
+@njit(cache=True)
+def _bilinear(grids, ox, oy, res, x, y):  # pragma: no cover
+    """Bilinear reads (G, m) of G grids (G, ny, nx) at world points x, y (m,) between cell
+    centres ox + (i + 0.5) res; edge values in the outer half cell; 0 outside and at NaN."""
+    g, ny, nx = grids.shape
+    out = np.zeros((g, x.shape[0]))
+    for m in range(x.shape[0]):
+        fx = (x[m] - ox) / res - 0.5
+        fy = (y[m] - oy) / res - 0.5
+        if not (fx >= -0.5 and fx < nx - 0.5 and fy >= -0.5 and fy < ny - 0.5):
+            continue  # outside, or NaN
+        fx = min(max(fx, 0.0), nx - 1.0)
+        fy = min(max(fy, 0.0), ny - 1.0)
+        ix = min(int(np.floor(fx)), max(nx - 2, 0))
+        iy = min(int(np.floor(fy)), max(ny - 2, 0))
+        jx, jy = min(ix + 1, nx - 1), min(iy + 1, ny - 1)
         wx, wy = fx - ix, fy - iy
-
-        def read(a: np.ndarray) -> np.ndarray:
-            lo = a[iy, ix] * (1 - wx) + a[iy, jx] * wx
-            hi = a[jy, ix] * (1 - wx) + a[jy, jx] * wx
-            return np.where(inside, lo * (1 - wy) + hi * wy, 0.0)
-
-        return [read(a) for a in grids]
+        for k in range(g):
+            lo = grids[k, iy, ix] * (1 - wx) + grids[k, iy, jx] * wx
+            hi = grids[k, jy, ix] * (1 - wx) + grids[k, jy, jx] * wx
+            out[k, m] = lo * (1 - wy) + hi * wy
+    return out
 
 
 def _derivative(h: np.ndarray, axis: int, res: float) -> np.ndarray:

@@ -13,6 +13,8 @@ Timestamps are the simulation clock. The runtime never sees MuJoCo: only these d
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from daisy_runtime.drivers.interface import (
@@ -133,15 +135,15 @@ class SimOdometry(Odometry):
         pos, quat, stamp = sample
         if self._last_stamp == stamp:  # noise and drift once per pose, however often it is read
             return self._sample
-        step = float(np.linalg.norm(pos[:2] - self._last_true[:2]))
+        step = math.hypot(pos[0] - self._last_true[0], pos[1] - self._last_true[1])
         self._travel += step
-        self._drift += self._rng.normal(0.0, self._drift_per_m * np.sqrt(step + 1e-12), 3)
+        self._drift += self._rng.normal(0.0, self._drift_per_m * math.sqrt(step + 1e-12), 3)
         self._yaw += self._yaw_bias * step
         self._last_true, self._last_stamp = pos.copy(), stamp
         sigma_p = self._noise + self._drift_per_m * self._travel
         sigma_yaw = 1e-3 + self._yaw_per_m * self._travel
         cov = np.diag([sigma_p**2] * 3 + [1e-6, 1e-6, sigma_yaw**2])
-        c, s = np.cos(self._yaw), np.sin(self._yaw)
+        c, s = math.cos(self._yaw), math.sin(self._yaw)
         drifted = np.array([c * pos[0] - s * pos[1], s * pos[0] + c * pos[1], pos[2]])
         self._sample = OdometrySample(
             position_m=drifted + self._drift + self._rng.normal(0.0, self._noise, 3),

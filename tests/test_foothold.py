@@ -237,3 +237,23 @@ def test_nothing_clear_within_reach_gives_no_escape():
     tiny = (0.01, 0.01)  # the bounds keep it on the band
     ranked = escape_candidates(field.clearance, xy, np.zeros((6, 2)), legs, 0.0, tiny, 0.03)
     assert len(ranked[0]) == 0
+
+
+def test_triangle_edges_are_the_hull_equations():
+    """The tripod's fast path gives ConvexHull's half-planes (any order, either winding)."""
+    from scipy.spatial import ConvexHull
+
+    from daisy_runtime.foothold import _triangle_edges, body_shift_needed
+
+    rng = np.random.default_rng(8)
+    for _ in range(50):
+        pts = rng.uniform(-0.5, 0.5, (3, 2))
+        normal, offset = _triangle_edges(pts)
+        eq = ConvexHull(pts).equations
+        got = {tuple(np.round(r, 9)) for r in np.column_stack([normal, offset])}
+        assert got == {tuple(np.round(r, 9)) for r in eq}
+        com = rng.uniform(-0.3, 0.3, 2)
+        four = np.vstack([pts, pts.mean(axis=0)])  # same hull, through ConvexHull
+        fast, hull = body_shift_needed(pts, com, 0.02), body_shift_needed(four, com, 0.02)
+        assert (fast is None and hull is None) or fast == pytest.approx(hull, abs=1e-12)
+    assert _triangle_edges(np.array([[0.0, 0.0], [1.0, 1.0], [2.0, 2.0]])) is None
