@@ -128,7 +128,7 @@ class PotentialField:
         return np.stack([self.p, self.dp_dx, self.dp_dy])
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _bilinear(grids, ox, oy, res, x, y):  # pragma: no cover
     """Bilinear reads (G, m) of G grids (G, ny, nx) at world points x, y (m,) between cell
     centres ox + (i + 0.5) res; edge values in the outer half cell; 0 outside and at NaN."""
@@ -206,32 +206,75 @@ def build_field(height_m, origin_xy_m, resolution_m, spec: FieldSpec, ground_m=N
     res = float(resolution_m)
     danger = danger_map(height_m, res, spec, ground_m)
     ny, nx = danger.shape
-    iy, ix = np.nonzero(danger)
-    if iy.size:
-        inv_var = danger[iy, ix] / spec.eta_m2  # 1 / sigma_k^2 (1/m^2), Eq. 7
-        # offsets (m) from every cell centre to every dangerous centre, one axis at a time
-        dx = (np.arange(nx) - ix[:, None]) * res  # (K, nx)
-        dy = (np.arange(ny)[:, None] - iy) * res  # (ny, K)
-        # Tails below e^-60 (1e-26 of the peak) are set to exactly 0: no subnormal numbers,
-        # which would slow the matrix products several times over.
-        ex = np.exp(np.maximum(dx * dx * (-0.5 * inv_var[:, None]), -_EXP_FLOOR)) - _TAIL
-        ey = np.exp(np.maximum(dy * dy * (-0.5 * inv_var), -_EXP_FLOOR)) - _TAIL
-        ey *= inv_var / (2.0 * np.pi)  # the normalisation 1 / (2 pi sigma^2)
-        dx *= ex
-        dx *= -inv_var[:, None]  # d/dX of ex
-        both = ey @ np.concatenate([ex, dx], axis=1)  # (ny, 2 nx): P | dP/dX
-        p, dp_dx = both[:, :nx], both[:, nx:]
-        dy *= ey
-        dy *= -inv_var  # d/dY of ey (normalised)
-        dp_dy = dy @ ex
-    else:
-        p = dp_dx = dp_dy = np.zeros((ny, nx))
-    arrays = [np.ascontiguousarray(a) for a in (p, dp_dx, dp_dy)] + [danger]
+    p, dp_dx, dp_dy = _separable_sum(danger, res, spec.eta_m2)
+    arrays = [p, dp_dx, dp_dy, danger]
     for a in arrays:
         a.setflags(write=False)
     origin = np.array(origin_xy_m, float).reshape(2)
     origin.setflags(write=False)
     return PotentialField(origin, res, *arrays)
+
+
+@njit(cache=True, nogil=True)
+def _gaussian_row(out, centre, a):  # pragma: no cover
+    """out[m] = exp(-a (m - centre)^2 / 2) for every index m, by the recurrence of a sampled
+    Gaussian (each step's ratio falls by exp(-a)): two exponentials per row instead of one per
+    sample. Values below e^-60 (1e-26 of the peak) are 0: no subnormal numbers, which would
+    slow the matrix products several times over."""
+    q = np.exp(-a)
+    first = np.exp(-0.5 * a)  # ratio of the step from the centre to its neighbour
+    out[:] = 0.0
+    out[centre] = 1.0
+    for direction in (1, -1):
+        value, ratio, m = 1.0, first, centre + direction
+        while 0 <= m < out.shape[0]:
+            value *= ratio
+            if value < _TAIL:
+                break
+            out[m] = value
+            ratio *= q
+            m += direction
+
+
+@njit(cache=True, nogil=True)
+def _separable_sum(danger, res, eta):  # pragma: no cover
+    """Eq. 7 and its gradient (module docstring): the (n x K) factors of 1-D Gaussians filled
+    in one pass (`_gaussian_row`), then two matrix products."""
+    ny, nx = danger.shape
+    k = 0
+    for j in range(ny):
+        for i in range(nx):
+            k += danger[j, i] > 0.0
+    ey = np.zeros((ny, k))  # normalised: 1 / (2 pi sigma^2) exp(-dy^2 / 2 sigma^2)
+    dey = np.zeros((ny, k))  # its d/dY
+    right = np.zeros((k, 2 * nx))  # exp(-dx^2 / 2 sigma^2) | its d/dX
+    ex = np.zeros(nx)
+    ey1 = np.zeros(ny)
+    c = 0
+    for j in range(ny):
+        for i in range(nx):
+            g = danger[j, i]
+            if not g > 0.0:
+                continue
+            inv = g / eta  # 1 / sigma^2 (1/m^2), sigma^2 = eta / g
+            _gaussian_row(ex, i, inv * res * res)
+            _gaussian_row(ey1, j, inv * res * res)
+            norm = inv / (2.0 * np.pi)
+            for y in range(ny):
+                ey[y, c] = ey1[y] * norm
+                dey[y, c] = -(y - j) * res * inv * ey[y, c]
+            for x in range(nx):
+                right[c, x] = ex[x]
+                right[c, nx + x] = -(x - i) * res * inv * ex[x]
+            c += 1
+    if k == 0:
+        z = np.zeros((ny, nx))
+        return z, z.copy(), z.copy()
+    both = ey @ right  # (ny, 2 nx): P | dP/dX
+    p = np.ascontiguousarray(both[:, :nx])
+    dp_dx = np.ascontiguousarray(both[:, nx:])
+    dp_dy = dey @ np.ascontiguousarray(right[:, :nx])
+    return p, dp_dx, dp_dy
 
 
 def brute_force_potential(

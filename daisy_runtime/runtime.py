@@ -100,6 +100,7 @@ class Runtime:
                     self.shutdown()
                     raise StartupError(f"{driver.name} refused to {step}: {faults}")
         self.gait.warm_up()
+        self.vision.warm_up()
         # Everything built so far (models, compiled kernels, configuration) lives as long as
         # the run: freeze it out of the garbage collector's sight, or each full collection
         # scans it all again (it cost the 50 Hz tick ~30 % on average, daisy-bench).

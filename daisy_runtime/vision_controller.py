@@ -19,8 +19,10 @@ import logging
 from dataclasses import dataclass, replace
 
 import numpy as np
+from numba import njit
 
 from daisy_runtime.config import Scenario, leg_geometry
+from daisy_runtime.cpg import observe
 from daisy_runtime.drivers.interface import DepthFrame, DriverSet, OdometrySample
 from daisy_runtime.elevation_map import ElevationMap, MapSnapshot, MapSpec
 from daisy_runtime.foothold import (
@@ -101,13 +103,54 @@ def leg_segments_body(geom, q_hebi: np.ndarray, mount_height_m: float, shoulder_
     return np.stack([hip, elbow, feet], axis=1)
 
 
-def distance_to_segments(points: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """(N,) distance of each point to the nearest of the segments a[k]-b[k]."""
-    ab = b - a  # (S, 3)
-    ap = points[:, None, :] - a[None]  # (N, S, 3)
-    t = np.clip((ap * ab).sum(-1) / np.maximum((ab * ab).sum(-1), 1e-12), 0.0, 1.0)
-    closest = a[None] + t[..., None] * ab[None]
-    return np.linalg.norm(points[:, None, :] - closest, axis=-1).min(axis=1)
+@njit(cache=True, nogil=True)
+def cloud_to_world(depth, fx, fy, cx, cy, body_from_camera, rot, pos, seg_a, seg_b,
+                   reach):  # fmt: skip  # pragma: no cover
+    """A depth image (h, w) m (0: no return) to world points (m, 3): deprojected through the
+    pinhole intrinsics (`DepthFrame.points`), to the body frame by body_from_camera (4, 4),
+    points within `reach` of a leg segment seg_a[k]-seg_b[k] (body frame) dropped
+    (the nearest point of each segment), to the world by rot (3, 3) and pos (3,). Compiled:
+    ~100k points per frame."""
+    h, w = depth.shape
+    out = np.empty((h * w, 3))
+    r = body_from_camera
+    n_seg = seg_a.shape[0]
+    lo, hi = np.full(3, np.inf), np.full(3, -np.inf)  # the legs' bounding box, grown by reach
+    for s in range(n_seg):
+        for j in range(3):
+            lo[j] = min(lo[j], seg_a[s, j], seg_b[s, j])
+            hi[j] = max(hi[j], seg_a[s, j], seg_b[s, j])
+    lo -= reach
+    hi += reach
+    m = 0
+    for v in range(h):
+        for u in range(w):
+            z = float(depth[v, u])
+            if not z > 0.0:
+                continue
+            x, y = (u - cx) * z / fx, (v - cy) * z / fy
+            b0 = r[0, 0] * x + r[0, 1] * y + r[0, 2] * z + r[0, 3]
+            b1 = r[1, 0] * x + r[1, 1] * y + r[1, 2] * z + r[1, 3]
+            b2 = r[2, 0] * x + r[2, 1] * y + r[2, 2] * z + r[2, 3]
+            if (lo[0] <= b0 <= hi[0]) and (lo[1] <= b1 <= hi[1]) and (lo[2] <= b2 <= hi[2]):
+                mine = False
+                for s in range(n_seg):  # nearest point of the segment, clamped to its ends
+                    d0 = seg_b[s, 0] - seg_a[s, 0]
+                    d1 = seg_b[s, 1] - seg_a[s, 1]
+                    d2 = seg_b[s, 2] - seg_a[s, 2]
+                    p0, p1, p2 = b0 - seg_a[s, 0], b1 - seg_a[s, 1], b2 - seg_a[s, 2]
+                    t = (p0 * d0 + p1 * d1 + p2 * d2) / max(d0 * d0 + d1 * d1 + d2 * d2, 1e-12)
+                    t = min(max(t, 0.0), 1.0)
+                    e0, e1, e2 = p0 - t * d0, p1 - t * d1, p2 - t * d2
+                    if e0 * e0 + e1 * e1 + e2 * e2 <= reach * reach:
+                        mine = True
+                        break
+                if mine:
+                    continue
+            for j in range(3):
+                out[m, j] = rot[j, 0] * b0 + rot[j, 1] * b1 + rot[j, 2] * b2 + pos[j]
+            m += 1
+    return out[:m]
 
 
 class VisionController:
@@ -152,6 +195,31 @@ class VisionController:
         self.last_frame_s: float | None = None  # when the newest depth frame arrived
 
     # --- 2 Hz: the map -----------------------------------------------------------------------
+
+    def warm_up(self) -> None:
+        """Call every compiled kernel of the map and foothold tasks once, on throw-away data
+        (nothing here changes): their first call loads or compiles them, which must happen
+        before the task threads start (tens of ms each, and numba's first dispatch is not safe
+        from two threads at once)."""
+        g = self.scenario.robot.geometry
+        cloud_to_world(np.ones((2, 2), np.float32), 1.0, 1.0, 0.5, 0.5, np.eye(4), np.eye(3),
+                       np.zeros(3), np.zeros((1, 3)), np.ones((1, 3)), 0.1)  # fmt: skip
+        leg_segments_body(self.geom, self.gait.first_pose_q, g.mount_height_m,
+                          g.shoulder_height_m)  # fmt: skip
+        snap = ElevationMap(self.map.spec).snapshot(0.0)
+        heights = np.zeros((8, 8))
+        heights[3, 3] = 1.0
+        field = build_field(heights, (0.0, 0.0), 0.05, self.field_spec, 0.0)
+        field.sample(np.zeros(6), np.zeros(6))
+        field.clearance(np.zeros(6), np.zeros(6))
+        out = observe(self.gait.state, self.gait.gains)
+        predict_footholds(
+            self.geom_k, self.gait.state.params, out.phase, np.ones(6), ~out.stance,
+            self.gait.track_lift, self.gait.track_land, self.gait.foot_dz, np.zeros(3),
+            np.eye(3), np.zeros(3), snap.height_at, g.foot_radius_m,
+            samples=self.scenario.controller.prediction_samples,
+        )  # fmt: skip
+        self.gait.stroke_reachable(np.zeros(6), np.zeros(6))
 
     def set_fallback(self, reason: str | None) -> None:
         """Freeze the map and open the loop (reason given), or resume (None): the safety
@@ -216,27 +284,25 @@ class VisionController:
     def fuse_frame(self, frame: DepthFrame, odo: OdometrySample) -> None:
         """Fuse one depth frame into the map: deproject, drop the robot's own legs (from the
         newest joint feedback), transform camera -> body -> odometry frame, fuse."""
-        pts_c = frame.points()
-        if len(pts_c) == 0:
-            return
-        body = pts_c @ frame.body_from_camera[:3, :3].T + frame.body_from_camera[:3, 3]
+        g = self.scenario.robot.geometry
         fb = self.gait.last_feedback
-        if fb is not None:  # drop the robot's own legs
-            g = self.scenario.robot.geometry
+        if fb is not None:  # the robot's own legs, to drop
             seg = leg_segments_body(
                 self.geom, fb.position_rad, g.mount_height_m, g.shoulder_height_m
             )
-            a = seg[:, :2].reshape(-1, 3)
-            b = seg[:, 1:].reshape(-1, 3)
-            reach = SELF_FILTER_M + g.foot_radius_m
-            lo = np.minimum(a, b).min(axis=0) - reach
-            hi = np.maximum(a, b).max(axis=0) + reach
-            near = np.flatnonzero(np.all((body >= lo) & (body <= hi), axis=1))  # cheap box first
-            if near.size:
-                mine = near[distance_to_segments(body[near], a, b) <= reach]
-                body = np.delete(body, mine, axis=0)
+            a = np.ascontiguousarray(seg[:, :2].reshape(-1, 3))
+            b = np.ascontiguousarray(seg[:, 1:].reshape(-1, 3))
+        else:
+            a = b = np.zeros((0, 3))
         rot = quat_to_matrix(odo.orientation_wxyz)
-        world = body @ rot.T + odo.position_m
+        k = frame.intrinsics
+        world = cloud_to_world(
+            frame.depth_m, k.fx, k.fy, k.cx, k.cy, np.ascontiguousarray(frame.body_from_camera),
+            np.ascontiguousarray(rot), np.asarray(odo.position_m, float), a, b,
+            SELF_FILTER_M + g.foot_radius_m,
+        )  # fmt: skip
+        if len(world) == 0:
+            return
         origin = rot @ frame.body_from_camera[:3, 3] + odo.position_m
         self.map.fuse(world, origin, frame.stamp_s)
         self.stats.frames_fused += 1

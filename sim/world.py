@@ -17,6 +17,7 @@ falls.
 from __future__ import annotations
 
 import collections
+import threading
 from dataclasses import dataclass
 
 import mujoco
@@ -49,15 +50,18 @@ class Channel:
         self.latency_s = latency_s
         self._queue: collections.deque = collections.deque(maxlen=maxlen)
         self._latest = None
+        self._lock = threading.Lock()  # real time: several task threads read one channel
 
     def push(self, stamp_s: float, sample) -> None:
-        self._queue.append((stamp_s + self.latency_s, sample))
+        with self._lock:
+            self._queue.append((stamp_s + self.latency_s, sample))
 
     def latest(self, now_s: float):
         """The newest sample visible at now_s (or the last one seen), None before the first."""
-        while self._queue and self._queue[0][0] <= now_s + _EPS:
-            self._latest = self._queue.popleft()[1]
-        return self._latest
+        with self._lock:
+            while self._queue and self._queue[0][0] <= now_s + _EPS:
+                self._latest = self._queue.popleft()[1]
+            return self._latest
 
 
 class SimWorld:
@@ -67,6 +71,7 @@ class SimWorld:
         self.scenario = scenario
         self.terrain = terrain
         self.rng = np.random.default_rng(seed)
+        self.lock = threading.RLock()  # MjData: one thread at a time (step_to)
         self.model = build_model(scenario, terrain.mjcf)
         self.data = mujoco.MjData(self.model)
         mujoco.mj_resetDataKeyframe(self.model, self.data, 0)
@@ -146,10 +151,13 @@ class SimWorld:
         )
 
     def step_to(self, t_s: float) -> None:
-        """Advance the physics in whole steps until time t_s."""
+        """Advance the physics in whole steps until time t_s. Each step holds `lock`: in real
+        time the physics thread steps while task threads ray cast and read the same MjData
+        (MuJoCo releases the GIL, so unguarded they would run at once: a crash)."""
         dt = self.model.opt.timestep
         while self.data.time < t_s - 0.5 * dt:
-            self._step()
+            with self.lock:
+                self._step()
 
     def _step(self) -> None:
         d = self.data
@@ -222,16 +230,18 @@ class SimWorld:
         """
         if self._depth is None:
             return None
-        stamp = np.floor(self.data.time / self._depth_period + 1e-9) * self._depth_period
-        if self._depth_frame is None or stamp > self._depth_frame[1] + _EPS:
-            self._depth_frame = (self._depth.render(self.data, self.rng), float(stamp))
-        return self._depth_frame
+        with self.lock:
+            stamp = np.floor(self.data.time / self._depth_period + 1e-9) * self._depth_period
+            if self._depth_frame is None or stamp > self._depth_frame[1] + _EPS:
+                self._depth_frame = (self._depth.render(self.data, self.rng), float(stamp))
+            return self._depth_frame
 
     # --- ground truth ---------------------------------------------------------------------------
 
     def body_pose(self) -> tuple[np.ndarray, np.ndarray]:
         """Body origin (3,) m and orientation (w, x, y, z), world frame."""
-        return self.data.xpos[self._base].copy(), self.data.xquat[self._base].copy()
+        with self.lock:
+            return self.data.xpos[self._base].copy(), self.data.xquat[self._base].copy()
 
     def body_from_camera(self) -> np.ndarray:
         """(4, 4) optical frame (x right, y down, z forward) to body frame."""

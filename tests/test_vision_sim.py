@@ -86,3 +86,36 @@ def test_open_loop_builds_the_map_but_never_corrects():
     runtime.shutdown()
     assert runtime.vision.stats.map_updates >= 15 and runtime.vision.stats.corrections == 0
     assert np.all(runtime.gait.targets.dx_m == 0) and runtime.gait.targets.body_shift_m == 0.0
+
+
+def test_cloud_to_world_is_deprojection_self_filter_and_transform(obstacle_run):
+    """The compiled point pipeline against numpy written out: DepthFrame.points, the body
+    transform, points near the legs' segments dropped, the odometry transform."""
+    from daisy_runtime.summary import quat_to_matrix
+    from daisy_runtime.vision_controller import SELF_FILTER_M, cloud_to_world, leg_segments_body
+
+    scenario, backend, runtime = obstacle_run
+    frame = None
+    while frame is None:
+        backend.world.step_to(backend.world.time_s + 0.02)
+        frame = backend.drivers.depth_camera.read()
+    odo = backend.drivers.odometry.read()
+    g = scenario.robot.geometry
+    seg = leg_segments_body(runtime.vision.geom, backend.drivers.actuators.read().position_rad,
+                            g.mount_height_m, g.shoulder_height_m)  # fmt: skip
+    a, b = seg[:, :2].reshape(-1, 3), seg[:, 1:].reshape(-1, 3)
+    # the legs reach into the image in this test: move a foot segment in front of the camera
+    a[-1], b[-1] = [0.5, -0.2, -0.1], [0.5, 0.2, -0.1]
+    reach = SELF_FILTER_M + g.foot_radius_m
+    body = frame.points() @ frame.body_from_camera[:3, :3].T + frame.body_from_camera[:3, 3]
+    ab = b - a
+    t = np.clip(((body[:, None] - a) * ab).sum(-1) / (ab * ab).sum(-1), 0.0, 1.0)
+    dist = np.linalg.norm(body[:, None] - (a + t[..., None] * ab), axis=-1).min(axis=1)
+    rot = quat_to_matrix(odo.orientation_wxyz)
+    expect = body[dist > reach] @ rot.T + odo.position_m
+    k = frame.intrinsics
+    got = cloud_to_world(frame.depth_m, k.fx, k.fy, k.cx, k.cy, frame.body_from_camera, rot,
+                         odo.position_m, np.ascontiguousarray(a), np.ascontiguousarray(b),
+                         reach)  # fmt: skip
+    assert len(expect) < len(body), "the moved segment hides some points"
+    np.testing.assert_allclose(got, expect, atol=1e-9)
