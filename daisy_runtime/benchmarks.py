@@ -231,6 +231,8 @@ def bench_scheduler(config: Path, duration_s: float, fifo_priority: int | None, 
     if fifo_priority is not None:
         scenario = scenario.model_copy(update={"rates": scenario.rates.model_copy(
             update={"fifo_priority": fifo_priority})})  # fmt: skip
+    # with the scenario's rates.spin_ms (the default 0.5 ms: the last half millisecond before
+    # each 50 Hz deadline is polled, not slept)
     backend = launch.make_sim(scenario, seed)
     runtime = Runtime(scenario, backend.drivers, backend.observer, "adaptive", seed,
                       progress=False)  # fmt: skip
@@ -252,6 +254,7 @@ def bench_scheduler(config: Path, duration_s: float, fifo_priority: int | None, 
             "sched_fifo": fifo.get("cpg") is True,
             "sched_fifo_status": {k: (v if v is True else str(v)) for k, v in fifo.items()},
             "switch_interval_ms": 1e3 * _switch_interval(),
+            "spin_ms": scenario.rates.spin_ms,
             "exec_p99_ms": cpg.exec_p99_ms,
             "other_tasks": {n: {"lateness_p99_ms": s.lateness_p99_ms, "skipped": s.skipped,
                                 "overruns": s.overruns}

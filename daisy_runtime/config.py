@@ -250,6 +250,10 @@ class Rates(Model):
     # supervisor threads get 10, 20 and 5 less); null: the default scheduler. Needs
     # CAP_SYS_NICE or an rtprio limit; refused, it is logged and the tasks run unprioritised.
     fifo_priority: int | None = Field(default=None, ge=21, le=99)
+    # Real time only: the base-rate tasks stop sleeping this long before each deadline and
+    # poll the clock (a timed sleep wakes up to ~1 ms late on a VM; daisy-bench measures it);
+    # it costs that CPU time per tick. 0: sleep all the way.
+    spin_ms: float = Field(default=0.5, ge=0.0, le=5.0)
 
     @model_validator(mode="after")
     def _divides(self) -> Rates:

@@ -39,7 +39,7 @@ Fusion (per frame)
 
 Unknown cells are height NaN and variance +inf, never 0 or a made-up height. Variances are
 capped at ``max_variance_m2``: such cells stay known but barely constrain the next update.
-Everything is vectorised numpy; no I/O, no threads.
+Vectorised numpy, and one compiled pass per frame (`_fuse`, without the GIL); no I/O, no threads.
 """
 
 from __future__ import annotations
@@ -138,6 +138,60 @@ class MapSnapshot:
         return np.isfinite(self.height_m)
 
 
+@njit(cache=True, nogil=True)
+def _fuse(pts, origin, height, var, anchor_x, anchor_y, res, low_x, low_y, noise_at_1m,
+          min_sigma, max_var, gate):  # fmt: skip  # pragma: no cover
+    """One frame's fusion (module docstring), in place on height and var (n, n); compiled and
+    without the GIL (the 50 Hz task runs meanwhile). Returns the FuseStats counts (points,
+    fused_cells, rejected, reset, outside, invalid)."""
+    n = height.shape[0]
+    zmax = np.full(n * n, -np.inf)
+    s2_cell = np.full(n * n, np.inf)
+    invalid = outside = 0
+    for k in range(pts.shape[0]):
+        x, y, z = pts[k, 0], pts[k, 1], pts[k, 2]
+        if not (np.isfinite(x) and np.isfinite(y) and np.isfinite(z)):
+            invalid += 1
+            continue
+        u = np.floor((x - anchor_x) / res + 0.5) - low_x  # the lattice: same after any shift
+        v = np.floor((y - anchor_y) / res + 0.5) - low_y
+        if not (0 <= u < n and 0 <= v < n):
+            outside += 1
+            continue
+        cell = int(v) * n + int(u)
+        r2 = (x - origin[0]) ** 2 + (y - origin[1]) ** 2 + (z - origin[2]) ** 2
+        s2 = min((noise_at_1m * r2 + min_sigma) ** 2, max_var)
+        # per cell the highest point, of tied points the least noisy
+        if z > zmax[cell]:
+            zmax[cell], s2_cell[cell] = z, s2
+        elif z == zmax[cell]:
+            s2_cell[cell] = min(s2_cell[cell], s2)
+    h, vv = height.reshape(-1), var.reshape(-1)
+    fused = rejected = reset = 0
+    for cell in range(n * n):
+        s2 = s2_cell[cell]
+        if not s2 < np.inf:
+            continue
+        z, hc, vc = zmax[cell], h[cell], vv[cell]
+        if not np.isfinite(hc):  # unknown: take the measurement
+            h[cell], vv[cell] = z, s2
+            fused += 1
+            continue
+        d = z - hc
+        if abs(d) > gate * np.sqrt(vc + s2):  # outside the Mahalanobis gate
+            if d > 0:  # something new stands there: reset
+                h[cell], vv[cell] = z, s2
+                fused += 1
+                reset += 1
+            else:
+                rejected += 1
+            continue
+        h[cell] = (hc * s2 + z * vc) / (vc + s2)  # Kalman
+        vv[cell] = vc * s2 / (vc + s2)
+        fused += 1
+    return pts.shape[0], fused, rejected, reset, outside, invalid
+
+
 @njit(cache=True)
 def _height_at(h, ox, oy, res, x, y):  # pragma: no cover
     """`MapSnapshot.height_at` compiled (the foothold prediction reads ~100 points a tick)."""
@@ -203,13 +257,6 @@ class ElevationMap:
         """World xy (m) of the lower-left corner of cell [0, 0]."""
         return self.centre_xy_m - (self._n // 2 + 0.5) * self._res
 
-    def _local_index(self, x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Float local indices (ix, iy) of the cells holding world points x, y (m)."""
-        lattice_x = np.floor((x - self._anchor[0]) / self._res + 0.5)  # same after any shift
-        lattice_y = np.floor((y - self._anchor[1]) / self._res + 0.5)
-        low = self._centre_idx - self._n // 2
-        return lattice_x - low[0], lattice_y - low[1]
-
     def move_to(self, body_xy_m, added_variance_m2: float = 0.0) -> None:
         """Recentre on the body's world xy (m) and grow known variances by added_variance_m2.
 
@@ -246,48 +293,15 @@ class ElevationMap:
             raise ValueError(f"sensor_origin_world must be a finite (3,), got {origin!r}")
         if not np.isfinite(stamp_s):
             raise ValueError(f"stamp_s must be finite, got {stamp_s}")
-        n, spec = self._n, self.spec
-        x, y, z = pts.T  # column by column: reductions over an axis of 3 are slow
-        finite = np.isfinite(x) & np.isfinite(y) & np.isfinite(z)
-        u, v = self._local_index(x, y)  # NaN or inf where not finite: compares False
-        keep = finite & (u >= 0) & (u < n) & (v >= 0) & (v < n)
-        flat = (v[keep] * n + u[keep]).astype(np.intp)
-        x, y, z = x[keep], y[keep], z[keep]
-        r2 = (x - origin[0]) ** 2 + (y - origin[1]) ** 2 + (z - origin[2]) ** 2
-        s2 = np.minimum((spec.noise_at_1m_m * r2 + spec.min_sigma_m) ** 2, spec.max_variance_m2)
-        # Per cell the highest point, of tied points the least noisy. ufunc.at: ~40 us for
-        # 4600 points (numpy 1.26), a lexsort by (cell, -z, s2) ~800 us.
-        zmax = np.full(n * n, -np.inf)
-        np.maximum.at(zmax, flat, z)
-        top = z == zmax[flat]
-        s2_cell = np.full(n * n, np.inf)
-        np.minimum.at(s2_cell, flat[top], s2[top])
-        cells = np.flatnonzero(s2_cell < np.inf)
-        z, s2 = zmax[cells], s2_cell[cells]
-
-        h, var = self._height.reshape(-1), self._var.reshape(-1)  # views (C-contiguous)
-        hc, vc = h[cells], var[cells]
-        unknown = ~np.isfinite(hc)
-        d = z - hc  # NaN for unknown cells, which the gate never sees
-        gated = ~unknown & (np.abs(d) > spec.gate_sigmas * np.sqrt(vc + s2))
-        reset = gated & (d > 0)
-        rejected = gated & (d < 0)
-        take = unknown | reset
-        kalman = ~unknown & ~gated
-        hk, vk, zk, sk = hc[kalman], vc[kalman], z[kalman], s2[kalman]
-        h[cells[kalman]] = (hk * sk + zk * vk) / (vk + sk)
-        var[cells[kalman]] = vk * sk / (vk + sk)
-        h[cells[take]] = z[take]
-        var[cells[take]] = s2[take]
+        spec = self.spec
+        low = self._centre_idx - self._n // 2
+        counts = _fuse(
+            np.ascontiguousarray(pts), origin, self._height, self._var, float(self._anchor[0]),
+            float(self._anchor[1]), self._res, int(low[0]), int(low[1]), spec.noise_at_1m_m,
+            spec.min_sigma_m, spec.max_variance_m2, spec.gate_sigmas,
+        )  # fmt: skip
         self._stamp = float(stamp_s)
-        return FuseStats(
-            points=int(finite.size),
-            fused_cells=int(np.count_nonzero(take | kalman)),
-            rejected=int(np.count_nonzero(rejected)),
-            reset=int(np.count_nonzero(reset)),
-            outside=int(np.count_nonzero(finite) - np.count_nonzero(keep)),
-            invalid=int(finite.size - np.count_nonzero(finite)),
-        )
+        return FuseStats(*(int(c) for c in counts))
 
     def set_known_ground(
         self, centre_xy_m, radius_m: float, height_m: float, variance_m2: float

@@ -210,9 +210,11 @@ class Runtime:
         switch = sys.getswitchinterval()
         sys.setswitchinterval(SWITCH_INTERVAL_S)
         try:
+            spin = self.scenario.rates.spin_ms / 1e3
             self.scheduler.run_realtime(
-                duration_s + self._tail_s(), stop_event=stop_event, fifo_priority=self._fifo()
-            )
+                duration_s + self._tail_s(), stop_event=stop_event, fifo_priority=self._fifo(),
+                spin_s={"cpg": spin, "odometry": spin},
+            )  # fmt: skip
         finally:
             sys.setswitchinterval(switch)
             stop_event.set()

@@ -156,6 +156,7 @@ class Scheduler:
         self._now_s = 0.0
         self._rt: tuple[Callable[[], float], float, float] | None = None  # clock, start, t0_s
         self._fifo_wanted: dict[str, int] = {}
+        self._spin_s: dict[str, float] = {}
         self.fifo_status: dict[str, bool | str] = {}  # per task of the last real-time run
 
     @property
@@ -235,6 +236,7 @@ class Scheduler:
         sleep: Callable[[float], object] | None = None,
         join_timeout_s: float = 1.0,
         fifo_priority: Mapping[str, int] | None = None,
+        spin_s: Mapping[str, float] | None = None,
     ) -> None:
         """Run every task in its own thread at absolute deadlines until `duration_s` (s, on
         `clock`) has elapsed or `stop_event` is set.
@@ -248,6 +250,9 @@ class Scheduler:
         fifo_priority: task name -> SCHED_FIFO priority (1-99) that task's thread asks for at
         its start (Linux; needs CAP_SYS_NICE or an rtprio limit). Whether each got it is in
         `fifo_status` (True, or the reason it did not); a refusal is logged, the task runs on.
+        spin_s: task name -> seconds before each deadline that task's thread stops sleeping
+        and polls the clock instead: a timed sleep wakes up to ~1 ms late on a virtual
+        machine, polling is exact (it costs that much CPU per period).
         """
         if duration_s is not None and not duration_s >= 0.0:
             raise ValueError(f"duration_s must be >= 0 or None, got {duration_s}")
@@ -260,6 +265,7 @@ class Scheduler:
             t_end = None if duration_s is None else t_start + duration_s
             self._rt = (clock, t_start, tick0 / self._base)
             self._fifo_wanted = dict(fifo_priority or {})
+            self._spin_s = {k: float(v) for k, v in (spin_s or {}).items()}
             self.fifo_status = {}
             wait = stop.wait if sleep is None else sleep
             grid = (tick0, t_start, t_end, clock, wait, stop, stop_event)
@@ -308,6 +314,7 @@ class Scheduler:
         period = div / base
         if spec.name in self._fifo_wanted:
             self.fifo_status[spec.name] = _set_fifo(self._fifo_wanted[spec.name], spec.name)
+        spin_s = self._spin_s.get(spec.name, 0.0)
         j = -(-tick0 // div) * div  # first tick of this task's grid at or after tick0
         while not _is_set(stop, stop_event):
             deadline = t_start + (j - tick0) / base
@@ -315,7 +322,8 @@ class Scheduler:
                 return
             now = clock()
             while now < deadline:
-                sleep(deadline - now)
+                if deadline - now > spin_s:  # sleep, then spin the last spin_s (see run_realtime)
+                    sleep(deadline - now - spin_s)
                 if _is_set(stop, stop_event):
                     return
                 now = clock()

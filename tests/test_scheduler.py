@@ -310,3 +310,30 @@ def test_thread_that_does_not_stop_is_named():
     sched.run_stepped(0)  # the scheduler is usable again
     time.sleep(0.02)
     assert calls == [0.0]  # the straggler, once released, did not carry on
+
+
+def test_realtime_spin_polls_the_last_stretch_before_each_deadline():
+    """With spin_s the thread sleeps only until spin_s before the deadline, then polls the
+    clock (each poll advances this clock by 1 ms): the ticks keep their grid."""
+    polls = {"n": 0}
+
+    class PollingClock(VirtualClock):
+        def __call__(self) -> float:
+            polls["n"] += 1
+            self.t += 0.001  # time passes while polling
+            return self.t
+
+    clock, log, slept = PollingClock(), [], []
+
+    def sleep(dt: float) -> None:
+        slept.append(dt)
+        clock.sleep(dt)
+
+    sched = Scheduler(50.0, [logging_task("a", 10.0, log, clock)])
+    sched.run_realtime(1.0, clock=clock, sleep=sleep, spin_s={"a": 0.01})
+    assert [t for _, t, _ in log] == [k / 10.0 for k in range(10)]
+    # every sleep ends at least 10 ms before a deadline; the rest is polled (1 ms steps)
+    assert slept and all(dt > 0 for dt in slept)
+    for _, t_s, started in log[1:]:
+        assert t_s <= started < t_s + 0.0025
+    assert polls["n"] >= 9 * 10  # ~10 polls in each spin window
