@@ -91,20 +91,18 @@ class CpgParameters:
     c_y: np.ndarray
 
     def as_array(self) -> np.ndarray:
-        """(4, n) stack a, b, c_x, c_y (a read-only array, made once per parameter set)."""
+        """(4, n) stack a, b, c_x, c_y (made once per parameter set; do not modify it)."""
         return self._stacked
 
     @cached_property
     def _stacked(self) -> np.ndarray:
-        out = np.stack([self.a, self.b, self.c_x, self.c_y])
-        out.setflags(write=False)
-        return out
+        return np.stack([self.a, self.b, self.c_x, self.c_y])
 
     @classmethod
     def from_array(cls, p: np.ndarray) -> CpgParameters:
-        """From a (4, n) stack, whose rows it keeps as read-only views."""
+        """From a (4, n) stack (copied), whose rows it keeps as views. (Writeable, as every
+        parameter array: a read-only one would be another type to the compiled kernels.)"""
         p = np.array(p, dtype=float)
-        p.setflags(write=False)
         params = cls(a=p[0], b=p[1], c_x=p[2], c_y=p[3])
         params.__dict__["_stacked"] = p  # frozen dataclass: cached_property's own slot
         return params

@@ -206,7 +206,10 @@ class VisionController:
                        np.zeros(3), np.zeros((1, 3)), np.ones((1, 3)), 0.1)  # fmt: skip
         leg_segments_body(self.geom, self.gait.first_pose_q, g.mount_height_m,
                           g.shoulder_height_m)  # fmt: skip
-        snap = ElevationMap(self.map.spec).snapshot(0.0)
+        scratch = ElevationMap(self.map.spec)
+        scratch.fuse(np.array([[0.1, 0.1, 0.0], [np.nan, 0.0, 0.0]]), np.array([0.0, 0.0, 1.0]),
+                     0.0)  # fmt: skip
+        snap = scratch.snapshot(0.0)
         heights = np.zeros((8, 8))
         heights[3, 3] = 1.0
         field = build_field(heights, (0.0, 0.0), 0.05, self.field_spec, 0.0)
