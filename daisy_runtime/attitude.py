@@ -14,6 +14,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 
 @dataclass(frozen=True)
@@ -44,8 +45,22 @@ def attitude_step(
 
     roll_err / pitch_err: the rotation still to make (target minus measured), rad.
     """
-    dz = feet_xy_b[:, 1] * roll_err_rad - feet_xy_b[:, 0] * pitch_err_rad
-    d_cy = -dz / np.maximum(reach_m, 0.05)
-    new = offset_rad + dt_s * (gains.rate_per_s * d_cy - gains.restore_per_s * offset_rad)
-    held = np.abs(new) > gains.limit_rad
-    return np.minimum(np.maximum(new, -gains.limit_rad), gains.limit_rad), held
+    return _attitude_step(
+        np.asarray(offset_rad, float), float(roll_err_rad), float(pitch_err_rad),
+        np.ascontiguousarray(feet_xy_b, dtype=float), np.asarray(reach_m, float),
+        gains.rate_per_s, gains.restore_per_s, gains.limit_rad, float(dt_s),
+    )  # fmt: skip
+
+
+@njit(cache=True)
+def _attitude_step(offset, roll_err, pitch_err, feet_xy, reach, rate, restore, limit,
+                   dt):  # fmt: skip  # pragma: no cover
+    n = offset.shape[0]
+    new, held = np.empty(n), np.empty(n, dtype=np.bool_)
+    for i in range(n):
+        dz = feet_xy[i, 1] * roll_err - feet_xy[i, 0] * pitch_err  # body lift wanted at leg i
+        d_cy = -dz / max(reach[i], 0.05)
+        value = offset[i] + dt * (rate * d_cy - restore * offset[i])
+        held[i] = abs(value) > limit
+        new[i] = min(max(value, -limit), limit)
+    return new, held

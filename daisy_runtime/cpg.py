@@ -26,7 +26,6 @@ oscillator is above the ground level c_y); psi in [pi, 2 pi) is stance.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, replace
 from functools import cached_property
 
@@ -268,27 +267,32 @@ def step(
     The integration is compiled (numba): in plain numpy its ~40 small array operations per
     substep were a third of the 50 Hz tick.
     """
-    k = gains.scale
-    p_now = state.params.as_array()
-    rate = _fastest_rate(state.theta, p_now, k, *gains.kernel_args[:5])
-    n_sub = min(max(math.ceil(dt_s * rate / _STEP_RATE_FRACTION), 1), gains.max_substeps)
-    h = dt_s / n_sub
-    blend = 1.0 - math.exp(-h / gains.parameter_tau_s)  # exact over one substep
-    theta, p = _integrate(state.theta, p_now, targets.as_array(), k, n_sub, h, blend,
-                          gains.comoving, gains.kernel_args)  # fmt: skip
+    theta, p, n_sub, theta2, psi, omega, h = _step(
+        state.theta, state.params.as_array(), targets.as_array(), gains.scale, dt_s,
+        gains.parameter_tau_s, gains.max_substeps, gains.comoving, gains.kernel_args,
+    )  # fmt: skip
     new = CpgState(theta=theta, params=CpgParameters.from_array(p), time_s=state.time_s + dt_s)
-    return new, observe(new, gains, substeps=n_sub)
+    return new, _output(theta, theta2, psi, omega, h, n_sub)
 
 
-def observe(state: CpgState, gains: CpgGains, substeps: int = 0) -> CpgOutput:
-    """Outputs of a CPG state: clamped joint commands, phase, stance and remaining swing."""
-    p = state.params
-    omega0, _, _, _, lam, cos_m, sin_m = gains.kernel_args
-    theta2, psi, omega, h = _observe(state.theta, p.a, p.b, p.c_x, p.c_y, omega0, lam, cos_m,
-                                     sin_m)  # fmt: skip
+@njit(cache=True)
+def _step(theta, p_rad, target_rad, k, dt, tau, max_substeps, comoving, gains):  # pragma: no cover
+    """`step`'s numerics in one compiled call: the substep count from the stiffness, RK4 with
+    exact parameter blending (`_integrate`), and the outputs of the new state (`_observe`)."""
+    omega0, alpha, beta, mu, lam, cos_m, sin_m = gains
+    rate = _fastest_rate(theta, p_rad, k, omega0, alpha, beta, mu, lam)
+    n_sub = min(max(int(np.ceil(dt * rate / _STEP_RATE_FRACTION)), 1), max_substeps)
+    h = dt / n_sub
+    blend = 1.0 - np.exp(-h / tau)  # exact over one substep
+    x, p = _integrate(theta, p_rad, target_rad, k, n_sub, h, blend, comoving, gains)
+    theta2, psi, omega, hh = _observe(x, p[0], p[1], p[2], p[3], omega0, lam, cos_m, sin_m)
+    return x, p, n_sub, theta2, psi, omega, hh
+
+
+def _output(theta, theta2, psi, omega, h, substeps: int) -> CpgOutput:
     stance = psi >= np.pi
     return CpgOutput(
-        theta1=state.theta[:, 0].copy(),
+        theta1=theta[:, 0].copy(),
         theta2=theta2,
         phase=psi,
         omega=omega,
@@ -297,6 +301,15 @@ def observe(state: CpgState, gains: CpgGains, substeps: int = 0) -> CpgOutput:
         hamiltonian=h,
         substeps=substeps,
     )
+
+
+def observe(state: CpgState, gains: CpgGains, substeps: int = 0) -> CpgOutput:
+    """Outputs of a CPG state: clamped joint commands, phase, stance and remaining swing."""
+    p = state.params
+    omega0, _, _, _, lam, cos_m, sin_m = gains.kernel_args
+    theta2, psi, omega, h = _observe(state.theta, p.a, p.b, p.c_x, p.c_y, omega0, lam, cos_m,
+                                     sin_m)  # fmt: skip
+    return _output(state.theta, theta2, psi, omega, h, substeps)
 
 
 @njit(cache=True)

@@ -229,18 +229,44 @@ def escape_candidates(
     return out
 
 
-def _triangle_edges(pts: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+@njit(cache=True)
+def _triangle_edges(pts):  # pragma: no cover
     """Outward unit normals (3, 2) and offsets (3,) of a triangle's edges, n . p + o <= 0
-    inside (as `ConvexHull.equations`); None when it is degenerate."""
-    a, b, c = pts
-    area2 = (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0])
-    scale = max(float(np.ptp(pts[:, 0])), float(np.ptp(pts[:, 1])), 1e-12)
+    inside (as `ConvexHull.equations`); ok False when it is degenerate."""
+    ax, ay = pts[0, 0], pts[0, 1]
+    area2 = (pts[1, 0] - ax) * (pts[2, 1] - ay) - (pts[1, 1] - ay) * (pts[2, 0] - ax)
+    scale = max(pts[:, 0].max() - pts[:, 0].min(), pts[:, 1].max() - pts[:, 1].min(), 1e-12)
+    normal, offset = np.zeros((3, 2)), np.zeros(3)
     if abs(area2) <= 1e-9 * scale * scale:
-        return None
-    ccw = pts if area2 > 0 else pts[::-1]
-    d = np.roll(ccw, -1, axis=0) - ccw  # edge vectors, counter-clockwise
-    normal = np.stack([d[:, 1], -d[:, 0]], axis=1) / np.hypot(d[:, 0], d[:, 1])[:, None]
-    return normal, -(normal * ccw).sum(axis=1)
+        return normal, offset, False
+    order = (0, 1, 2) if area2 > 0 else (2, 1, 0)  # counter-clockwise
+    for e in range(3):
+        i, j = order[e], order[(e + 1) % 3]
+        dx, dy = pts[j, 0] - pts[i, 0], pts[j, 1] - pts[i, 1]
+        length = np.sqrt(dx * dx + dy * dy)
+        normal[e, 0], normal[e, 1] = dy / length, -dx / length
+        offset[e] = -(normal[e, 0] * pts[i, 0] + normal[e, 1] * pts[i, 1])
+    return normal, offset, True
+
+
+@njit(cache=True)
+def _shift_interval(normal, offset, com, margin):  # pragma: no cover
+    """Eq. 14's Delta R from the polygon's half-planes n . p + o <= 0: the shift r along x
+    nearest 0 with n . (c + (r, 0)) + o <= -margin for every edge; (r, ok)."""
+    lo, hi = -np.inf, np.inf
+    for e in range(normal.shape[0]):
+        nx = normal[e, 0]
+        b = -margin - offset[e] - (normal[e, 0] * com[0] + normal[e, 1] * com[1])
+        if abs(nx) < 1e-12:
+            if b < 0:
+                return 0.0, False  # an edge parallel to x the CoM cannot reach along x
+        elif nx > 0:
+            hi = min(hi, b / nx)
+        else:
+            lo = max(lo, b / nx)
+    if lo > hi:
+        return 0.0, False
+    return min(max(0.0, lo), hi), True
 
 
 def body_shift_needed(
@@ -253,27 +279,15 @@ def body_shift_needed(
     if len(pts) < 3:
         return None
     if len(pts) == 3:  # a tripod's landing legs: the triangle is its own hull (~10x faster)
-        edges = _triangle_edges(pts)
-        if edges is None:
+        normal, offset, ok = _triangle_edges(np.ascontiguousarray(pts, dtype=float))
+        if not ok:
             return None
-        normal, offset = edges
     else:
         try:
             hull = ConvexHull(pts)
         except QhullError:
             return None
-        normal, offset = hull.equations[:, :2], hull.equations[:, 2]  # n . p + o <= 0 inside
-    # n . (c + (r, 0)) + o <= -margin  ->  n_x r <= -margin - o - n . c
-    rhs = -margin_m - offset - normal @ com_xy_b
-    lo, hi = -np.inf, np.inf
-    for nx, b in zip(normal[:, 0], rhs, strict=True):
-        if abs(nx) < 1e-12:
-            if b < 0:
-                return None  # an edge parallel to x that the CoM cannot reach by moving in x
-        elif nx > 0:
-            hi = min(hi, b / nx)
-        else:
-            lo = max(lo, b / nx)
-    if lo > hi:
-        return None
-    return float(np.clip(0.0, lo, hi))
+        normal = np.ascontiguousarray(hull.equations[:, :2])
+        offset = np.ascontiguousarray(hull.equations[:, 2])
+    shift, ok = _shift_interval(normal, offset, np.asarray(com_xy_b, float), float(margin_m))
+    return float(shift) if ok else None

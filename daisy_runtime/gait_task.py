@@ -20,6 +20,7 @@ import logging
 from dataclasses import dataclass, field, replace
 
 import numpy as np
+from numba import njit
 
 from daisy_runtime.attitude import AttitudeGains, attitude_step, roll_pitch
 from daisy_runtime.command_gate import CommandGate
@@ -29,9 +30,11 @@ from daisy_runtime.drivers.interface import ActuatorCommand, DriverSet
 from daisy_runtime.kinematics import (
     actuator_from_paper,
     elbow_ik,
+    elbow_theta3,
     forward_kinematics,
     horizontal_reach,
     level_stance_c_y,
+    stroke_parameters,
 )
 from daisy_runtime.locomotion import (
     StanceGeometry,
@@ -80,6 +83,22 @@ class GaitTargets:
 def smoothstep(x: float) -> float:
     x = min(max(x, 0.0), 1.0)
     return x * x * (3.0 - 2.0 * x)
+
+
+@njit(cache=True)
+def _stroke_reachable(u_back, stride, v, b, c_y, f, l2, l3, min_reach):  # pragma: no cover
+    """`GaitTask.stroke_reachable` compiled (the foothold task asks it for every step): the
+    stroke's (c_x, a) (Eq. 10-11), the elbow IK at both ends on the ground and at the apex,
+    the grounded foot's reach at both ends."""
+    n = u_back.shape[0]
+    ok = np.ones(n, dtype=np.bool_)
+    for i in range(n):
+        c_x, a = stroke_parameters(u_back[i], stride, v[i], f)
+        for t1, t2 in ((c_x - a, c_y[i]), (c_x + a, c_y[i]), (c_x, c_y[i] + b[i])):
+            ok[i] &= elbow_theta3(t1, t2, v[i], f, l2, l3)[1]
+        for t1 in (c_x - a, c_x + a):
+            ok[i] &= (v[i] - f * np.sin(t1)) / np.cos(t1) >= min_reach
+    return ok
 
 
 class GaitTask:
@@ -248,15 +267,12 @@ class GaitTask:
         on the ground and the swing's apex (theta2 = c_y + b at the stroke's centre) within the
         elbow IK's reach, and the grounded foot no closer to its joint-1 axis than min_reach_m (a
         folded leg under load buckles)."""
-        moved, sp = self._stroke_params(dx_m, dy_m)
-        ends = np.stack([sp.c_x - sp.a, sp.c_x + sp.a])  # (2, 6) theta1 at the stroke's ends
-        theta1 = np.concatenate([ends, sp.c_x[None]])  # ... and at the apex
-        theta2 = np.stack([sp.c_y, sp.c_y, sp.c_y + sp.b])
-        ok = elbow_ik(self.geom, theta1, theta2, moved.track_y_m).reachable.all(axis=0)
-        v = self.geom.track_v(moved.track_y_m)
-        f = self.geom.foot_forward_offset_m
-        reach = (v - f * np.sin(ends)) / np.cos(ends)
-        return ok & (reach >= self.min_reach_m).all(axis=0)
+        n, p, g = self.nominal, self.nominal_params, self.geom
+        return _stroke_reachable(
+            n.u_back_m - dx_m + self.targets.body_shift_m, float(n.stride_m),
+            g.track_v(n.track_y_m + dy_m), p.b, p.c_y + self.c_y_offset,
+            g.foot_forward_offset_m, g.upper_link_m, g.lower_link_m, self.min_reach_m,
+        )  # fmt: skip
 
     def _attitude(self, imu, theta: np.ndarray) -> None:
         if not self.attitude_on or imu is None:
@@ -264,7 +280,7 @@ class GaitTask:
         roll, pitch = roll_pitch(imu.orientation_wxyz)
         feet = forward_kinematics(self.geom, theta)
         reach = horizontal_reach(self.geom, theta[:, 1], theta[:, 2])
-        self.c_y_offset, held = attitude_step(
+        self.c_y_offset, held = attitude_step(  # compiled: it runs every tick
             self.c_y_offset,
             -roll,
             self.targets.pitch_target_rad - pitch,
@@ -297,6 +313,8 @@ class GaitTask:
         cmd = joint_command(self.geom, out, self.track_at(out.phase), self.state.params.c_x,
                             self.foot_dz)  # fmt: skip
         self._feed_forward(cmd.q.reshape(-1), np.ones(6), None)
+        attitude_step(np.zeros(6), 0.0, 0.0, np.zeros((6, 2)), np.ones(6), self.attitude_gains,
+                      self.dt)  # fmt: skip
         self.stroke_reachable(np.zeros(6), np.zeros(6))
 
     def run(self, t_s: float) -> None:

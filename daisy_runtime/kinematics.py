@@ -266,6 +266,21 @@ def theta1_for_track_point(geom: LegGeometry, u: np.ndarray, v: np.ndarray) -> n
     return np.arctan2(u, v) + np.arcsin(geom.foot_forward_offset_m / radius)
 
 
+@njit(cache=True)
+def track_point_theta1(u, v, f):  # pragma: no cover
+    """`theta1_for_track_point` for one leg (compiled, scalars)."""
+    return np.arctan2(u, v) + np.arcsin(f / np.sqrt(u * u + v * v))
+
+
+@njit(cache=True)
+def stroke_parameters(u_back, stride, v, f):  # pragma: no cover
+    """`stance_parameters` for one leg (compiled, scalars): (c_x, a) of the stroke from
+    u = u_back - stride to u = u_back on the track at outward distance v (Eq. 10-11)."""
+    back = track_point_theta1(u_back, v, f)
+    front = track_point_theta1(u_back - stride, v, f)
+    return 0.5 * (back + front), 0.5 * (back - front)
+
+
 # --- stance geometry (Fig. 4, Eq. 10-11) ---------------------------------------------------------
 
 

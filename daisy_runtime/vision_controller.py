@@ -223,6 +223,9 @@ class VisionController:
             samples=self.scenario.controller.prediction_samples,
         )  # fmt: skip
         self.gait.stroke_reachable(np.zeros(6), np.zeros(6))
+        square = np.array([[0.3, 0.2], [0.3, -0.2], [-0.3, -0.2], [-0.3, 0.2]])
+        body_shift_needed(square[:3], np.zeros(2), 0.02)
+        body_shift_needed(square, np.zeros(2), 0.02)
 
     def set_fallback(self, reason: str | None) -> None:
         """Freeze the map and open the loop (reason given), or resume (None): the safety

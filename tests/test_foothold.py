@@ -248,12 +248,43 @@ def test_triangle_edges_are_the_hull_equations():
     rng = np.random.default_rng(8)
     for _ in range(50):
         pts = rng.uniform(-0.5, 0.5, (3, 2))
-        normal, offset = _triangle_edges(pts)
+        normal, offset, ok = _triangle_edges(pts)
         eq = ConvexHull(pts).equations
+        assert ok
         got = {tuple(np.round(r, 9)) for r in np.column_stack([normal, offset])}
         assert got == {tuple(np.round(r, 9)) for r in eq}
         com = rng.uniform(-0.3, 0.3, 2)
         four = np.vstack([pts, pts.mean(axis=0)])  # same hull, through ConvexHull
         fast, hull = body_shift_needed(pts, com, 0.02), body_shift_needed(four, com, 0.02)
         assert (fast is None and hull is None) or fast == pytest.approx(hull, abs=1e-12)
-    assert _triangle_edges(np.array([[0.0, 0.0], [1.0, 1.0], [2.0, 2.0]])) is None
+    assert not _triangle_edges(np.array([[0.0, 0.0], [1.0, 1.0], [2.0, 2.0]]))[2]
+
+
+def test_compiled_stroke_reachable_is_the_ik_of_the_stroke(stairs):
+    """GaitTask.stroke_reachable (compiled) against its definition in numpy: the stroke's
+    stance parameters, elbow IK at both ends and the apex, the grounded reach at both ends."""
+    from daisy_runtime.gait_task import GaitTask
+    from daisy_runtime.kinematics import elbow_ik
+    from daisy_runtime.locomotion import StanceGeometry, stance_cpg_parameters
+    from daisy_runtime.sim.launch import make_sim
+    from daisy_runtime.summary import RunSummary
+
+    backend = make_sim(stairs, 0, depth_camera=False)
+    gait = GaitTask(stairs, backend.drivers, RunSummary("s", "adaptive", 0, backend.observer),
+                    adaptive=True)  # fmt: skip
+    rng = np.random.default_rng(6)
+    seen = set()
+    for _ in range(200):
+        dx, dy = rng.uniform(-0.12, 0.12, 6), rng.uniform(-0.12, 0.12, 6)
+        n, p, g = gait.nominal, gait.nominal_params, gait.geom
+        moved = StanceGeometry(n.u_back_m - dx, n.stride_m, n.track_y_m + dy)
+        sp = stance_cpg_parameters(g, moved, p.b, p.c_y)
+        ok = np.ones(6, dtype=bool)
+        for t1, t2 in ((sp.c_x - sp.a, sp.c_y), (sp.c_x + sp.a, sp.c_y), (sp.c_x, sp.c_y + sp.b)):
+            ok &= elbow_ik(g, t1, t2, moved.track_y_m).reachable
+        v = g.track_v(moved.track_y_m)
+        for t1 in (sp.c_x - sp.a, sp.c_x + sp.a):
+            ok &= (v - g.foot_forward_offset_m * np.sin(t1)) / np.cos(t1) >= gait.min_reach_m
+        np.testing.assert_array_equal(gait.stroke_reachable(dx, dy), ok)
+        seen.update(ok.tolist())
+    assert seen == {True, False}  # both outcomes exercised
