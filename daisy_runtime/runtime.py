@@ -94,13 +94,17 @@ class Runtime:
 
     def start(self) -> None:
         for step in ("configure", "activate"):
+            if step == "activate":
+                # The compiled kernels, once every device is found (a missing robot is
+                # reported at once) and before any is active (the first run after an install
+                # compiles them, ~20 s, which no activated device should wait through).
+                self.gait.warm_up()
+                self.vision.warm_up()
             for driver in self.drivers.all():
                 if not getattr(driver, step)():
                     faults = "; ".join(f"{f.code}: {f.message}" for f in driver.faults())
                     self.shutdown()
                     raise StartupError(f"{driver.name} refused to {step}: {faults}")
-        self.gait.warm_up()
-        self.vision.warm_up()
         # Everything built so far (models, compiled kernels, configuration) lives as long as
         # the run: freeze it out of the garbage collector's sight, or each full collection
         # scans it all again (it cost the 50 Hz tick ~30 % on average, daisy-bench).

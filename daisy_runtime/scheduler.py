@@ -80,13 +80,20 @@ class _Recorder:
 
     def __init__(self) -> None:
         self.lock = threading.Lock()
-        self.ms = np.zeros((2, _RING))  # rows: lateness, exec
+        # rows: lateness, exec; grown by doubling up to _RING samples (1.6 MB a task), then a
+        # ring: a short run does not hold ten tasks' worth of empty buffers
+        self.ms = np.zeros((2, 1024))
         self.ticks = self.overruns = self.skipped = 0
         self.exec_total_s = 0.0
 
     def add(self, lateness_s: float, exec_s: float, overrun: bool, skipped: int) -> None:
         with self.lock:
-            self.ms[:, self.ticks % _RING] = lateness_s * 1e3, exec_s * 1e3
+            size = self.ms.shape[1]
+            if self.ticks == size and size < _RING:
+                grown = np.zeros((2, min(2 * size, _RING)))
+                grown[:, :size] = self.ms
+                self.ms = grown
+            self.ms[:, self.ticks % self.ms.shape[1]] = lateness_s * 1e3, exec_s * 1e3
             self.exec_total_s += exec_s
             self.ticks += 1
             self.overruns += int(overrun)
@@ -94,7 +101,7 @@ class _Recorder:
 
     def snapshot(self, spec: TaskSpec) -> TaskStats:
         with self.lock:
-            ms = self.ms[:, : min(self.ticks, _RING)].copy()
+            ms = self.ms[:, : min(self.ticks, self.ms.shape[1])].copy()
             counts = self.ticks, self.overruns, self.skipped
             total = self.exec_total_s
         summary = np.zeros((2, 3))  # [p50, p99, max] per row

@@ -7,6 +7,7 @@ import json
 import threading
 import time
 
+import numpy as np
 import pytest
 
 from daisy_runtime.scheduler import Scheduler, TaskSpec, TaskStats
@@ -337,3 +338,21 @@ def test_realtime_spin_polls_the_last_stretch_before_each_deadline():
     for _, t_s, started in log[1:]:
         assert t_s <= started < t_s + 0.0025
     assert polls["n"] >= 9 * 10  # ~10 polls in each spin window
+
+
+def test_recorder_grows_then_keeps_the_newest_samples(monkeypatch):
+    from daisy_runtime import scheduler as sch
+
+    monkeypatch.setattr(sch, "_RING", 4096)
+    rec = sch._Recorder()
+    spec = TaskSpec("t", 10.0, lambda t: None)
+    for k in range(3000):  # growing: 1024 -> 2048 -> 4096, nothing lost
+        rec.add(k * 1e-3, 0.0, False, 0)
+    assert rec.snapshot(spec).lateness_max_ms == pytest.approx(2999.0)
+    assert rec.snapshot(spec).lateness_p50_ms == pytest.approx(np.percentile(np.arange(3000), 50))
+    for k in range(3000, 10000):  # a ring of the newest 4096
+        rec.add(k * 1e-3, 0.0, False, 0)
+    snap = rec.snapshot(spec)
+    assert rec.ms.shape[1] == 4096 and snap.ticks == 10000
+    newest = np.arange(10000 - 4096, 10000)
+    assert snap.lateness_p50_ms == pytest.approx(np.percentile(newest, 50))
