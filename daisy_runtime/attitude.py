@@ -10,7 +10,6 @@ d c_y_i = -dz_i / rho_i. The correction integrates the attitude error, decays ba
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -27,8 +26,14 @@ class AttitudeGains:
 def roll_pitch(q_wxyz: np.ndarray) -> tuple[float, float]:
     """Roll and pitch (rad) of a body-to-world quaternion (w, x, y, z)."""
     w, x, y, z = (float(c) for c in q_wxyz)
-    roll = math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
-    pitch = math.asin(min(max(2 * (w * y - z * x), -1.0), 1.0))
+    return roll_pitch_of(w, x, y, z)
+
+
+@njit(cache=True)
+def roll_pitch_of(w, x, y, z):  # pragma: no cover
+    """`roll_pitch` from the quaternion's components (compiled, scalars)."""
+    roll = np.arctan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
+    pitch = np.arcsin(min(max(2 * (w * y - z * x), -1.0), 1.0))
     return roll, pitch
 
 
@@ -45,7 +50,7 @@ def attitude_step(
 
     roll_err / pitch_err: the rotation still to make (target minus measured), rad.
     """
-    return _attitude_step(
+    return attitude_step_kernel(
         np.asarray(offset_rad, float), float(roll_err_rad), float(pitch_err_rad),
         np.ascontiguousarray(feet_xy_b, dtype=float), np.asarray(reach_m, float),
         gains.rate_per_s, gains.restore_per_s, gains.limit_rad, float(dt_s),
@@ -53,7 +58,7 @@ def attitude_step(
 
 
 @njit(cache=True)
-def _attitude_step(offset, roll_err, pitch_err, feet_xy, reach, rate, restore, limit,
+def attitude_step_kernel(offset, roll_err, pitch_err, feet_xy, reach, rate, restore, limit,
                    dt):  # fmt: skip  # pragma: no cover
     n = offset.shape[0]
     new, held = np.empty(n), np.empty(n, dtype=np.bool_)

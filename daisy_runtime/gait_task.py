@@ -22,17 +22,15 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 from numba import njit
 
-from daisy_runtime.attitude import AttitudeGains, attitude_step, roll_pitch
+from daisy_runtime.attitude import AttitudeGains
 from daisy_runtime.command_gate import CommandGate
 from daisy_runtime.config import Scenario, leg_geometry
 from daisy_runtime.cpg import CpgParameters, initial_state, observe, step
-from daisy_runtime.drivers.interface import ActuatorCommand, DriverSet
+from daisy_runtime.drivers.interface import ActuatorCommand, ActuatorFeedback, DriverSet, ImuSample
 from daisy_runtime.kinematics import (
     actuator_from_paper,
     elbow_ik,
     elbow_theta3,
-    forward_kinematics,
-    horizontal_reach,
     level_stance_c_y,
     stroke_parameters,
 )
@@ -47,12 +45,14 @@ from daisy_runtime.locomotion import (
     stance_foot_dz,
     swing_track,
 )
-from daisy_runtime.statics import GRAVITY_MPS2, feed_forward, load_share
+from daisy_runtime.statics import GRAVITY_MPS2, feed_forward
 from daisy_runtime.summary import RunSummary
+from daisy_runtime.walk_tick import walk_command
 
 log = logging.getLogger(__name__)
 
 LOAD_BAND_RAD = 0.1  # half-width of the load hand-over around the ground level (theta2 - c_y)
+_NO_TILT = np.array([1.0, 0.0, 0.0, 0.0])  # the orientation passed when there is no IMU sample
 
 
 class Phase(enum.Enum):
@@ -274,22 +274,21 @@ class GaitTask:
             g.foot_forward_offset_m, g.upper_link_m, g.lower_link_m, self.min_reach_m,
         )  # fmt: skip
 
-    def _attitude(self, imu, theta: np.ndarray) -> None:
-        if not self.attitude_on or imu is None:
-            return
-        roll, pitch = roll_pitch(imu.orientation_wxyz)
-        feet = forward_kinematics(self.geom, theta)
-        reach = horizontal_reach(self.geom, theta[:, 1], theta[:, 2])
-        self.c_y_offset, held = attitude_step(  # compiled: it runs every tick
-            self.c_y_offset,
-            -roll,
-            self.targets.pitch_target_rad - pitch,
-            feet[:, :2],
-            reach,
-            self.attitude_gains,
-            self.dt,
-        )
-        self.attitude_held += int(held.any())
+    def _walk_command(self, out, imu, fb):
+        """`walk_tick.walk_command` for this tick: joint command on the tracks in use,
+        attitude correction, load share and feed-forward, in one compiled call."""
+        p, g, a = self.state.params, self.geom, self.attitude_gains
+        quat = _NO_TILT if imu is None else np.ascontiguousarray(imu.orientation_wxyz, float)
+        return walk_command(
+            out.theta1, out.theta2, out.phase, np.ascontiguousarray(self.state.theta[:, 1]),
+            p.c_x, p.c_y, self.track_lift, self.track_land, self.foot_dz is not None,
+            0.0 if self.foot_dz is None else self.foot_dz, self.attitude_on, quat,
+            imu is not None, float(self.targets.pitch_target_rad), self.c_y_offset,
+            a.rate_per_s, a.restore_per_s, a.limit_rad, self.dt, LOAD_BAND_RAD,
+            np.ascontiguousarray(fb.position_rad, float).reshape(6, 3), float(self.com_xy[0]),
+            float(self.com_xy[1]), self.weight_n, self.thigh_kg, self.shin_kg,
+            g.mount_angle_rad, g.joint_signs, *g.kernel_args,
+        )  # fmt: skip
 
     # --- control ---
 
@@ -313,8 +312,11 @@ class GaitTask:
         cmd = joint_command(self.geom, out, self.track_at(out.phase), self.state.params.c_x,
                             self.foot_dz)  # fmt: skip
         self._feed_forward(cmd.q.reshape(-1), np.ones(6), None)
-        attitude_step(np.zeros(6), 0.0, 0.0, np.zeros((6, 2)), np.ones(6), self.attitude_gains,
-                      self.dt)  # fmt: skip
+        fake_fb = ActuatorFeedback(cmd.q.reshape(-1), np.zeros(18), np.zeros(18), np.ones(18, bool),
+                                   0.0)  # fmt: skip
+        fake_imu = ImuSample(np.array([1.0, 0.0, 0.0, 0.0]), np.zeros(3), np.zeros(3), 0.0)
+        for imu in (None, fake_imu):
+            self._walk_command(out, imu, fake_fb)
         self.stroke_reachable(np.zeros(6), np.zeros(6))
 
     def run(self, t_s: float) -> None:
@@ -331,6 +333,7 @@ class GaitTask:
             self._first_tick_s = t_s
         elapsed = t_s - self._phase_start_s
         share = np.ones(6)
+        walk_effort = None  # the walking tick computes its feed-forward with the command
         if self.phase is Phase.STAND_UP:
             a = smoothstep(elapsed / self.stand_up_s)
             q = self._from_q + a * (self.first_pose_q - self._from_q)
@@ -341,13 +344,13 @@ class GaitTask:
             self.state, out = step(self.state, self._targets_now(), self.gains, self.dt)
             self._offsets(out.stance)
             self.last_output = out
-            track = self.track_at(out.phase)
-            cmd = joint_command(self.geom, out, track, self.state.params.c_x, self.foot_dz)
-            if not cmd.reachable.all():
-                self._unreachable(t_s, cmd.reachable)
-            self._attitude(imu, cmd.theta)
-            q = cmd.q.reshape(-1)
-            share = load_share(self.state.theta[:, 1], self.state.params.c_y, LOAD_BAND_RAD)
+            _, q6, reachable, offset, held, share, walk_effort = self._walk_command(out, imu, fb)
+            if not reachable.all():
+                self._unreachable(t_s, reachable)
+            if self.attitude_on and imu is not None:
+                self.c_y_offset = offset
+                self.attitude_held += int(held.any())
+            q = q6.reshape(-1)
             self.summary.on_tick(t_s, imu)
             if self._stop_requested:
                 self.summary.stop_walking(t_s)
@@ -366,7 +369,9 @@ class GaitTask:
             self._gate_counts()
             return
         ramp = smoothstep((t_s - self._first_tick_s) / self.ramp_s) if self.ramp_s > 0 else 1.0
-        effort = ramp * self._feed_forward(fb.position_rad, share, imu)
+        if walk_effort is None:
+            walk_effort = self._feed_forward(fb.position_rad, share, imu)
+        effort = ramp * walk_effort.reshape(-1)
         velocity = np.zeros(18) if self._last_q is None else (safe - self._last_q) / self.dt
         velocity = self.gate.velocity(velocity, t_s)
         self._gate_counts()

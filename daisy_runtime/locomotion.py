@@ -169,7 +169,7 @@ def joint_command(
     paper.
     """
     level = foot_dz_m is not None and c_x is not None
-    theta, q, reachable = _joint_command(
+    theta, q, reachable = joint_command_kernel(
         out.theta1, out.theta2, out.theta1 if c_x is None else np.asarray(c_x, float),
         np.broadcast_to(np.asarray(track_y_m, float), out.theta1.shape), level,
         0.0 if foot_dz_m is None else float(foot_dz_m), geom.mount_angle_rad, *geom.kernel_args,
@@ -178,8 +178,8 @@ def joint_command(
 
 
 @njit(cache=True)
-def _joint_command(theta1, theta2, c_x, track_y, level, foot_dz, gamma, base_x, base_y, side, f,
-                   l2, l3, z0):  # fmt: skip  # pragma: no cover
+def joint_command_kernel(theta1, theta2, c_x, track_y, level, foot_dz, gamma, base_x, base_y,
+                         side, f, l2, l3, z0):  # fmt: skip  # pragma: no cover
     """`joint_command` compiled (it runs every 50 Hz tick): the level-ground offset
     (`level_ground_offset`), the elbow IK (Eq. 5 / 12) and the HEBI mapping
     (`actuator_from_paper`), per leg, from the same compiled formulas."""

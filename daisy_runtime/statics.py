@@ -132,7 +132,7 @@ def feed_forward(
     use_imu = orientation_wxyz is not None
     quat = np.asarray(orientation_wxyz if use_imu else (1.0, 0.0, 0.0, 0.0), dtype=float)
     q = np.ascontiguousarray(q_measured, dtype=float).reshape(-1, 3)
-    return _feed_forward(
+    return feed_forward_kernel(
         q, np.ascontiguousarray(share, dtype=float), quat, use_imu, float(com_xy_m[0]),
         float(com_xy_m[1]), float(weight_n), float(thigh_kg), float(shin_kg),
         geom.mount_angle_rad, geom.joint_signs, *geom.kernel_args,
@@ -140,7 +140,7 @@ def feed_forward(
 
 
 @njit(cache=True)
-def _feed_forward(q, share, quat, use_imu, com_x, com_y, weight, thigh, shin, gamma, signs,
+def feed_forward_kernel(q, share, quat, use_imu, com_x, com_y, weight, thigh, shin, gamma, signs,
                   base_x, base_y, side, f, l2, l3, z0):  # fmt: skip  # pragma: no cover
     theta = paper_from_actuator_kernel(q, gamma, side)
     feet, jac = fk_jacobian_kernel(theta, base_x, base_y, side, f, l2, l3, z0)

@@ -307,3 +307,53 @@ def test_compiled_joint_command_is_the_ik_and_mapping_it_names(stairs, geom, lev
     np.testing.assert_allclose(cmd.theta[:, 2], ik.theta3, atol=1e-12)
     np.testing.assert_array_equal(cmd.reachable, ik.reachable)
     np.testing.assert_allclose(cmd.q, actuator_from_paper(geom, cmd.theta), atol=1e-12)
+
+
+def test_walk_command_is_the_functions_it_composes(stairs, geom):
+    """walk_tick.walk_command against track_at, joint_command, attitude_step, load_share and
+    statics.feed_forward called one by one."""
+    from daisy_runtime.attitude import AttitudeGains, attitude_step, roll_pitch
+    from daisy_runtime.kinematics import (
+        actuator_from_paper,
+        forward_kinematics,
+        horizontal_reach,
+    )
+    from daisy_runtime.locomotion import stance_foot_dz, swing_track
+    from daisy_runtime.statics import feed_forward, load_share
+    from daisy_runtime.walk_tick import walk_command
+
+    rng = np.random.default_rng(9)
+    gains = cpg_gains(stairs.cpg)
+    params = nominal_parameters(stairs.robot, stairs.cpg)
+    state = initial_state(params, rng.uniform(0, 2 * np.pi, 6))
+    out = observe(state, gains)
+    lift = geom.base_xy_m[:, 1] + geom.side * rng.uniform(0.2, 0.3, 6)
+    land = lift + rng.uniform(-0.03, 0.03, 6)
+    dz = stance_foot_dz(stairs.robot, stairs.cpg)
+    quat = rng.normal(size=4)
+    quat = quat / np.linalg.norm(quat) * np.sign(quat[0])
+    att = AttitudeGains(0.5, 0.1, 0.1)
+    offset = rng.uniform(-0.05, 0.05, 6)
+    q_meas = actuator_from_paper(geom, np.stack([out.theta1, out.theta2, np.full(6, 2.0)], 1))
+    theta2_raw = np.ascontiguousarray(state.theta[:, 1])
+    got = walk_command(
+        out.theta1, out.theta2, out.phase, theta2_raw, params.c_x, params.c_y, lift, land, True,
+        dz, True, quat, True, 0.05, offset, att.rate_per_s, att.restore_per_s, att.limit_rad,
+        0.02, 0.1, q_meas, 0.01, -0.02, 200.0, 0.5, 0.3, geom.mount_angle_rad, geom.joint_signs,
+        *geom.kernel_args,
+    )  # fmt: skip
+    track = swing_track(lift, land, np.minimum(np.mod(out.phase, 2 * np.pi), np.pi))
+    cmd = joint_command(geom, out, track, params.c_x, dz)
+    roll, pitch = roll_pitch(quat)
+    feet = forward_kinematics(geom, cmd.theta)
+    reach = horizontal_reach(geom, cmd.theta[:, 1], cmd.theta[:, 2])
+    new, held = attitude_step(offset, -roll, 0.05 - pitch, feet[:, :2], reach, att, 0.02)
+    share = load_share(theta2_raw, params.c_y, 0.1)
+    effort = feed_forward(geom, q_meas, share, quat, np.array([0.01, -0.02]), 200.0, 0.5, 0.3)
+    np.testing.assert_allclose(got[0], cmd.theta, atol=1e-12)
+    np.testing.assert_allclose(got[1], cmd.q, atol=1e-12)
+    np.testing.assert_array_equal(got[2], cmd.reachable)
+    np.testing.assert_allclose(got[3], new, atol=1e-12)
+    np.testing.assert_array_equal(got[4], held)
+    np.testing.assert_allclose(got[5], share, atol=1e-12)
+    np.testing.assert_allclose(got[6].reshape(-1), effort, atol=1e-9)
