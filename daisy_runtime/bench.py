@@ -124,9 +124,10 @@ def suite(quick: bool, progress=print) -> dict:
     return out
 
 
-def print_table(figures: dict, out=sys.stdout) -> None:
+def print_table(figures: dict, out=None) -> None:
     from daisy_runtime.benchmarks import TARGETS, verdict
 
+    out = sys.stdout if out is None else out
     print(f"{'figure':24s} {'p50':>10s} {'p99':>10s} {'max':>10s}   target", file=out)
     for key in TARGETS:
         f = figures[key]
