@@ -305,9 +305,11 @@ class GaitTask:
         return self.phase is Phase.DONE
 
     def warm_up(self) -> None:
-        """Run the tick's compiled kernels once (CPG step, joint command, feed-forward) on the
-        nominal gait, sending nothing and changing no state: their first call loads or compiles
-        them (~20 ms), which must not happen inside a 20 ms tick."""
+        """Run the tick's compiled kernels once (CPG step, joint command, the walking tick with
+        and without an IMU, feed-forward, stroke check) on the nominal gait, sending nothing and
+        changing no state: their first call loads them from numba's cache (~20 ms in all) or,
+        on the first run after an install, compiles them (~20 s); neither may happen inside a
+        20 ms tick."""
         _, out = step(self.state, self.state.params, self.gains, self.dt)
         cmd = joint_command(self.geom, out, self.track_at(out.phase), self.state.params.c_x,
                             self.foot_dz)  # fmt: skip
