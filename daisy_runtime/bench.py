@@ -138,6 +138,8 @@ def print_table(figures: dict, out=None) -> None:
             cols[1] = value
         text = " ".join(f"{c:10.3f}" if isinstance(c, float) else f"{'':10s}" for c in cols)
         bound = f"{stat} {'<=' if kind == 'max' else '>='} {target:g}"
+        if key == "scheduler_lateness_ms":
+            bound += ", max <= 2, no missed tick"
         flag = "met" if met else "NOT MET"
         print(f"{key:24s} {text}   {bound}: {flag}", file=out)
     ref = figures["field_build_reference_ms"]

@@ -32,7 +32,7 @@ import numpy as np
 
 from daisy_runtime.config import Scenario, load_scenario
 from daisy_runtime.potential_field import FieldSpec, build_field, danger_map
-from daisy_runtime.runtime import Runtime
+from daisy_runtime.runtime import SWITCH_INTERVAL_S, Runtime
 
 # key -> (statistic compared, target, "max" (figure must be at most) or "min")
 TARGETS = {
@@ -253,7 +253,7 @@ def bench_scheduler(config: Path, duration_s: float, fifo_priority: int | None, 
             "duration_s": summary["sim_time_s"],
             "sched_fifo": fifo.get("cpg") is True,
             "sched_fifo_status": {k: (v if v is True else str(v)) for k, v in fifo.items()},
-            "switch_interval_ms": 1e3 * _switch_interval(),
+            "switch_interval_ms": 1e3 * SWITCH_INTERVAL_S,
             "spin_ms": scenario.rates.spin_ms,
             "exec_p99_ms": cpg.exec_p99_ms,
             "other_tasks": {n: {"lateness_p99_ms": s.lateness_p99_ms, "skipped": s.skipped,
@@ -262,12 +262,6 @@ def bench_scheduler(config: Path, duration_s: float, fifo_priority: int | None, 
         },
         "handover_us": stats(handover, 1e6),
     }
-
-
-def _switch_interval() -> float:
-    from daisy_runtime.runtime import SWITCH_INTERVAL_S
-
-    return SWITCH_INTERVAL_S
 
 
 def bench_rss(config: Path, duration_s: float) -> dict:
