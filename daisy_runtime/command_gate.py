@@ -56,7 +56,8 @@ class CommandGate:
             return None if self._last_good is None else self._last_good.copy()
         # np.minimum / np.maximum: np.clip's Python wrapper costs more than the work here
         safe = np.minimum(np.maximum(q, self.q_min), self.q_max)
-        outside = np.flatnonzero(safe != q) if (safe != q).any() else ()
+        changed = safe != q
+        outside = np.flatnonzero(changed) if changed.any() else ()
         self.counts.limit_violations += len(outside)
         for i in outside:
             self._log_once("limit", i, t_s, "target %.4f rad outside [%.4f, %.4f]; clamped",
@@ -64,7 +65,8 @@ class CommandGate:
         if self._last_good is not None:
             lo, hi = self._last_good - self.max_step_rad, self._last_good + self.max_step_rad
             stepped = np.minimum(np.maximum(safe, lo), hi)
-            cut = np.flatnonzero(stepped != safe) if (stepped != safe).any() else ()
+            changed = stepped != safe
+            cut = np.flatnonzero(changed) if changed.any() else ()
             self.counts.step_limited += len(cut)
             for i in cut:
                 self._log_once("step", i, t_s, "step %.4f rad beyond %.4f rad; limited",
@@ -78,7 +80,8 @@ class CommandGate:
         v = np.asarray(v, dtype=float)
         finite = v if not np.isnan(v).any() else np.where(np.isnan(v), 0.0, v)
         safe = np.minimum(np.maximum(finite, -self.v_max), self.v_max)
-        changed = np.flatnonzero(~(safe == v)) if not (safe == v).all() else ()
+        kept = safe == v  # False where clamped or not finite
+        changed = () if kept.all() else np.flatnonzero(~kept)
         self.counts.velocity_limited += len(changed)
         for i in changed:
             self._log_once("velocity", i, t_s, "velocity %.3f rad/s beyond %.3f; clamped",

@@ -58,14 +58,6 @@ class CpgGains:
     comoving: bool = False
 
     @cached_property
-    def _phase_cos(self) -> np.ndarray:
-        return np.cos(self.phase_matrix)
-
-    @cached_property
-    def _phase_sin(self) -> np.ndarray:
-        return np.sin(self.phase_matrix)
-
-    @cached_property
     def kernel_args(self) -> tuple:
         """The gains as the compiled integrator takes them."""
         n = self.phase_matrix.shape[0]
@@ -75,8 +67,8 @@ class CpgGains:
             np.broadcast_to(np.asarray(self.beta, float), (n,)).copy(),
             float(self.mu),
             float(self.coupling),
-            np.ascontiguousarray(self._phase_cos),
-            np.ascontiguousarray(self._phase_sin),
+            np.cos(self.phase_matrix),  # the coupling's cos and sin of the phase matrix
+            np.sin(self.phase_matrix),
         )
 
 

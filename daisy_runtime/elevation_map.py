@@ -203,17 +203,24 @@ def _height_at(h, ox, oy, res, x, y):  # pragma: no cover
         v = (y[m] - oy) / res - 0.5
         if not (u >= -eps and u <= nx - 1 + eps and v >= -eps and v <= ny - 1 + eps):
             continue  # outside the cell centres' span, or NaN
-        u = min(max(u, 0.0), nx - 1.0)
-        v = min(max(v, 0.0), ny - 1.0)
-        i = min(max(int(np.floor(u)), 0), max(nx - 2, 0))
-        j = min(max(int(np.floor(v)), 0), max(ny - 2, 0))
-        fu, fv = u - i, v - j
-        i1, j1 = min(i + 1, nx - 1), min(j + 1, ny - 1)
-        # NaN * 0 is NaN: one unknown neighbour makes the result unknown
-        top = (1 - fu) * h[j1, i] + fu * h[j1, i1]
-        bottom = (1 - fu) * h[j, i] + fu * h[j, i1]
-        out[m] = (1 - fv) * bottom + fv * top
+        out[m] = bilinear_at(h, u, v)  # NaN * 0 is NaN: an unknown neighbour makes it unknown
     return out
+
+
+@njit(cache=True)
+def bilinear_at(grid, u, v):  # pragma: no cover
+    """Bilinear read of grid (ny, nx) at fractional cell indices u (column), v (row), clamped
+    to the cell centres' span [0, n - 1]."""
+    ny, nx = grid.shape
+    u = min(max(u, 0.0), nx - 1.0)
+    v = min(max(v, 0.0), ny - 1.0)
+    i = min(int(np.floor(u)), max(nx - 2, 0))
+    j = min(int(np.floor(v)), max(ny - 2, 0))
+    fu, fv = u - i, v - j
+    i1, j1 = min(i + 1, nx - 1), min(j + 1, ny - 1)
+    bottom = (1 - fu) * grid[j, i] + fu * grid[j, i1]
+    top = (1 - fu) * grid[j1, i] + fu * grid[j1, i1]
+    return (1 - fv) * bottom + fv * top
 
 
 def _shifted(a: np.ndarray, sx: int, sy: int, fill: float) -> np.ndarray:

@@ -22,7 +22,7 @@ from scipy.spatial import ConvexHull, QhullError
 
 from daisy_runtime.cpg import CpgParameters
 from daisy_runtime.kinematics import LegGeometry, elbow_theta3, foot_point
-from daisy_runtime.locomotion import level_offset
+from daisy_runtime.locomotion import level_offset, swing_track
 
 
 @dataclass(frozen=True)
@@ -143,7 +143,7 @@ def _swing_paths(p, start, omega, lift, land, level, foot_dz, pos, rot, vel, sam
             psi_k[i, k] = psi
             t1 = a * np.cos(psi) + c_x
             t2 = max(b * np.sin(psi) + c_y, c_y)
-            track = lift[i] + (land[i] - lift[i]) * 0.5 * (1.0 - np.cos(psi))  # swing_track
+            track = swing_track(lift[i], land[i], psi)
             v = side[row] * (track - base_y[row])
             if level:
                 t2 += level_offset(t1, c_x, v, f, foot_dz, l2, l3)

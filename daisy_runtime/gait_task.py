@@ -43,7 +43,7 @@ from daisy_runtime.locomotion import (
     nominal_stance,
     stance_cpg_parameters,
     stance_foot_dz,
-    swing_track,
+    tracks_in_use,
 )
 from daisy_runtime.statics import GRAVITY_MPS2, feed_forward
 from daisy_runtime.summary import RunSummary
@@ -196,8 +196,7 @@ class GaitTask:
         """(6,) the tracks in use at these phases: a swing moves its foot from track_lift to
         track_land (`swing_track`), a grounded foot stays on its own. A reset or correction
         of dY thus never moves a foot sideways at lift-off (the elbow would jump)."""
-        psi = np.minimum(np.mod(phase, 2.0 * np.pi), np.pi)
-        return swing_track(self.track_lift, self.track_land, psi)
+        return tracks_in_use(self.track_lift, self.track_land, np.asarray(phase, float))
 
     # --- poses ---
 

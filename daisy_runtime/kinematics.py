@@ -98,24 +98,26 @@ def foot_track_uv(geom: LegGeometry, theta1: np.ndarray, rho: np.ndarray) -> tup
 
 def forward_kinematics(geom: LegGeometry, theta: np.ndarray) -> np.ndarray:
     """Foot centres in the body frame, (n, 3) m, from paper joint angles theta (n, 3) rad."""
-    return _fk_jac(geom, theta)[0]
+    return foot_points_kernel(np.ascontiguousarray(theta, dtype=float), *geom.kernel_args)
 
 
 def foot_jacobian(geom: LegGeometry, theta: np.ndarray) -> np.ndarray:
     """d(foot position, body frame) / d(paper joint angles): (n, 3, 3), row = x, y, z (m/rad)."""
-    return _fk_jac(geom, theta)[1]
+    return fk_jacobian_kernel(np.ascontiguousarray(theta, dtype=float), *geom.kernel_args)[1]
 
 
-def _fk_jac(geom: LegGeometry, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    return fk_jacobian_kernel(np.ascontiguousarray(theta, dtype=float), *geom.kernel_args)
+@njit(cache=True)
+def leg_reach(t2, t3, l2, l3):  # pragma: no cover
+    """`horizontal_reach` for one leg (compiled, scalars): rho = L2 cos t2 - L3 cos(t2 + t3)."""
+    return l2 * np.cos(t2) - l3 * np.cos(t2 + t3)
 
 
 @njit(cache=True)
 def foot_point(t1, t2, t3, base_x, base_y, side, f, l2, l3, z0):  # pragma: no cover
     """One foot centre (x, y, z) in the body frame (compiled, scalars): the track point
-    (u, v) = (rho sin t1 - f cos t1, rho cos t1 + f sin t1), rho = L2 cos t2 - L3 cos(t2 + t3);
+    (u, v) = (rho sin t1 - f cos t1, rho cos t1 + f sin t1) of the reach rho (`leg_reach`);
     x = bx - u, y = by + side v, z = z0 + L2 sin t2 - L3 sin(t2 + t3)."""
-    rho = l2 * np.cos(t2) - l3 * np.cos(t2 + t3)
+    rho = leg_reach(t2, t3, l2, l3)
     s1, c1 = np.sin(t1), np.cos(t1)
     u = rho * s1 - f * c1
     v = rho * c1 + f * s1
@@ -123,22 +125,31 @@ def foot_point(t1, t2, t3, base_x, base_y, side, f, l2, l3, z0):  # pragma: no c
 
 
 @njit(cache=True)
-def fk_jacobian_kernel(theta, base_x, base_y, side, f, l2, l3, z0):  # pragma: no cover
-    """Feet (n, 3) (`foot_point`) and their Jacobians (n, 3, 3) (compiled: the 50 Hz task's
-    feed-forward and attitude read them every tick)."""
+def foot_points_kernel(theta, base_x, base_y, side, f, l2, l3, z0):  # pragma: no cover
+    """Feet (n, 3) (`foot_point`) of paper joint angles theta (n, 3)."""
     n = theta.shape[0]
     feet = np.empty((n, 3))
+    for i in range(n):
+        feet[i, 0], feet[i, 1], feet[i, 2] = foot_point(
+            theta[i, 0], theta[i, 1], theta[i, 2], base_x[i], base_y[i], side[i], f, l2, l3, z0
+        )
+    return feet
+
+
+@njit(cache=True)
+def fk_jacobian_kernel(theta, base_x, base_y, side, f, l2, l3, z0):  # pragma: no cover
+    """Feet (n, 3) (`foot_point`) and their Jacobians (n, 3, 3) (compiled: the 50 Hz task's
+    feed-forward reads both every tick)."""
+    n = theta.shape[0]
+    feet = foot_points_kernel(theta, base_x, base_y, side, f, l2, l3, z0)
     jac = np.empty((n, 3, 3))
     for i in range(n):
         t1, t2, t3 = theta[i, 0], theta[i, 1], theta[i, 2]
-        feet[i, 0], feet[i, 1], feet[i, 2] = foot_point(
-            t1, t2, t3, base_x[i], base_y[i], side[i], f, l2, l3, z0
-        )
         s1, c1 = np.sin(t1), np.cos(t1)
         s23, c23 = np.sin(t2 + t3), np.cos(t2 + t3)
-        rho = l2 * np.cos(t2) - l3 * c23
-        u = rho * s1 - f * c1
-        v = rho * c1 + f * s1
+        rho = leg_reach(t2, t3, l2, l3)
+        u = base_x[i] - feet[i, 0]  # the track point, from the foot just computed
+        v = side[i] * (feet[i, 1] - base_y[i])
         drho2 = -l2 * np.sin(t2) + l3 * s23
         drho3 = l3 * s23
         # x = bx - u, with du/dtheta1 = v and du/drho = sin(theta1)

@@ -76,12 +76,23 @@ def stance_cpg_parameters(
     return CpgParameters(a=sp.a, b=b, c_x=sp.c_x, c_y=c_y)
 
 
-def swing_track(
-    track_lift_m: np.ndarray, track_land_m: np.ndarray, psi: np.ndarray
-) -> np.ndarray:
-    """Body-frame y of a swinging foot's track at phase psi in [0, pi]: from the track it lifted
-    off to the corrected one, with the (1 - cos psi) / 2 profile of the theta1 sweep."""
+@njit(cache=True)
+def swing_track(track_lift_m, track_land_m, psi):  # pragma: no cover
+    """Body-frame y (m) of a swinging foot's track at phase psi in [0, pi] (compiled, scalars):
+    from the track it lifted off to the corrected one, with the (1 - cos psi) / 2 profile of the
+    theta1 sweep."""
     return track_lift_m + (track_land_m - track_lift_m) * 0.5 * (1.0 - np.cos(psi))
+
+
+@njit(cache=True)
+def tracks_in_use(track_lift_m, track_land_m, phase):  # pragma: no cover
+    """(n,) the tracks the feet are on at CPG phases `phase` (n,) rad: a swing (psi < pi) moves
+    from track_lift_m to track_land_m (`swing_track`), a grounded foot stays on its own."""
+    out = np.empty(phase.shape[0])
+    for i in range(phase.shape[0]):
+        psi = min(phase[i] % (2.0 * np.pi), np.pi)
+        out[i] = swing_track(track_lift_m[i], track_land_m[i], psi)
+    return out
 
 
 def nominal_parameters(robot: RobotConfig, cfg: Cpg) -> CpgParameters:

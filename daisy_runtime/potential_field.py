@@ -34,6 +34,8 @@ import numpy as np
 from numba import njit
 from scipy.ndimage import distance_transform_edt
 
+from daisy_runtime.elevation_map import bilinear_at
+
 DangerField = Callable[[np.ndarray, float, "FieldSpec", "float | None"], np.ndarray]
 DANGER_FIELDS: dict[str, DangerField] = {}
 _EXP_FLOOR = 60.0
@@ -139,16 +141,8 @@ def _bilinear(grids, ox, oy, res, x, y):  # pragma: no cover
         fy = (y[m] - oy) / res - 0.5
         if not (fx >= -0.5 and fx < nx - 0.5 and fy >= -0.5 and fy < ny - 0.5):
             continue  # outside, or NaN
-        fx = min(max(fx, 0.0), nx - 1.0)
-        fy = min(max(fy, 0.0), ny - 1.0)
-        ix = min(int(np.floor(fx)), max(nx - 2, 0))
-        iy = min(int(np.floor(fy)), max(ny - 2, 0))
-        jx, jy = min(ix + 1, nx - 1), min(iy + 1, ny - 1)
-        wx, wy = fx - ix, fy - iy
         for k in range(g):
-            lo = grids[k, iy, ix] * (1 - wx) + grids[k, iy, jx] * wx
-            hi = grids[k, jy, ix] * (1 - wx) + grids[k, jy, jx] * wx
-            out[k, m] = lo * (1 - wy) + hi * wy
+            out[k, m] = bilinear_at(grids[k], fx, fy)
     return out
 
 

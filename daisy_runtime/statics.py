@@ -13,14 +13,18 @@ from daisy_runtime.kinematics import (
     LegGeometry,
     fk_jacobian_kernel,
     foot_jacobian,
+    leg_reach,
     paper_from_actuator_kernel,
 )
+from daisy_runtime.rotations import quat_matrix
 
 GRAVITY_MPS2 = 9.81
 
 
-def load_share(theta2_raw: np.ndarray, c_y: np.ndarray, band_rad: float) -> np.ndarray:
-    """How much of its stance load each leg should take (6,), 0 (swing) .. 1 (stance).
+@njit(cache=True)
+def load_share(theta2_raw, c_y, band_rad):  # pragma: no cover
+    """How much of its stance load each leg should take (6,), 0 (swing) .. 1 (stance), from
+    the oscillators' theta2_raw (6,) and ground levels c_y (6,) rad (compiled).
 
     The CPG hands the load from one tripod to the other in an instant (the ground clamp at
     theta2 = c_y); real servos lag, so the feed-forward load ramps over +-band_rad of the
@@ -105,7 +109,7 @@ def _efforts(jac, theta, forces, down, signs, l2, l3, thigh, shin):  # pragma: n
             )
         t2, t3 = theta[i, 1], theta[i, 2]
         dz_elbow = l2 * np.cos(t2)  # d z_elbow / d theta2
-        dz_foot2 = l2 * np.cos(t2) - l3 * np.cos(t2 + t3)  # d z_foot / d theta2 (the reach)
+        dz_foot2 = leg_reach(t2, t3, l2, l3)  # d z_foot / d theta2
         dz_foot3 = -l3 * np.cos(t2 + t3)  # d z_foot / d theta3
         dv2 = GRAVITY_MPS2 * (thigh * 0.5 * dz_elbow + shin * 0.5 * (dz_elbow + dz_foot2))
         dv3 = GRAVITY_MPS2 * shin * 0.5 * dz_foot3
@@ -147,12 +151,7 @@ def feed_forward_kernel(q, share, quat, use_imu, com_x, com_y, weight, thigh, sh
     com = np.array([com_x, com_y, 0.0])
     down = np.array([0.0, 0.0, -1.0])
     if use_imu:
-        w, x, y, z = quat[0], quat[1], quat[2], quat[3]
-        r = np.array([
-            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-        ])  # fmt: skip
+        r = quat_matrix(quat[0], quat[1], quat[2], quat[3])
         yaw = np.arctan2(r[1, 0], r[0, 0])  # keep roll and pitch only
         c, s = np.cos(yaw), np.sin(yaw)
         tilt = np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]]) @ r

@@ -14,6 +14,7 @@ from typing import Protocol
 import numpy as np
 
 from daisy_runtime.drivers.interface import ImuSample
+from daisy_runtime.rotations import quat_to_matrix
 
 GRAVITY = np.array([0.0, 0.0, -9.81])
 
@@ -34,18 +35,6 @@ class Observer(Protocol):
         """Goal x (m, start frame) and stage ends ((name, x), ...); None when there is none."""
 
 
-def quat_to_matrix(q: np.ndarray) -> np.ndarray:
-    """(3, 3) rotation from a (w, x, y, z) unit quaternion."""
-    w, x, y, z = q
-    return np.array(
-        [
-            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-        ]
-    )
-
-
 def yaw_of(q: np.ndarray) -> float:
     w, x, y, z = q
     return math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
@@ -53,15 +42,8 @@ def yaw_of(q: np.ndarray) -> float:
 
 def body_acceleration(imu: ImuSample) -> float:
     """|acceleration| of the body (m/s^2): specific force rotated to the world, plus gravity."""
-    w, x, y, z = (float(c) for c in imu.orientation_wxyz)
-    vx, vy, vz = (float(c) for c in imu.linear_acceleration_mps2)
-    # v + 2 w (q x v) + 2 q x (q x v): the quaternion's rotation, in floats (50 Hz path)
-    tx, ty, tz = 2 * (y * vz - z * vy), 2 * (z * vx - x * vz), 2 * (x * vy - y * vx)
-    fx = vx + w * tx + (y * tz - z * ty)
-    fy = vy + w * ty + (z * tx - x * tz)
-    fz = vz + w * tz + (x * ty - y * tx)
-    g = GRAVITY
-    return math.sqrt((fx + g[0]) ** 2 + (fy + g[1]) ** 2 + (fz + g[2]) ** 2)
+    f = quat_to_matrix(imu.orientation_wxyz) @ imu.linear_acceleration_mps2 + GRAVITY
+    return math.sqrt(float(f @ f))
 
 
 @dataclass

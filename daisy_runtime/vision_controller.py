@@ -37,7 +37,8 @@ from daisy_runtime.foothold import (
 from daisy_runtime.gait_task import GaitTask
 from daisy_runtime.kinematics import forward_kinematics, paper_from_actuator
 from daisy_runtime.potential_field import FieldSpec, PotentialField, build_field
-from daisy_runtime.summary import quat_to_matrix, yaw_of
+from daisy_runtime.rotations import quat_to_matrix
+from daisy_runtime.summary import yaw_of
 
 log = logging.getLogger(__name__)
 

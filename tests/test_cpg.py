@@ -318,8 +318,8 @@ def test_walk_command_is_the_functions_it_composes(stairs, geom):
         forward_kinematics,
         horizontal_reach,
     )
-    from daisy_runtime.locomotion import stance_foot_dz, swing_track
-    from daisy_runtime.statics import feed_forward, load_share
+    from daisy_runtime.locomotion import stance_foot_dz
+    from daisy_runtime.statics import feed_forward
     from daisy_runtime.walk_tick import walk_command
 
     rng = np.random.default_rng(9)
@@ -342,13 +342,14 @@ def test_walk_command_is_the_functions_it_composes(stairs, geom):
         0.02, 0.1, q_meas, 0.01, -0.02, 200.0, 0.5, 0.3, geom.mount_angle_rad, geom.joint_signs,
         *geom.kernel_args,
     )  # fmt: skip
-    track = swing_track(lift, land, np.minimum(np.mod(out.phase, 2 * np.pi), np.pi))
+    psi = np.minimum(np.mod(out.phase, 2 * np.pi), np.pi)  # swings move, grounded feet stay
+    track = lift + (land - lift) * 0.5 * (1.0 - np.cos(psi))
     cmd = joint_command(geom, out, track, params.c_x, dz)
     roll, pitch = roll_pitch(quat)
     feet = forward_kinematics(geom, cmd.theta)
     reach = horizontal_reach(geom, cmd.theta[:, 1], cmd.theta[:, 2])
     new, held = attitude_step(offset, -roll, 0.05 - pitch, feet[:, :2], reach, att, 0.02)
-    share = load_share(theta2_raw, params.c_y, 0.1)
+    share = np.clip((0.1 - (theta2_raw - params.c_y)) / 0.2, 0.0, 1.0)  # the +-band hand-over
     effort = feed_forward(geom, q_meas, share, quat, np.array([0.01, -0.02]), 200.0, 0.5, 0.3)
     np.testing.assert_allclose(got[0], cmd.theta, atol=1e-12)
     np.testing.assert_allclose(got[1], cmd.q, atol=1e-12)

@@ -205,7 +205,7 @@ def test_depth_frames_see_the_ground_at_the_camera_rate():
     valid_rows = (frame.depth_m > 0).mean(axis=1)
     assert valid_rows[:5].max() == 0.0 and valid_rows[-20:].mean() > 0.5
     pos, quat = backend.world.body_pose()
-    from daisy_runtime.summary import quat_to_matrix
+    from daisy_runtime.rotations import quat_to_matrix
 
     body = pts @ frame.body_from_camera[:3, :3].T + frame.body_from_camera[:3, 3]
     world = body @ quat_to_matrix(quat).T + pos
@@ -252,8 +252,10 @@ def test_cli_runs_the_adaptive_controller(tmp_path):
 
 
 def test_body_acceleration_rotates_the_specific_force_to_the_world():
+    from scipy.spatial.transform import Rotation
+
     from daisy_runtime.drivers.interface import ImuSample
-    from daisy_runtime.summary import GRAVITY, body_acceleration, quat_to_matrix
+    from daisy_runtime.summary import GRAVITY, body_acceleration
 
     rng = np.random.default_rng(4)
     for _ in range(20):
@@ -261,5 +263,5 @@ def test_body_acceleration_rotates_the_specific_force_to_the_world():
         q /= np.linalg.norm(q)
         f = rng.normal(0.0, 5.0, 3)
         imu = ImuSample(q, np.zeros(3), f, 0.0)
-        expect = np.linalg.norm(quat_to_matrix(q) @ f + GRAVITY)
+        expect = np.linalg.norm(Rotation.from_quat(q[[1, 2, 3, 0]]).apply(f) + GRAVITY)
         assert body_acceleration(imu) == pytest.approx(expect, rel=1e-12, abs=1e-12)
