@@ -142,6 +142,11 @@ def print_table(figures: dict, out=None) -> None:
             bound += ", max <= 2, no missed tick"
         flag = "met" if met else "NOT MET"
         print(f"{key:24s} {text}   {bound}: {flag}", file=out)
+    tick, in_run = figures["cpg_tick_us"], figures["cpg_tick_in_run_us"]
+    print(f"  cpg_tick_us: {tick['passes']} replays of the run's {tick['ticks_per_pass']} ticks, "
+          f"each sending the run's very commands; in the run itself, between physics steps "
+          f"(cpg_tick_in_run_us): p50 {in_run['p50']:.1f}, p99 {in_run['p99']:.1f} us",
+          file=out)  # fmt: skip
     ref = figures["field_build_reference_ms"]
     sched = figures["scheduler_lateness_ms"]
     hand = figures["handover_us"]

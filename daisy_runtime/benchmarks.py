@@ -5,9 +5,14 @@ code (the same functions the runtime calls), after a warm-up; percentiles are ov
 repetitions. The machine is shared and noisy: compare figures from one run.
 
 - `bench_loops`: one stepped run of Daisy climbing the stairs, adaptive controller, depth camera
-  on. The 50 Hz task (CPG integration, IK, attitude, command gate, command assembly, and the
-  fake drivers' read and write), the 10 Hz foothold task while walking (prediction, field
-  lookups, correction, body pose), and the run's real-time factor.
+  on: the 10 Hz foothold task while walking (prediction, field lookups, correction, body pose),
+  the run's real-time factor, and the 50 Hz task as it ran there, between the simulator's
+  physics steps (`cpg_tick_in_run_us`: CPG integration, IK, attitude, command gate, command
+  assembly, and the fake drivers' read and write, on caches the physics has just emptied).
+  The run's 50 Hz inputs (feedback, IMU sample, the controller's targets) are recorded, then
+  `replay_ticks` replays them through fresh 50 Hz tasks, `passes` times, timing each tick:
+  `cpg_tick_us`, the tick itself with warm-up and many repetitions; the replay must send the
+  very commands the run sent (the tick is deterministic), or the bench fails.
 - `bench_field`: Eq. 7's field and gradient from a 60 x 60 map with 200 dangerous cells, against
   `paper_reference_field`, the same field built the way the paper's code builds it.
 - `bench_map_update`: one 411 x 240 depth frame (the D435i's fov at 240 rows, ~99k rays ray
@@ -26,13 +31,18 @@ import subprocess
 import sys
 import time
 from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from daisy_runtime.config import Scenario, load_scenario
+from daisy_runtime.drivers.interface import ActuatorCommand, Actuators, DriverSet, Imu, Odometry
+from daisy_runtime.gait_task import GaitTask
 from daisy_runtime.potential_field import FieldSpec, build_field, danger_map
 from daisy_runtime.runtime import SWITCH_INTERVAL_S, Runtime
+from daisy_runtime.safety import Watchdogs
+from daisy_runtime.summary import RunSummary
 
 # key -> (statistic compared, target, "max" (figure must be at most) or "min")
 TARGETS = {
@@ -79,19 +89,126 @@ def _sim():
 # --- the stepped loops ---------------------------------------------------------------------------
 
 
-def bench_loops(config: Path, duration_s: float, seed: int = 1) -> dict:
-    """One stepped adaptive run of `config` (the stairs): the 50 Hz tick, the 10 Hz foothold
-    step while walking, and the real-time factor of the whole run."""
+class _Recording(Actuators):
+    """Replays recorded feedback to the 50 Hz task and keeps what it sends."""
+
+    def __init__(self):
+        super().__init__("replayed actuators")
+        self.feedback = None
+        self.sent: list[ActuatorCommand] = []
+
+    def read(self):
+        return self.feedback
+
+    def _send(self, command: ActuatorCommand) -> bool:
+        self.sent.append(command)
+        return True
+
+
+class _ReplayedImu(Imu):
+    def __init__(self):
+        super().__init__("replayed IMU")
+        self.sample = None
+
+    def read(self):
+        return self.sample
+
+
+class _NoOdometry(Odometry):
+    def read(self):
+        return None
+
+
+@dataclass
+class TickRecord:
+    """The 50 Hz task's inputs and output at one tick of a run."""
+
+    t_s: float
+    feedback: object
+    imu: object
+    targets: object
+    stop_requested: bool
+    sent: ActuatorCommand | None = None
+
+
+def replay_ticks(scenario: Scenario, observer, records: list[TickRecord], passes: int) -> dict:
+    """The recorded ticks through `passes` fresh 50 Hz tasks (watchdogs on, as in the run),
+    each tick timed; the first pass warms up and is not counted. Raises when a replayed tick
+    sends anything but what the run sent."""
+    samples: list[float] = []
+    for k in range(passes):
+        actuators, imu = _Recording(), _ReplayedImu()
+        drivers = DriverSet(actuators, imu, _NoOdometry("no odometry"))
+        for d in drivers.all():
+            d.configure(), d.activate()
+        summary = RunSummary(scenario=scenario.scenario.name, controller="adaptive", seed=0,
+                             observer=observer)  # fmt: skip
+        gait = GaitTask(scenario, drivers, summary, adaptive=True)
+        gait.watchdogs = Watchdogs(scenario.safety)
+        gait.warm_up()
+        for rec in records:
+            actuators.feedback, imu.sample, gait.targets = rec.feedback, rec.imu, rec.targets
+            if rec.stop_requested:
+                gait.request_stop()
+            sent = len(actuators.sent)
+            t0 = time.perf_counter()
+            gait.run(rec.t_s)
+            dt = time.perf_counter() - t0
+            if k:
+                samples.append(dt)
+            got = actuators.sent[sent] if len(actuators.sent) > sent else None
+            if not _same_command(got, rec.sent):
+                raise RuntimeError(f"replayed 50 Hz tick at t={rec.t_s:.2f} s sent another command")
+    return {**stats(samples, 1e6), "passes": passes - 1, "ticks_per_pass": len(records)}
+
+
+def _same_command(a: ActuatorCommand | None, b: ActuatorCommand | None) -> bool:
+    if a is None or b is None:
+        return a is b
+    return all(np.array_equal(x, y) for x, y in zip(
+        (a.position_rad, a.velocity_rad_s, a.effort_nm),
+        (b.position_rad, b.velocity_rad_s, b.effort_nm), strict=True))  # fmt: skip
+
+
+@dataclass
+class RecordedRun:
+    """A stepped run with its 50 Hz inputs and outputs recorded (`record_run`)."""
+
+    scenario: Scenario
+    observer: object
+    summary: dict
+    cpg_s: list[float]  # each 50 Hz tick's time in the run (s)
+    foothold_s: list[float]  # each 10 Hz step's time while walking (s)
+    ticks: list[TickRecord]
+
+
+def record_run(config: Path, duration_s: float, seed: int = 1) -> RecordedRun:
+    """One stepped adaptive run of `config`, each task of interest timed, each 50 Hz tick's
+    inputs and sent command recorded."""
     launch = _sim()
     scenario = load_scenario(config)
     backend = launch.make_sim(scenario, seed)
     cpg: list[float] = []
     foothold: list[float] = []
+    records: list[TickRecord] = []
     holder: list[Runtime] = []
+    drivers = backend.drivers
+
+    def recorded(fn):
+        def run(t_s):
+            gait = holder[0].gait
+            rec = TickRecord(t_s, drivers.actuators.read(), drivers.imu.read(), gait.targets,
+                             gait._stop_requested)  # fmt: skip
+            before = gait._last_cmd
+            fn(t_s)
+            rec.sent = gait._last_cmd if gait._last_cmd is not before else None
+            records.append(rec)
+
+        return run
 
     def wrap(name, fn):
         if name == "cpg":
-            return _timed(cpg, fn)
+            return recorded(_timed(cpg, fn))
         if name == "foothold":
             return _timed(foothold, fn, keep=lambda: holder[0].gait.walking)
         return fn
@@ -100,10 +217,20 @@ def bench_loops(config: Path, duration_s: float, seed: int = 1) -> dict:
                       progress=False, wrap_task=wrap)  # fmt: skip
     holder.append(runtime)
     summary = runtime.run_stepped(duration_s, backend.world.step_to)
-    warm = int(scenario.rates.base_rate_hz)  # the first second: imports, caches, first calls
+    return RecordedRun(scenario, backend.observer, summary, cpg, foothold, records)
+
+
+def bench_loops(config: Path, duration_s: float, seed: int = 1, passes: int = 4) -> dict:
+    """One stepped adaptive run of `config` (the stairs): the 50 Hz tick in the run and
+    replayed (`replay_ticks`), the 10 Hz foothold step while walking, and the real-time factor
+    of the whole run."""
+    run = record_run(config, duration_s, seed)
+    summary = run.summary
+    warm = int(run.scenario.rates.base_rate_hz)  # the first second: imports, caches, first calls
     return {
-        "cpg_tick_us": stats(cpg[warm:], 1e6),
-        "foothold_step_us": stats(foothold[5:], 1e6),
+        "cpg_tick_us": replay_ticks(run.scenario, run.observer, run.ticks, passes),
+        "cpg_tick_in_run_us": stats(run.cpg_s[warm:], 1e6),
+        "foothold_step_us": stats(run.foothold_s[5:], 1e6),
         "sim_real_time_factor": {
             "value": summary["real_time_factor"],
             "sim_time_s": summary["sim_time_s"],
@@ -256,9 +383,15 @@ def bench_scheduler(config: Path, duration_s: float, fifo_priority: int | None, 
             "switch_interval_ms": 1e3 * SWITCH_INTERVAL_S,
             "spin_ms": scenario.rates.spin_ms,
             "exec_p99_ms": cpg.exec_p99_ms,
-            "other_tasks": {n: {"lateness_p99_ms": s.lateness_p99_ms, "skipped": s.skipped,
-                                "overruns": s.overruns}
-                            for n, s in loops.items() if n != "cpg"},  # fmt: skip
+            "other_tasks": {
+                n: {
+                    "lateness_p99_ms": s.lateness_p99_ms,
+                    "skipped": s.skipped,
+                    "overruns": s.overruns,
+                }
+                for n, s in loops.items()
+                if n != "cpg"
+            },  # fmt: skip
         },
         "handover_us": stats(handover, 1e6),
     }

@@ -16,6 +16,7 @@ import logging
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 log = logging.getLogger(__name__)
 
@@ -28,7 +29,45 @@ class GateCounts:
     velocity_limited: int = 0  # (tick, joint) pairs whose velocity was clamped
 
 
+@njit(cache=True)
+def gate_positions(q, q_min, q_max, last_good, have_last, max_step):  # pragma: no cover
+    """The position check, (18,) arrays in rad: (safe, limited, stepped, finite). q clamped to
+    [q_min, q_max] (`limited` marks the joints), then, when `have_last`, to within max_step of
+    last_good (`stepped`). A non-finite q gives (a copy of last_good, none, none, False)."""
+    n = q.shape[0]
+    limited, stepped = np.zeros(n, dtype=np.bool_), np.zeros(n, dtype=np.bool_)
+    if not np.isfinite(q).all():
+        return last_good.copy(), limited, stepped, False
+    safe = np.empty(n)
+    for i in range(n):
+        s = min(max(q[i], q_min[i]), q_max[i])
+        limited[i] = s != q[i]
+        if have_last:
+            cut = min(max(s, last_good[i] - max_step), last_good[i] + max_step)
+            stepped[i] = cut != s
+            s = cut
+        safe[i] = s
+    return safe, limited, stepped, True
+
+
+@njit(cache=True)
+def gate_velocities(v, v_max):  # pragma: no cover
+    """The velocity check, (18,) in rad/s: (safe, clamped). NaN -> 0, then clamped to
+    +-v_max; `clamped` marks every entry that changed (a NaN included)."""
+    n = v.shape[0]
+    safe, clamped = np.empty(n), np.zeros(n, dtype=np.bool_)
+    for i in range(n):
+        x = 0.0 if np.isnan(v[i]) else v[i]
+        safe[i] = min(max(x, -v_max[i]), v_max[i])
+        clamped[i] = not (safe[i] == v[i])
+    return safe, clamped
+
+
 class CommandGate:
+    """The gate's state (the last good command) and its accounting; the checks themselves are
+    the compiled `gate_positions` and `gate_velocities`, which the walking tick also calls
+    inside its own compiled call and hands back here (`accept`, `accept_velocity`)."""
+
     def __init__(
         self,
         q_min: np.ndarray,
@@ -37,55 +76,67 @@ class CommandGate:
         max_step_rad: float = np.inf,
         v_max: np.ndarray | float = np.inf,
     ):
-        self.q_min = np.asarray(q_min, dtype=float)
-        self.q_max = np.asarray(q_max, dtype=float)
+        self.q_min = np.ascontiguousarray(q_min, dtype=float)
+        self.q_max = np.ascontiguousarray(q_max, dtype=float)
         self.names = names
         self.max_step_rad = float(max_step_rad)
-        self.v_max = np.broadcast_to(np.asarray(v_max, dtype=float), self.q_min.shape)
+        self.v_max = np.array(np.broadcast_to(np.asarray(v_max, dtype=float), self.q_min.shape))
         self.counts = GateCounts()
         self._last_good: np.ndarray | None = None
+        self._no_last = np.zeros_like(self.q_min)
         self._logged: set[tuple[str, int]] = set()
+
+    @property
+    def last_good(self) -> np.ndarray:
+        """(18,) the last command let through (zeros before the first: see `has_last`)."""
+        return self._no_last if self._last_good is None else self._last_good
+
+    @property
+    def has_last(self) -> bool:
+        return self._last_good is not None
 
     def check(self, q: np.ndarray, t_s: float) -> np.ndarray | None:
         """The position targets (18,) safe to send, or None when there is nothing safe yet."""
-        q = np.asarray(q, dtype=float)
-        if not np.isfinite(q).all():
+        q = np.ascontiguousarray(q, dtype=float)
+        checked = gate_positions(q, self.q_min, self.q_max, self.last_good, self.has_last,
+                                 self.max_step_rad)  # fmt: skip
+        return self.accept(q, *checked, t_s)
+
+    def accept(self, q, safe, limited, stepped, finite: bool, t_s: float) -> np.ndarray | None:
+        """Count and log what `gate_positions(q, ...)` returned and keep its result as the
+        last good command; returns what check returns."""
+        if not finite:
             self.counts.nan_commands += 1
             bad = [self.names[i] for i in np.flatnonzero(~np.isfinite(q))]
             log.error("t=%.3f s: non-finite joint targets for %s; holding the last good", t_s, bad)
-            return None if self._last_good is None else self._last_good.copy()
-        # np.minimum / np.maximum: np.clip's Python wrapper costs more than the work here
-        safe = np.minimum(np.maximum(q, self.q_min), self.q_max)
-        changed = safe != q
-        outside = np.flatnonzero(changed) if changed.any() else ()
-        self.counts.limit_violations += len(outside)
-        for i in outside:
-            self._log_once("limit", i, t_s, "target %.4f rad outside [%.4f, %.4f]; clamped",
-                           q[i], self.q_min[i], self.q_max[i])  # fmt: skip
-        if self._last_good is not None:
-            lo, hi = self._last_good - self.max_step_rad, self._last_good + self.max_step_rad
-            stepped = np.minimum(np.maximum(safe, lo), hi)
-            changed = stepped != safe
-            cut = np.flatnonzero(changed) if changed.any() else ()
-            self.counts.step_limited += len(cut)
-            for i in cut:
+            return None if self._last_good is None else safe
+        if limited.any():
+            for i in np.flatnonzero(limited):
+                self.counts.limit_violations += 1
+                self._log_once("limit", i, t_s, "target %.4f rad outside [%.4f, %.4f]; clamped",
+                               q[i], self.q_min[i], self.q_max[i])  # fmt: skip
+        if stepped.any():
+            last = self.last_good
+            for i in np.flatnonzero(stepped):
+                self.counts.step_limited += 1
                 self._log_once("step", i, t_s, "step %.4f rad beyond %.4f rad; limited",
-                               safe[i] - self._last_good[i], self.max_step_rad)  # fmt: skip
-            safe = stepped
+                               min(max(q[i], self.q_min[i]), self.q_max[i]) - last[i],
+                               self.max_step_rad)  # fmt: skip
         self._last_good = safe
         return safe.copy()
 
     def velocity(self, v: np.ndarray, t_s: float) -> np.ndarray:
         """The velocity targets (18,) within the joints' limits (non-finite entries: 0)."""
-        v = np.asarray(v, dtype=float)
-        finite = v if not np.isnan(v).any() else np.where(np.isnan(v), 0.0, v)
-        safe = np.minimum(np.maximum(finite, -self.v_max), self.v_max)
-        kept = safe == v  # False where clamped or not finite
-        changed = () if kept.all() else np.flatnonzero(~kept)
-        self.counts.velocity_limited += len(changed)
-        for i in changed:
-            self._log_once("velocity", i, t_s, "velocity %.3f rad/s beyond %.3f; clamped",
-                           v[i], self.v_max[i])  # fmt: skip
+        v = np.ascontiguousarray(v, dtype=float)
+        return self.accept_velocity(v, *gate_velocities(v, self.v_max), t_s)
+
+    def accept_velocity(self, v, safe, clamped, t_s: float) -> np.ndarray:
+        """Count and log what `gate_velocities(v, ...)` returned; returns safe."""
+        if clamped.any():
+            for i in np.flatnonzero(clamped):
+                self.counts.velocity_limited += 1
+                self._log_once("velocity", i, t_s, "velocity %.3f rad/s beyond %.3f; clamped",
+                               v[i], self.v_max[i])  # fmt: skip
         return safe
 
     def _log_once(self, kind: str, i: int, t_s: float, fmt: str, *args) -> None:

@@ -71,6 +71,11 @@ class CpgGains:
             np.sin(self.phase_matrix),
         )
 
+    def step_args(self, dt_s: float) -> tuple:
+        """The compiled step's arguments after the state and targets, for a tick of dt_s."""
+        return (float(self.scale), float(dt_s), float(self.parameter_tau_s),
+                int(self.max_substeps), bool(self.comoving), self.kernel_args)  # fmt: skip
+
 
 @dataclass(frozen=True)
 class CpgParameters:
@@ -90,10 +95,12 @@ class CpgParameters:
         return np.stack([self.a, self.b, self.c_x, self.c_y])
 
     @classmethod
-    def from_array(cls, p: np.ndarray) -> CpgParameters:
-        """From a (4, n) stack (copied), whose rows it keeps as views. (Writeable, as every
-        parameter array: a read-only one would be another type to the compiled kernels.)"""
-        p = np.array(p, dtype=float)
+    def from_array(cls, p: np.ndarray, copy: bool = True) -> CpgParameters:
+        """From a (4, n) stack (copied unless `copy` is False: a fresh array no one else
+        holds), whose rows it keeps as views. (Writeable, as every parameter array: a
+        read-only one would be another type to the compiled kernels.)"""
+        if copy:
+            p = np.array(p, dtype=float)
         params = cls(a=p[0], b=p[1], c_x=p[2], c_y=p[3])
         params.__dict__["_stacked"] = p  # frozen dataclass: cached_property's own slot
         return params
@@ -259,56 +266,48 @@ def step(
     The integration is compiled (numba): in plain numpy its ~40 small array operations per
     substep were a third of the 50 Hz tick.
     """
-    theta, p, n_sub, theta2, psi, omega, h = _step(
-        state.theta, state.params.as_array(), targets.as_array(), gains.scale, dt_s,
-        gains.parameter_tau_s, gains.max_substeps, gains.comoving, gains.kernel_args,
-    )  # fmt: skip
-    new = CpgState(theta=theta, params=CpgParameters.from_array(p), time_s=state.time_s + dt_s)
-    return new, _output(theta, theta2, psi, omega, h, n_sub)
+    theta, p, n_sub, observed = _step(
+        state.theta, state.params.as_array(), targets.as_array(), *gains.step_args(dt_s)
+    )
+    return stepped_state(state, theta, p, dt_s), CpgOutput(*observed, substeps=n_sub)
+
+
+def stepped_state(state: CpgState, theta: np.ndarray, p: np.ndarray, dt_s: float) -> CpgState:
+    """The state after a compiled step returned theta (n, 2) and p (4, n), both fresh arrays."""
+    return CpgState(theta=theta, params=CpgParameters.from_array(p, copy=False),
+                    time_s=state.time_s + dt_s)  # fmt: skip
 
 
 @njit(cache=True)
 def _step(theta, p_rad, target_rad, k, dt, tau, max_substeps, comoving, gains):  # pragma: no cover
     """`step`'s numerics in one compiled call: the substep count from the stiffness, RK4 with
-    exact parameter blending (`_integrate`), and the outputs of the new state (`_observe`)."""
+    exact parameter blending (`_integrate`), and the outputs of the new state (`_observe`,
+    CpgOutput's fields in order)."""
     omega0, alpha, beta, mu, lam, cos_m, sin_m = gains
     rate = _fastest_rate(theta, p_rad, k, omega0, alpha, beta, mu, lam)
     n_sub = min(max(int(np.ceil(dt * rate / _STEP_RATE_FRACTION)), 1), max_substeps)
     h = dt / n_sub
     blend = 1.0 - np.exp(-h / tau)  # exact over one substep
     x, p = _integrate(theta, p_rad, target_rad, k, n_sub, h, blend, comoving, gains)
-    theta2, psi, omega, hh = _observe(x, p[0], p[1], p[2], p[3], omega0, lam, cos_m, sin_m)
-    return x, p, n_sub, theta2, psi, omega, hh
-
-
-def _output(theta, theta2, psi, omega, h, substeps: int) -> CpgOutput:
-    stance = psi >= np.pi
-    return CpgOutput(
-        theta1=theta[:, 0].copy(),
-        theta2=theta2,
-        phase=psi,
-        omega=omega,
-        stance=stance,
-        swing_phase_remaining=np.where(stance, 0.0, np.pi - psi),
-        hamiltonian=h,
-        substeps=substeps,
-    )
+    return x, p, n_sub, _observe(x, p[0], p[1], p[2], p[3], omega0, lam, cos_m, sin_m)
 
 
 def observe(state: CpgState, gains: CpgGains, substeps: int = 0) -> CpgOutput:
     """Outputs of a CPG state: clamped joint commands, phase, stance and remaining swing."""
     p = state.params
     omega0, _, _, _, lam, cos_m, sin_m = gains.kernel_args
-    theta2, psi, omega, h = _observe(state.theta, p.a, p.b, p.c_x, p.c_y, omega0, lam, cos_m,
-                                     sin_m)  # fmt: skip
-    return _output(state.theta, theta2, psi, omega, h, substeps)
+    observed = _observe(state.theta, p.a, p.b, p.c_x, p.c_y, omega0, lam, cos_m, sin_m)
+    return CpgOutput(*observed, substeps=substeps)
 
 
 @njit(cache=True)
 def _observe(theta, a, b, c_x, c_y, omega0, lam, cos_m, sin_m):  # pragma: no cover
-    """(theta2 clamped at c_y, psi in [0, 2 pi), Eq. 3's omega, H) of a state, each (n,)."""
+    """The outputs of a state, CpgOutput's fields but the substeps, each (n,): theta1,
+    theta2 clamped at c_y, psi in [0, 2 pi), Eq. 3's omega, stance (psi >= pi), the swing
+    phase remaining (pi - psi in swing, 0 in stance) and H."""
     n = theta.shape[0]
-    theta2, psi, h = np.empty(n), np.empty(n), np.empty(n)
+    theta1, theta2, psi, h = np.empty(n), np.empty(n), np.empty(n), np.empty(n)
+    stance, remaining = np.empty(n, dtype=np.bool_), np.empty(n)
     u0, u1 = np.empty(n), np.empty(n)
     for i in range(n):
         x = (theta[i, 0] - c_x[i]) / a[i]
@@ -317,9 +316,12 @@ def _observe(theta, a, b, c_x, c_y, omega0, lam, cos_m, sin_m):  # pragma: no co
         r = np.sqrt(max(h[i], 1e-24))
         u0[i], u1[i] = x / r, y / r
         psi[i] = np.arctan2(y, x) % (2.0 * np.pi)
+        theta1[i] = theta[i, 0]
         theta2[i] = max(theta[i, 1], c_y[i])  # ground contact clamp (Section V)
+        stance[i] = psi[i] >= np.pi
+        remaining[i] = 0.0 if stance[i] else np.pi - psi[i]
     omega = omega0 + lam * _coupling_sum(u0, u1, cos_m, sin_m)
-    return theta2, psi, omega, h
+    return theta1, theta2, psi, omega, stance, remaining, h
 
 
 def phase_error(psi: np.ndarray, phase_matrix: np.ndarray) -> np.ndarray:

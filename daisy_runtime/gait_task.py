@@ -25,7 +25,7 @@ from numba import njit
 from daisy_runtime.attitude import AttitudeGains
 from daisy_runtime.command_gate import CommandGate
 from daisy_runtime.config import Scenario, leg_geometry
-from daisy_runtime.cpg import CpgParameters, initial_state, observe, step
+from daisy_runtime.cpg import CpgOutput, CpgParameters, initial_state, observe, step, stepped_state
 from daisy_runtime.drivers.interface import ActuatorCommand, ActuatorFeedback, DriverSet, ImuSample
 from daisy_runtime.kinematics import (
     actuator_from_paper,
@@ -33,21 +33,20 @@ from daisy_runtime.kinematics import (
     elbow_theta3,
     level_stance_c_y,
     stroke_parameters,
+    stroke_stack,
 )
 from daisy_runtime.locomotion import (
-    StanceGeometry,
     cpg_gains,
     initial_phases,
     joint_command,
     nominal_parameters,
     nominal_stance,
-    stance_cpg_parameters,
     stance_foot_dz,
     tracks_in_use,
 )
 from daisy_runtime.statics import GRAVITY_MPS2, feed_forward
 from daisy_runtime.summary import RunSummary
-from daisy_runtime.walk_tick import walk_command
+from daisy_runtime.walk_tick import foothold_offsets, walk_tick
 
 log = logging.getLogger(__name__)
 
@@ -78,6 +77,14 @@ class GaitTargets:
     swing_id: np.ndarray = field(default_factory=lambda: np.zeros(6, dtype=int))
     body_shift_m: float = 0.0
     pitch_target_rad: float = 0.0  # attitude target (the adaptive controller only)
+
+    def __post_init__(self):
+        # One dtype and layout each, as the compiled walking tick takes them (at 10 Hz here,
+        # not in the 50 Hz tick).
+        for name, dtype in (("dx_m", float), ("dy_m", float), ("swing_id", np.int64)):
+            object.__setattr__(self, name, np.ascontiguousarray(getattr(self, name), dtype))
+        object.__setattr__(self, "body_shift_m", float(self.body_shift_m))
+        object.__setattr__(self, "pitch_target_rad", float(self.pitch_target_rad))
 
 
 def smoothstep(x: float) -> float:
@@ -151,15 +158,14 @@ class GaitTask:
         self.phase = Phase.STAND_UP
         self.watchdogs = None  # safety.Watchdogs, set by the runtime
         self._last_cmd: ActuatorCommand | None = None
-        self.swing_id = np.zeros(6, dtype=int)  # swings started, per leg
+        self.swing_id = np.zeros(6, dtype=np.int64)  # swings started, per leg
         self._landed_dx = np.zeros(6)  # offsets each grounded leg landed with
         self._landed_dy = np.zeros(6)
         self.active_dx = np.zeros(6)  # offsets of the foothold each leg stands on or swings to
         self.active_dy = np.zeros(6)
         self.lift_dy = np.zeros(6)  # dY of the track each leg lifted off from (stance: its own)
         self._params_key: tuple | None = None
-        self._stroke = self._cpg_targets = self.nominal_params
-        self._cpg_targets_for: np.ndarray | None = None  # the c_y offset _cpg_targets has
+        self._stroke = self.nominal_params.as_array()
         self.last_output = None
         self.last_feedback = None
         self._stance = observe(self.state, self.gains).stance
@@ -170,6 +176,18 @@ class GaitTask:
         self._first_tick_s = 0.0
         self.first_pose_q = self._cpg_pose(self.state).reshape(-1)
         self.rest_q = self._rest_pose().reshape(-1)
+        # The walking tick's constant arguments, assembled once (see walk_tick.walk_tick).
+        g, a = self.geom, self.attitude_gains
+        self._cpg_args = self.gains.step_args(self.dt)
+        self._walk_args = (
+            self.foot_dz is not None, 0.0 if self.foot_dz is None else float(self.foot_dz),
+            bool(self.attitude_on), float(a.rate_per_s), float(a.restore_per_s),
+            float(a.limit_rad), LOAD_BAND_RAD, float(self.com_xy[0]), float(self.com_xy[1]),
+            float(self.weight_n), float(self.thigh_kg), float(self.shin_kg),
+            g.mount_angle_rad, g.joint_signs, *g.kernel_args,
+        )  # fmt: skip
+        gate = self.gate
+        self._gate_args = (gate.q_min, gate.q_max, gate.max_step_rad, gate.v_max)
 
     @property
     def walking(self) -> bool:
@@ -217,49 +235,41 @@ class GaitTask:
     # --- the controller's corrections, turned into CPG parameter targets ---
 
     def _offsets(self, stance: np.ndarray) -> None:
-        """Per-leg foothold offsets in force this tick, with the resets and latches of IV-C."""
-        lifted = ~stance & self._stance
-        landed = stance & ~self._stance
-        self.swing_id = self.swing_id + lifted  # a new array: other tasks may be reading it
+        """Per-leg foothold offsets in force after a tick with this stance, with the resets
+        and latches of IV-C (`walk_tick.foothold_offsets`, which the walking tick calls)."""
         t = self.targets
-        mine = t.swing_id == self.swing_id
-        swing_dx = np.where(mine, t.dx_m, 0.0)
-        swing_dy = np.where(mine, t.dy_m, 0.0)
-        self.lift_dy = np.where(lifted, self._landed_dy, self.lift_dy)
-        self._landed_dx = np.where(landed, swing_dx, self._landed_dx)
-        self._landed_dy = np.where(landed, swing_dy, self._landed_dy)
-        self.active_dx = np.where(stance, self._landed_dx, swing_dx)
-        self.active_dy = np.where(stance, self._landed_dy, swing_dy)
-        self.lift_dy = np.where(stance, self._landed_dy, self.lift_dy)
+        self._take_offsets(foothold_offsets(
+            stance, self._stance, self.swing_id, t.swing_id, t.dx_m, t.dy_m, self._landed_dx,
+            self._landed_dy, self.lift_dy))  # fmt: skip
         self._stance = stance
 
-    def _targets_now(self) -> CpgParameters:
-        """c_x and a (Eq. 10-11) for the offsets in force; c_y with the attitude correction."""
-        # The stroke (c_x, a) changes when an offset or the body shift does; c_y (attitude)
-        # changes every tick and costs one addition.
-        key = (self.active_dx.tobytes(), self.active_dy.tobytes(), self.targets.body_shift_m)
-        if key != self._params_key:
-            self._stroke = self._stroke_params(self.active_dx, self.active_dy)[1]
-            self._params_key = key
-            self._cpg_targets_for = None
-        if self._cpg_targets_for is not self.c_y_offset:
-            self._cpg_targets = replace(self._stroke, c_y=self.nominal_params.c_y + self.c_y_offset)
-            self._cpg_targets_for = self.c_y_offset
-        return self._cpg_targets
+    def _take_offsets(self, offsets: tuple) -> None:
+        # New arrays, each assigned whole: other tasks may be reading the old ones.
+        (self.swing_id, self._landed_dx, self._landed_dy, self.lift_dy, self.active_dx,
+         self.active_dy) = offsets  # fmt: skip
 
-    def _stroke_params(
-        self, dx_m: np.ndarray, dy_m: np.ndarray
-    ) -> tuple[StanceGeometry, CpgParameters]:
-        """The stance geometry with foothold offsets and the body shift, and its CPG
-        parameters (Eq. 10-11 for c_x and a; c_y with the attitude correction)."""
-        n = self.nominal
-        moved = StanceGeometry(
-            u_back_m=n.u_back_m - dx_m + self.targets.body_shift_m,
-            stride_m=n.stride_m,
-            track_y_m=n.track_y_m + dy_m,
-        )
-        p = self.nominal_params
-        return moved, stance_cpg_parameters(self.geom, moved, p.b, p.c_y + self.c_y_offset)
+    def _stroke_now(self, body_shift_m: float) -> np.ndarray:
+        """(4, 6) a, b, c_x (Eq. 10-11, for the offsets in force and this body shift, m) and the
+        nominal c_y, rad: the CPG's targets but the attitude correction. Recomputed only when
+        an offset or the shift changes (do not modify the array)."""
+        key = (self.active_dx.tobytes(), self.active_dy.tobytes(), body_shift_m)
+        if key != self._params_key:
+            n, p, g = self.nominal, self.nominal_params, self.geom
+            self._stroke = stroke_stack(
+                n.u_back_m - self.active_dx + body_shift_m, float(n.stride_m),
+                g.track_v(n.track_y_m + self.active_dy), p.b, p.c_y, g.foot_forward_offset_m,
+            )  # fmt: skip
+            self._params_key = key
+        return self._stroke
+
+    def _targets_now(self, targets: GaitTargets | None = None) -> CpgParameters:
+        """The CPG's parameter targets: c_x and a (Eq. 10-11) for the offsets in force and the
+        body shift of `targets` (default: the latest), c_y with the attitude correction (the
+        walking tick adds it in its compiled call, the same sum)."""
+        stack = self._stroke_now((self.targets if targets is None else targets).body_shift_m)
+        stack = stack.copy()
+        stack[3] += self.c_y_offset
+        return CpgParameters.from_array(stack, copy=False)
 
     def stroke_reachable(self, dx_m: np.ndarray, dy_m: np.ndarray) -> np.ndarray:
         """(6,) whether each leg could follow the stroke with these foothold offsets: both ends
@@ -273,21 +283,59 @@ class GaitTask:
             g.foot_forward_offset_m, g.upper_link_m, g.lower_link_m, self.min_reach_m,
         )  # fmt: skip
 
-    def _walk_command(self, out, imu, fb):
-        """`walk_tick.walk_command` for this tick: joint command on the tracks in use,
-        attitude correction, load share and feed-forward, in one compiled call."""
-        p, g, a = self.state.params, self.geom, self.attitude_gains
+    def _walk_kernel(self, targets: GaitTargets, imu, q_measured: np.ndarray, ramp: float):
+        """`walk_tick.walk_tick` on the present state toward `targets`: changes nothing."""
         quat = _NO_TILT if imu is None else np.ascontiguousarray(imu.orientation_wxyz, float)
-        return walk_command(
-            out.theta1, out.theta2, out.phase, np.ascontiguousarray(self.state.theta[:, 1]),
-            p.c_x, p.c_y, self.track_lift, self.track_land, self.foot_dz is not None,
-            0.0 if self.foot_dz is None else self.foot_dz, self.attitude_on, quat,
-            imu is not None, float(self.targets.pitch_target_rad), self.c_y_offset,
-            a.rate_per_s, a.restore_per_s, a.limit_rad, self.dt, LOAD_BAND_RAD,
-            np.ascontiguousarray(fb.position_rad, float).reshape(6, 3), float(self.com_xy[0]),
-            float(self.com_xy[1]), self.weight_n, self.thigh_kg, self.shin_kg,
-            g.mount_angle_rad, g.joint_signs, *g.kernel_args,
+        gate, last_q = self.gate, self._last_q
+        return walk_tick(
+            self.state.theta, self.state.params.as_array(), self._stroke_now(targets.body_shift_m),
+            self._cpg_args, self._stance, self.swing_id, targets.swing_id, targets.dx_m,
+            targets.dy_m, self._landed_dx, self._landed_dy, self.lift_dy, self.nominal.track_y_m,
+            quat, imu is not None, targets.pitch_target_rad, self.c_y_offset,
+            np.ascontiguousarray(q_measured, float), gate.last_good, gate.has_last,
+            gate.last_good if last_q is None else last_q, last_q is not None, ramp,
+            self._walk_args, self._gate_args,
         )  # fmt: skip
+
+    def _walk(self, t_s: float, fb: ActuatorFeedback, imu) -> np.ndarray:
+        """One walking tick, sent: the CPG toward the latest targets (one snapshot for the
+        tick), the foothold offsets, the joint command with attitude and feed-forward, the
+        gate. Returns the joint targets before the gate (18,) rad."""
+        targets = self.targets
+        cpg, offsets, command, gated = self._walk_kernel(targets, imu, fb.position_rad,
+                                                         self._ramp(t_s))  # fmt: skip
+        theta, p, n_sub, observed = cpg
+        self.state = stepped_state(self.state, theta, p, self.dt)
+        out = CpgOutput(*observed, substeps=n_sub)
+        self._take_offsets(offsets)
+        self._stance = out.stance
+        self.last_output = out
+        q, reachable, offset, held = command
+        if not reachable.all():
+            self._unreachable(t_s, reachable)
+        if self.attitude_on and imu is not None:
+            self.c_y_offset = offset
+            self.attitude_held += int(held.any())
+        self.summary.on_tick(t_s, imu)
+        safe, limited, stepped, finite, velocity, safe_velocity, clamped, effort = gated
+        safe = self.gate.accept(q, safe, limited, stepped, finite, t_s)
+        if safe is not None:
+            self._send(safe, self.gate.accept_velocity(velocity, safe_velocity, clamped, t_s),
+                       effort)  # fmt: skip
+        else:
+            self._gate_counts()
+        return q
+
+    def _ramp(self, t_s: float) -> float:
+        """The feed-forward efforts' ramp from the first tick, in [0, 1]."""
+        return smoothstep((t_s - self._first_tick_s) / self.ramp_s) if self.ramp_s > 0 else 1.0
+
+    def _send(self, safe: np.ndarray, velocity: np.ndarray, effort: np.ndarray) -> None:
+        """Send a gated command (rad, rad/s, N m; (18,) each)."""
+        self._gate_counts()
+        self._last_q = safe
+        self._last_cmd = ActuatorCommand(safe, velocity, effort)
+        self.drivers.actuators.write(self._last_cmd)
 
     # --- control ---
 
@@ -304,25 +352,23 @@ class GaitTask:
         return self.phase is Phase.DONE
 
     def warm_up(self) -> None:
-        """Run the tick's compiled kernels once (CPG step, joint command, the walking tick with
-        and without an IMU, feed-forward, stroke check) on the nominal gait, sending nothing and
-        changing no state: their first call loads them from numba's cache (~20 ms in all) or,
-        on the first run after an install, compiles them (~20 s); neither may happen inside a
-        20 ms tick."""
+        """Run the tick's compiled kernels once (CPG step, joint command, the walking tick,
+        feed-forward, gate, stroke check) on the nominal gait, sending nothing and changing no
+        state: their first call loads them from numba's cache (~20 ms in all) or, on the first
+        run after an install, compiles them (~20 s); neither may happen inside a 20 ms tick."""
         _, out = step(self.state, self.state.params, self.gains, self.dt)
-        cmd = joint_command(self.geom, out, self.track_at(out.phase), self.state.params.c_x,
-                            self.foot_dz)  # fmt: skip
-        self._feed_forward(cmd.q.reshape(-1), np.ones(6), None)
-        fake_fb = ActuatorFeedback(cmd.q.reshape(-1), np.zeros(18), np.zeros(18), np.ones(18, bool),
-                                   0.0)  # fmt: skip
+        q = joint_command(self.geom, out, self.track_at(out.phase), self.state.params.c_x,
+                          self.foot_dz).q.reshape(-1)  # fmt: skip
+        self._feed_forward(q, np.ones(6), None)
         fake_imu = ImuSample(np.array([1.0, 0.0, 0.0, 0.0]), np.zeros(3), np.zeros(3), 0.0)
         for imu in (None, fake_imu):
-            self._walk_command(out, imu, fake_fb)
+            self._walk_kernel(self.targets, imu, q, 1.0)
         self.stroke_reachable(np.zeros(6), np.zeros(6))
+        spare = CommandGate(self.gate.q_min, self.gate.q_max, self.gate.names)  # counts nothing
+        spare.velocity(np.zeros(18), 0.0), spare.check(q, 0.0)
 
     def run(self, t_s: float) -> None:
-        act = self.drivers.actuators
-        fb = act.read()
+        fb = self.drivers.actuators.read()
         imu = self.drivers.imu.read()
         if fb is None:
             return  # nothing measured yet: send nothing (the modules stay idle)
@@ -333,8 +379,6 @@ class GaitTask:
             self._phase_start_s, self._from_q = t_s, fb.position_rad.copy()
             self._first_tick_s = t_s
         elapsed = t_s - self._phase_start_s
-        share = np.ones(6)
-        walk_effort = None  # the walking tick computes its feed-forward with the command
         if self.phase is Phase.STAND_UP:
             a = smoothstep(elapsed / self.stand_up_s)
             q = self._from_q + a * (self.first_pose_q - self._from_q)
@@ -342,20 +386,11 @@ class GaitTask:
                 self._enter(Phase.WALK, t_s, q)
                 self.summary.start_walking(t_s)
         elif self.phase is Phase.WALK:
-            self.state, out = step(self.state, self._targets_now(), self.gains, self.dt)
-            self._offsets(out.stance)
-            self.last_output = out
-            _, q6, reachable, offset, held, share, walk_effort = self._walk_command(out, imu, fb)
-            if not reachable.all():
-                self._unreachable(t_s, reachable)
-            if self.attitude_on and imu is not None:
-                self.c_y_offset = offset
-                self.attitude_held += int(held.any())
-            q = q6.reshape(-1)
-            self.summary.on_tick(t_s, imu)
+            q = self._walk(t_s, fb, imu)  # gated and sent in the compiled tick
             if self._stop_requested:
                 self.summary.stop_walking(t_s)
                 self._enter(Phase.SIT_DOWN, t_s, q)
+            return
         elif self.phase is Phase.SIT_DOWN:
             a = smoothstep(elapsed / self.sit_down_s)
             q = self._from_q + a * (self.rest_q - self._from_q)
@@ -369,16 +404,9 @@ class GaitTask:
         if safe is None:
             self._gate_counts()
             return
-        ramp = smoothstep((t_s - self._first_tick_s) / self.ramp_s) if self.ramp_s > 0 else 1.0
-        if walk_effort is None:
-            walk_effort = self._feed_forward(fb.position_rad, share, imu)
-        effort = ramp * walk_effort.reshape(-1)
+        effort = self._ramp(t_s) * self._feed_forward(fb.position_rad, np.ones(6), imu).reshape(-1)
         velocity = np.zeros(18) if self._last_q is None else (safe - self._last_q) / self.dt
-        velocity = self.gate.velocity(velocity, t_s)
-        self._gate_counts()
-        self._last_q = safe
-        self._last_cmd = ActuatorCommand(safe, velocity, effort)
-        act.write(self._last_cmd)
+        self._send(safe, self.gate.velocity(velocity, t_s), effort)
 
     def _feedback_stale(self, t_s: float, fb) -> bool:
         """The feedback watchdog (safety.py), every tick: stale feedback holds the last command

@@ -292,6 +292,19 @@ def stroke_parameters(u_back, stride, v, f):  # pragma: no cover
     return 0.5 * (back + front), 0.5 * (back - front)
 
 
+@njit(cache=True)
+def stroke_stack(u_back, stride, v, b, c_y, f):  # pragma: no cover
+    """(4, n) CPG parameters a, b, c_x, c_y (rad) of the strokes from u_back - stride to u_back
+    on the tracks at outward distances v (m): a and c_x by Eq. 10-11 (`stroke_parameters`),
+    b and c_y (n,) as given (compiled)."""
+    n = u_back.shape[0]
+    out = np.empty((4, n))
+    for i in range(n):
+        c_x, a = stroke_parameters(u_back[i], stride, v[i], f)
+        out[0, i], out[1, i], out[2, i], out[3, i] = a, b[i], c_x, c_y[i]
+    return out
+
+
 # --- stance geometry (Fig. 4, Eq. 10-11) ---------------------------------------------------------
 
 
@@ -312,10 +325,13 @@ def stance_parameters(
     u_back_m = m + Delta X and track_y_m = d + Delta Y. The matching a update (Eq. 10, phi) is half
     the difference of the same two angles, which keeps the stride s on the ground.
     """
-    v = geom.track_v(track_y_m)
-    back = theta1_for_track_point(geom, np.asarray(u_back_m, dtype=float), v)
-    front = theta1_for_track_point(geom, np.asarray(u_back_m, dtype=float) - stride_m, v)
-    return StanceParameters(c_x=0.5 * (back + front), a=0.5 * (back - front))
+    # Through the compiled `stroke_stack`, as the walking tick computes its strokes: the
+    # nominal gait and a zero correction then agree to the last bit.
+    u, v = np.broadcast_arrays(np.asarray(u_back_m, dtype=float), geom.track_v(track_y_m))
+    u, v = np.ascontiguousarray(u), np.ascontiguousarray(v)
+    zeros = np.zeros(u.shape[0])
+    stack = stroke_stack(u, float(stride_m), v, zeros, zeros, float(geom.foot_forward_offset_m))
+    return StanceParameters(c_x=stack[2], a=stack[0])
 
 
 def stance_back_end(

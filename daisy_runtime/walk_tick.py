@@ -1,4 +1,9 @@
-"""The 50 Hz walking tick's numerics after the CPG step, in one compiled call.
+"""The 50 Hz walking tick's numerics, from the CPG step to the gated command, in one compiled call.
+
+`walk_tick` is the whole tick: the CPG step (`cpg._step`), the per-swing foothold offsets of
+Section IV-C (`foothold_offsets`), `walk_command`, and the command gate's position and velocity
+checks (`command_gate.gate_positions`, `gate_velocities`). The Python side keeps only what
+must be Python: the state's dataclasses, the gate's counts and log lines, the driver calls.
 
 `walk_command` composes, leg by leg and with the same compiled formulas as the functions it
 names: the tracks in use (`tracks_in_use`, as `GaitTask.track_at`), the joint command
@@ -15,6 +20,8 @@ import numpy as np
 from numba import njit
 
 from daisy_runtime.attitude import attitude_step_kernel, roll_pitch_of
+from daisy_runtime.command_gate import gate_positions, gate_velocities
+from daisy_runtime.cpg import _step
 from daisy_runtime.kinematics import foot_points_kernel, leg_reach
 from daisy_runtime.locomotion import joint_command_kernel, tracks_in_use
 from daisy_runtime.statics import feed_forward_kernel, load_share
@@ -51,3 +58,80 @@ def walk_command(theta1, theta2, phase, theta2_raw, c_x, c_y, track_lift, track_
                                  shin, gamma, signs, base_x, base_y, side, f, l2, l3,
                                  z0)  # fmt: skip
     return theta, q, reachable, offset, held, share, effort
+
+
+@njit(cache=True)
+def foothold_offsets(stance, was_stance, swing_id, target_swing_id, target_dx, target_dy,
+                     landed_dx, landed_dy, lift_dy):  # fmt: skip  # pragma: no cover
+    """Section IV-C's per-swing corrections, (6,) each, offsets in m (body frame).
+
+    A leg lifting off (stance -> swing) starts swing swing_id + 1 and lifts from the track it
+    landed on; the controller's (target_dx, target_dy) apply to leg i only while
+    target_swing_id[i] is its swing (a leg's corrections reset at each lift-off); a leg landing
+    keeps the offsets it landed with until it lifts again. Returns the new (swing_id,
+    landed_dx, landed_dy, lift_dy) and the offsets in force (active_dx, active_dy): the landed
+    ones in stance, the swing's own in flight."""
+    n = stance.shape[0]
+    new_id, new_ldx, new_ldy = swing_id.copy(), landed_dx.copy(), landed_dy.copy()
+    new_lift, active_dx, active_dy = lift_dy.copy(), np.empty(n), np.empty(n)
+    for i in range(n):
+        if was_stance[i] and not stance[i]:  # lift-off
+            new_id[i] += 1
+            new_lift[i] = landed_dy[i]
+        mine = target_swing_id[i] == new_id[i]
+        swing_dx = target_dx[i] if mine else 0.0
+        swing_dy = target_dy[i] if mine else 0.0
+        if stance[i] and not was_stance[i]:  # touchdown
+            new_ldx[i], new_ldy[i] = swing_dx, swing_dy
+        if stance[i]:
+            active_dx[i], active_dy[i] = new_ldx[i], new_ldy[i]
+            new_lift[i] = new_ldy[i]
+        else:
+            active_dx[i], active_dy[i] = swing_dx, swing_dy
+    return new_id, new_ldx, new_ldy, new_lift, active_dx, active_dy
+
+
+@njit(cache=True)
+def walk_tick(theta, p_rad, stroke_rad, cpg_args, was_stance, swing_id, target_swing_id,
+              target_dx, target_dy, landed_dx, landed_dy, lift_dy, track_y, quat, have_imu,
+              pitch_target, c_y_offset, q_measured, last_good, have_last_good, last_q,
+              have_last_q, ramp, walk_args, gate_args):  # fmt: skip  # pragma: no cover
+    """One walking tick. theta (6, 2), p_rad (4, 6) the CPG state (rad); its targets are
+    stroke_rad (4, 6: a, b, c_x, c_y, rad) with c_y_offset (6,) added to c_y; cpg_args =
+    `CpgGains.step_args(dt)`; the offsets' state as `foothold_offsets`; track_y (6,) the
+    nominal tracks (m); quat (w, x, y, z) when have_imu; q_measured (18,), last_good (18,) the
+    gate's last command, last_q (18,) the last command sent (rad); ramp the feed-forward ramp
+    in [0, 1]; walk_args = (level, foot_dz, attitude_on, attitude rate, restore, limit, load
+    band, com x, com y, weight, thigh, shin, mount angles, joint signs, *geometry kernel args);
+    gate_args = (q_min, q_max, max_step, v_max).
+
+    Returns (CPG: theta, p, substeps, the observed outputs), (offsets: as
+    `foothold_offsets`), (command: q (18,) before the gate, reachable, the new c_y offsets,
+    the legs held at their attitude limit), (gate: safe (18,), limited, stepped, finite, the
+    velocity before its check, the safe velocity, clamped, effort (18,) N m)."""
+    k, dt, tau, max_substeps, comoving, gains = cpg_args
+    target_rad = stroke_rad.copy()
+    target_rad[3] += c_y_offset  # the attitude correction through c_y
+    x, p, n_sub, observed = _step(theta, p_rad, target_rad, k, dt, tau, max_substeps, comoving,
+                                  gains)  # fmt: skip
+    theta1, theta2, psi, _, stance, _, _ = observed
+    offsets = foothold_offsets(stance, was_stance, swing_id, target_swing_id, target_dx,
+                               target_dy, landed_dx, landed_dy, lift_dy)  # fmt: skip
+    lift, active_dy = offsets[3], offsets[5]
+    (level, foot_dz, attitude_on, att_rate, att_restore, att_limit, band, com_x, com_y, weight,
+     thigh, shin, gamma, signs, base_x, base_y, side, f, l2, l3, z0) = walk_args  # fmt: skip
+    _, q6, reachable, offset, held, _, effort6 = walk_command(
+        theta1, theta2, psi, np.ascontiguousarray(x[:, 1]), p[2], p[3], track_y + lift,
+        track_y + active_dy, level, foot_dz, attitude_on, quat, have_imu, pitch_target,
+        c_y_offset, att_rate, att_restore, att_limit, dt, band, q_measured.reshape(6, 3), com_x,
+        com_y, weight, thigh, shin, gamma, signs, base_x, base_y, side, f, l2, l3, z0,
+    )  # fmt: skip
+    q = q6.reshape(-1)
+    q_min, q_max, max_step, v_max = gate_args
+    safe, limited, stepped, finite = gate_positions(q, q_min, q_max, last_good, have_last_good,
+                                                    max_step)  # fmt: skip
+    velocity = (safe - last_q) / dt if have_last_q else np.zeros_like(safe)
+    safe_velocity, clamped = gate_velocities(velocity, v_max)
+    effort = ramp * effort6.reshape(-1)
+    return ((x, p, n_sub, observed), offsets, (q, reachable, offset, held),
+            (safe, limited, stepped, finite, velocity, safe_velocity, clamped, effort))  # fmt: skip

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -23,8 +24,10 @@ def test_quick_bench_writes_every_figure(tmp_path, capsys):
         assert isinstance(value, float) and math.isfinite(value) and value > 0, (key, value)
         if "p99" in figures[key]:
             assert figures[key]["p50"] <= figures[key]["p99"] <= figures[key]["max"]
-    for key in ("field_build_reference_ms", "handover_us"):
+    for key in ("field_build_reference_ms", "handover_us", "cpg_tick_in_run_us"):
         assert figures[key]["n"] > 0
+    tick = figures["cpg_tick_us"]  # replayed ticks: warm-up pass dropped, every tick timed
+    assert tick["passes"] >= 1 and tick["n"] == tick["passes"] * tick["ticks_per_pass"]
     sched = figures["scheduler_lateness_ms"]
     assert sched["ticks"] >= 400 and isinstance(sched["sched_fifo"], bool)
     assert figures["map_update_ms"]["points"] > 50_000  # a full-resolution frame
@@ -60,3 +63,16 @@ def test_the_reference_is_eq7_built_the_paper_s_way():
 )  # fmt: skip
 def test_verdicts_compare_the_right_statistic(key, figures, met):
     assert benchmarks.verdict(key, figures)[2] is met
+
+
+def test_replayed_ticks_must_send_the_run_s_commands():
+    """cpg_tick_us replays a run's 50 Hz inputs; a tick that sends anything else fails it."""
+    run = benchmarks.record_run(benchmarks.Path("configs/stairs.yaml"), 4.0)
+    walking = [r for r in run.ticks if r.sent is not None and r.t_s > 3.0]
+    assert len(walking) > 10
+    timed = benchmarks.replay_ticks(run.scenario, run.observer, run.ticks, passes=2)
+    assert timed["n"] == len(run.ticks)
+    bad = walking[5]
+    bad.sent = replace(bad.sent, position_rad=bad.sent.position_rad + 1e-12)
+    with pytest.raises(RuntimeError, match="sent another command"):
+        benchmarks.replay_ticks(run.scenario, run.observer, run.ticks, passes=1)
