@@ -40,7 +40,7 @@ from daisy_runtime.config import Scenario, load_scenario
 from daisy_runtime.drivers.interface import ActuatorCommand, Actuators, DriverSet, Imu, Odometry
 from daisy_runtime.gait_task import GaitTask
 from daisy_runtime.potential_field import FieldSpec, build_field, danger_map
-from daisy_runtime.runtime import SWITCH_INTERVAL_S, Runtime
+from daisy_runtime.runtime import SWITCH_INTERVAL_S, Runtime, blas_threads_limited
 from daisy_runtime.safety import Watchdogs
 from daisy_runtime.summary import RunSummary
 
@@ -276,20 +276,29 @@ def paper_reference_field(height_m, resolution_m: float, spec: FieldSpec, ground
 
 
 def bench_field(reps: int, ref_reps: int) -> dict:
+    """Both builds with the BLAS threads the runtime uses (`blas_threads_limited`)."""
+    with blas_threads_limited():
+        return _bench_field(reps, ref_reps)
+
+
+def _bench_field(reps: int, ref_reps: int) -> dict:
     h = field_test_map()
     spec = FieldSpec(kind="height", threshold=0.03, eta_m2=0.02)
     origin, res = (-1.5, -1.5), 0.05
     fast: list[float] = []
     ref: list[float] = []
     build = _timed(fast, build_field)
+    reference = _timed(ref, paper_reference_field)
     for _ in range(5):
         build_field(h, origin, res, spec, 0.0)
-    for _ in range(reps):
-        build(h, origin, res, spec, 0.0)
-    reference = _timed(ref, paper_reference_field)
     paper_reference_field(h, res, spec, 0.0)
+    # Interleaved, one reference build then its share of the fast ones, so that both meet the
+    # same machine: on a shared VM a slow minute would otherwise fall on one side of the ratio.
+    per_round = max(1, reps // ref_reps)
     for _ in range(ref_reps):
         reference(h, res, spec, 0.0)
+        for _ in range(per_round):
+            build(h, origin, res, spec, 0.0)
     field = build_field(h, origin, res, spec, 0.0)
     p_ref = paper_reference_field(h, res, spec, 0.0)[0]
     fast_ms, ref_ms = stats(fast, 1e3), stats(ref, 1e3)

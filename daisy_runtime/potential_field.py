@@ -175,8 +175,34 @@ def _height_field(height_m, resolution_m, spec, ground_m=None) -> np.ndarray:
         if not known.any():
             return np.zeros(h.shape)
         ground_m = float(np.percentile(h[known], GROUND_PERCENTILE))
-    above = np.where(known, h - ground_m, 0.0)
-    return np.where(above > spec.threshold, above / resolution_m, 0.0)
+    return _height_danger(h, float(ground_m), float(spec.threshold), float(resolution_m))
+
+
+@njit(cache=True, nogil=True)
+def _height_danger(h, ground, threshold, res):  # pragma: no cover
+    """The height field compiled: (h - ground) / res where h - ground > threshold (m), else 0
+    (NaN compares False: 0)."""
+    out = np.zeros(h.shape)
+    for j in range(h.shape[0]):
+        for i in range(h.shape[1]):
+            above = h[j, i] - ground
+            if above > threshold:
+                out[j, i] = above / res
+    return out
+
+
+@njit(cache=True, nogil=True)
+def _with_unknown(g, h, unknown_g):  # pragma: no cover
+    """(g with unknown (NaN) cells of h raised to at least unknown_g, whether every g is finite
+    and >= 0)."""
+    out = np.empty(g.shape)
+    for j in range(g.shape[0]):
+        for i in range(g.shape[1]):
+            v = g[j, i]
+            if not (np.isfinite(v) and v >= 0.0):
+                return out, False
+            out[j, i] = max(v, unknown_g) if np.isnan(h[j, i]) else v
+    return out, True
 
 
 def danger_map(height_m, resolution_m, spec: FieldSpec, ground_m=None) -> np.ndarray:
@@ -188,9 +214,12 @@ def danger_map(height_m, resolution_m, spec: FieldSpec, ground_m=None) -> np.nda
     if h.ndim != 2 or resolution_m <= 0:
         raise ValueError("height_m must be 2-D and resolution_m > 0")
     g = np.asarray(DANGER_FIELDS[spec.kind](h, float(resolution_m), spec, ground_m), float)
-    if g.shape != h.shape or not np.all(np.isfinite(g)) or np.any(g < 0):
-        raise ValueError(f"danger field {spec.kind!r} must return finite g >= 0 of shape {h.shape}")
-    return np.where(np.isnan(h), np.maximum(g, spec.unknown_g), g)
+    if g.shape == h.shape:
+        out, ok = _with_unknown(np.ascontiguousarray(g), np.ascontiguousarray(h),
+                                float(spec.unknown_g))  # fmt: skip
+        if ok:
+            return out
+    raise ValueError(f"danger field {spec.kind!r} must return finite g >= 0 of shape {h.shape}")
 
 
 def build_field(height_m, origin_xy_m, resolution_m, spec: FieldSpec, ground_m=None):
@@ -239,8 +268,10 @@ def _separable_sum(danger, res, eta):  # pragma: no cover
     for j in range(ny):
         for i in range(nx):
             k += danger[j, i] > 0.0
-    ey = np.zeros((ny, k))  # normalised: 1 / (2 pi sigma^2) exp(-dy^2 / 2 sigma^2)
-    dey = np.zeros((ny, k))  # its d/dY
+    # Filled a cell (row) at a time: the left factors are built transposed, (K, ny), and
+    # enter the products as their (F-ordered) transposes.
+    ey_t = np.zeros((k, ny))  # normalised: 1 / (2 pi sigma^2) exp(-dy^2 / 2 sigma^2)
+    dey_t = np.zeros((k, ny))  # its d/dY
     right = np.zeros((k, 2 * nx))  # exp(-dx^2 / 2 sigma^2) | its d/dX
     ex = np.zeros(nx)
     ey1 = np.zeros(ny)
@@ -255,8 +286,8 @@ def _separable_sum(danger, res, eta):  # pragma: no cover
             _gaussian_row(ey1, j, inv * res * res)
             norm = inv / (2.0 * np.pi)
             for y in range(ny):
-                ey[y, c] = ey1[y] * norm
-                dey[y, c] = -(y - j) * res * inv * ey[y, c]
+                ey_t[c, y] = ey1[y] * norm
+                dey_t[c, y] = -(y - j) * res * inv * ey_t[c, y]
             for x in range(nx):
                 right[c, x] = ex[x]
                 right[c, nx + x] = -(x - i) * res * inv * ex[x]
@@ -264,10 +295,10 @@ def _separable_sum(danger, res, eta):  # pragma: no cover
     if k == 0:
         z = np.zeros((ny, nx))
         return z, z.copy(), z.copy()
-    both = ey @ right  # (ny, 2 nx): P | dP/dX
+    both = ey_t.T @ right  # (ny, 2 nx): P | dP/dX
     p = np.ascontiguousarray(both[:, :nx])
     dp_dx = np.ascontiguousarray(both[:, nx:])
-    dp_dy = dey @ np.ascontiguousarray(right[:, :nx])
+    dp_dy = dey_t.T @ np.ascontiguousarray(right[:, :nx])
     return p, dp_dx, dp_dy
 
 

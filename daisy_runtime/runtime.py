@@ -21,6 +21,8 @@ import time
 from collections.abc import Callable
 from dataclasses import asdict
 
+from threadpoolctl import threadpool_limits
+
 from daisy_runtime.config import Scenario
 from daisy_runtime.drivers.interface import DriverSet, FaultSeverity
 from daisy_runtime.gait_task import GaitTask, Phase
@@ -38,6 +40,15 @@ PROGRESS_RATE_HZ = 1.0
 # Real time: how long a thread may hold the GIL while another waits for it (CPython's default
 # is 5 ms, a quarter of a 50 Hz period); daisy-bench measures the 50 Hz lateness with it.
 SWITCH_INTERVAL_S = 0.0005
+# BLAS threads while the runtime runs. OpenBLAS would split the field's matrix products over
+# both cores with threads that spin while they wait: on 2 cores they took the 50 Hz task's
+# core, and for a 60 x 60 field one thread is faster anyway (daisy-bench field_build_ms).
+BLAS_THREADS = 1
+
+
+def blas_threads_limited():
+    """Context: BLAS libraries (numpy's, scipy's and so numba's) on BLAS_THREADS threads."""
+    return threadpool_limits(limits=BLAS_THREADS, user_api="blas")
 
 
 class StartupError(RuntimeError):
@@ -75,6 +86,7 @@ class Runtime:
         self._wall_start = 0.0
         self._last_print = 0.0
         self._stopped_by: str | None = None
+        self.started = threading.Event()  # set when start() has activated every driver
         self._aborted = False
         tasks = [TaskSpec("cpg", scenario.rates.base_rate_hz, self.gait.run)]
         if isinstance(drivers.odometry, LegOdometry):  # kinematic odometry: every base tick
@@ -110,6 +122,7 @@ class Runtime:
         # scans it all again (it cost the 50 Hz tick ~30 % on average, daisy-bench).
         gc.collect()
         gc.freeze()
+        self.started.set()
 
     def shutdown(self) -> None:
         for driver in self.drivers.all():
@@ -198,7 +211,8 @@ class Runtime:
         self.start()
         try:
             limit = int(round((duration_s + self._tail_s()) * self.scenario.rates.base_rate_hz))
-            self.scheduler.run_stepped(limit, advance=advance, stop=lambda: self.finished)
+            with blas_threads_limited():
+                self.scheduler.run_stepped(limit, advance=advance, stop=lambda: self.finished)
         finally:
             self.shutdown()
         return self._finish(self.scheduler.now_s)
@@ -215,10 +229,11 @@ class Runtime:
         sys.setswitchinterval(SWITCH_INTERVAL_S)
         try:
             spin = self.scenario.rates.spin_ms / 1e3
-            self.scheduler.run_realtime(
-                duration_s + self._tail_s(), stop_event=stop_event, fifo_priority=self._fifo(),
-                spin_s={"cpg": spin, "odometry": spin},
-            )  # fmt: skip
+            with blas_threads_limited():
+                self.scheduler.run_realtime(
+                    duration_s + self._tail_s(), stop_event=stop_event,
+                    fifo_priority=self._fifo(), spin_s={"cpg": spin, "odometry": spin},
+                )  # fmt: skip
         finally:
             sys.setswitchinterval(switch)
             stop_event.set()

@@ -82,7 +82,12 @@ def make_sim(scenario: Scenario, seed: int, depth_camera: bool = True) -> SimBac
 
 def run_realtime(runtime, backend: SimBackend, duration_s: float, viewer: bool = False) -> dict:
     """Real-time clock: the physics follows the wall clock in its own thread (with MuJoCo's
-    passive viewer when `viewer`), the runtime's tasks run in theirs at absolute deadlines."""
+    passive viewer when `viewer`), the runtime's tasks run in theirs at absolute deadlines.
+
+    The physics starts when the runtime has started (drivers active, kernels loaded), as in
+    stepped runs: the simulated robot is not left to slump, uncommanded, for as long as the
+    start-up takes (it made the stand-up begin from a pose that depended on the start-up's
+    duration; from a slumped one the chassis could stay on the ground)."""
     import threading
     import time
 
@@ -97,6 +102,9 @@ def run_realtime(runtime, backend: SimBackend, duration_s: float, viewer: bool =
                 import mujoco.viewer
 
                 handle = mujoco.viewer.launch_passive(world.model, world.data)
+            while not runtime.started.wait(0.01):
+                if stop.is_set():
+                    return
             start = time.perf_counter() - world.time_s
             while not stop.is_set():
                 world.step_to(time.perf_counter() - start)
