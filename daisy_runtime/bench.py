@@ -143,10 +143,12 @@ def print_table(figures: dict, out=None) -> None:
         flag = "met" if met else "NOT MET"
         print(f"{key:24s} {text}   {bound}: {flag}", file=out)
     tick, in_run = figures["cpg_tick_us"], figures["cpg_tick_in_run_us"]
+    paced = figures["cpg_tick_paced_us"]
     print(f"  cpg_tick_us: {tick['passes']} replays of the run's {tick['ticks_per_pass']} ticks, "
           f"each sending the run's very commands; in the run itself, between physics steps "
-          f"(cpg_tick_in_run_us): p50 {in_run['p50']:.1f}, p99 {in_run['p99']:.1f} us",
-          file=out)  # fmt: skip
+          f"(cpg_tick_in_run_us): p50 {in_run['p50']:.1f}, p99 {in_run['p99']:.1f} us; each "
+          f"after a 20 ms sleep (cpg_tick_paced_us): p50 {paced['p50']:.1f}, p99 "
+          f"{paced['p99']:.1f} us", file=out)  # fmt: skip
     ref = figures["field_build_reference_ms"]
     sched = figures["scheduler_lateness_ms"]
     hand = figures["handover_us"]

@@ -56,6 +56,7 @@ TARGETS = {
     "rss_mb": ("peak", 250.0, "max"),
 }
 LATENESS_MAX_MS = 2.0  # the second scheduler target: max lateness at 50 Hz
+PACED_TICKS = 500  # ticks of cpg_tick_paced_us (10 s at 50 Hz)
 
 
 def stats(samples_s, scale: float) -> dict:
@@ -131,10 +132,13 @@ class TickRecord:
     sent: ActuatorCommand | None = None
 
 
-def replay_ticks(scenario: Scenario, observer, records: list[TickRecord], passes: int) -> dict:
+def replay_ticks(
+    scenario: Scenario, observer, records: list[TickRecord], passes: int, pace_s: float = 0.0
+) -> dict:
     """The recorded ticks through `passes` fresh 50 Hz tasks (watchdogs on, as in the run),
-    each tick timed; the first pass warms up and is not counted. Raises when a replayed tick
-    sends anything but what the run sent."""
+    each tick timed; the first pass warms up and is not counted (unless there is one pass).
+    With `pace_s`, the task sleeps that long before each tick, as it does between real-time
+    ticks. Raises when a replayed tick sends anything but what the run sent."""
     samples: list[float] = []
     for k in range(passes):
         actuators, imu = _Recording(), _ReplayedImu()
@@ -150,16 +154,18 @@ def replay_ticks(scenario: Scenario, observer, records: list[TickRecord], passes
             actuators.feedback, imu.sample, gait.targets = rec.feedback, rec.imu, rec.targets
             if rec.stop_requested:
                 gait.request_stop()
+            if pace_s:
+                time.sleep(pace_s)
             sent = len(actuators.sent)
             t0 = time.perf_counter()
             gait.run(rec.t_s)
             dt = time.perf_counter() - t0
-            if k:
+            if k or passes == 1:
                 samples.append(dt)
             got = actuators.sent[sent] if len(actuators.sent) > sent else None
             if not _same_command(got, rec.sent):
                 raise RuntimeError(f"replayed 50 Hz tick at t={rec.t_s:.2f} s sent another command")
-    return {**stats(samples, 1e6), "passes": passes - 1, "ticks_per_pass": len(records)}
+    return {**stats(samples, 1e6), "passes": max(1, passes - 1), "ticks_per_pass": len(records)}
 
 
 def _same_command(a: ActuatorCommand | None, b: ActuatorCommand | None) -> bool:
@@ -230,6 +236,15 @@ def bench_loops(config: Path, duration_s: float, seed: int = 1, passes: int = 4)
     return {
         "cpg_tick_us": replay_ticks(run.scenario, run.observer, run.ticks, passes),
         "cpg_tick_in_run_us": stats(run.cpg_s[warm:], 1e6),
+        # The same ticks, each after the 20 ms sleep a real-time task has between ticks (one
+        # pass over the first `PACED_TICKS`: what the tick costs when it starts cold).
+        "cpg_tick_paced_us": replay_ticks(
+            run.scenario,
+            run.observer,
+            run.ticks[:PACED_TICKS],
+            1,
+            1.0 / run.scenario.rates.base_rate_hz,
+        ),
         "foothold_step_us": stats(run.foothold_s[5:], 1e6),
         "sim_real_time_factor": {
             "value": summary["real_time_factor"],

@@ -24,7 +24,12 @@ def test_quick_bench_writes_every_figure(tmp_path, capsys):
         assert isinstance(value, float) and math.isfinite(value) and value > 0, (key, value)
         if "p99" in figures[key]:
             assert figures[key]["p50"] <= figures[key]["p99"] <= figures[key]["max"]
-    for key in ("field_build_reference_ms", "handover_us", "cpg_tick_in_run_us"):
+    for key in (
+        "field_build_reference_ms",
+        "handover_us",
+        "cpg_tick_in_run_us",
+        "cpg_tick_paced_us",
+    ):
         assert figures[key]["n"] > 0
     tick = figures["cpg_tick_us"]  # replayed ticks: warm-up pass dropped, every tick timed
     assert tick["passes"] >= 1 and tick["n"] == tick["passes"] * tick["ticks_per_pass"]
