@@ -48,7 +48,7 @@ def project_imports(path):
 
 def test_layers_point_down_only():
     """Algorithms import no driver or simulator; the runtime sees only the driver interface;
-    only the entry point (cli) wires the simulator or the robot's drivers in."""
+    only the entry points (cli, bench, experiment) wire the simulator or the robot's drivers in."""
     offenders = []
     for path in (REPO / "daisy_runtime").glob("*.py"):
         for module in project_imports(path):
@@ -62,7 +62,7 @@ def test_layers_point_down_only():
                 and not (path.stem == "cli" and module == "daisy_runtime.drivers.robot")
             ):
                 offenders.append(f"{path.name} imports the driver {module}")
-            elif module.startswith("daisy_runtime.sim") and path.stem not in ("cli", "bench", "benchmarks"):
+            elif module.startswith("daisy_runtime.sim") and path.stem not in ("cli", "bench", "benchmarks", "experiment"):
                 offenders.append(f"{path.name} imports the simulator {module}")
     assert not offenders, offenders
 

@@ -1,0 +1,98 @@
+"""daisy-experiment: the aggregation, the report, reproducibility and the command's errors."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from daisy_runtime import experiment
+
+
+def _trial(controller, seed, success, failed, stages, acc_peak, goal=None):
+    return {
+        "experiment": "stairs", "controller": controller, "seed": seed, "sweep": None,
+        "summary": {"time_to_goal_s": goal, "success": success, "fell": False,
+                    "failed_footholds": failed, "touchdowns": 100, "control_hz": 50.0,
+                    "stage_times_s": stages, "body_acc_mean_mps2": 0.1,
+                    "body_acc_std_mps2": 0.02, "body_acc_peak_mps2": acc_peak},
+    }  # fmt: skip
+
+
+def test_aggregate_gives_table_iii_figures():
+    trials = [
+        _trial("adaptive", 1, True, 2, {"17deg": 50.0, "26deg": 80.0}, 1.0, 80.0),
+        _trial("adaptive", 2, True, 4, {"17deg": 60.0, "26deg": 100.0}, 3.0, 100.0),
+        _trial("open-loop", 1, False, 9, {"17deg": 70.0}, 5.0),
+        _trial("open-loop", 2, False, 11, {}, 2.0),
+    ]
+    agg = experiment.aggregate(trials)
+    a, o = agg["adaptive"], agg["open-loop"]
+    assert a["stage_17deg_s"]["mean"] == pytest.approx(55.0)
+    assert a["stage_26deg_s"]["mean"] == pytest.approx(35.0)  # 30 and 40 s: the part alone
+    assert a["stage_26deg_s"]["std"] == pytest.approx(7.0710678)
+    assert a["success_rate"] == 1.0 and o["success_rate"] == 0.0
+    assert o["stage_17deg_success"] == 0.5 and o["stage_26deg_success"] == 0.0
+    assert o["stage_26deg_s"]["mean"] is None
+    assert o["failed_footholds"]["mean"] == 10.0 and o["failed_footholds_total"] == 20
+    assert a["body_acc_peak_mps2"] == {"mean": 2.0, "max": 3.0}
+    text = experiment.report("stairs", agg, 2, "1-2", 1.0)
+    assert "| adaptive | 55.0 (7.1) | 100% | 35.0 (7.1) | 100% |" in text
+    assert "| paper: open-loop | 151.2 (4.58) | 100% | 140.3 (30.62) | 60% |" in text
+    assert "Differences from the paper and why" in text
+
+
+def test_sweep_overrides_name_what_is_wrong(stairs):
+    key, values = experiment.parse_sweep("controller.zeta_m4=1e-4,2.5e-4")
+    assert key == "controller.zeta_m4" and values == [1e-4, 2.5e-4]
+    changed = experiment.with_override(stairs, key, 2.5e-4)
+    assert changed.controller.zeta_m4 == 2.5e-4 and stairs.controller.zeta_m4 != 2.5e-4
+    with pytest.raises(ValueError, match="no key 'zetta' in controller"):
+        experiment.with_override(stairs, "controller.zetta", 1.0)
+    with pytest.raises(ValueError, match="controller.zeta_m4=5.0"):
+        experiment.with_override(stairs, "controller.zeta_m4", 5.0)  # le=1
+    with pytest.raises(ValueError, match="KEY=V1,V2"):
+        experiment.parse_sweep("controller.zeta")
+
+
+def test_bad_sweep_exits_2_before_any_trial(tmp_path, capsys):
+    code = experiment.main(["obstacles", "--trials", "1", "--out", str(tmp_path / "x"),
+                            "--sweep", "controller.nope=1,2"])  # fmt: skip
+    assert code == 2
+    assert "no key 'nope' in controller" in capsys.readouterr().err
+    assert not (tmp_path / "x").exists()
+
+
+def _strip_timing(doc: dict) -> dict:
+    for t in doc["results"]:
+        t.pop("timing")
+    return doc
+
+
+def test_two_trial_run_is_reproducible_and_writes_everything(tmp_path):
+    """Two seeds per controller, short runs: the same seeds give the same results.json (wall
+    times aside), whatever the number of workers."""
+    args = ["obstacles", "--trials", "2", "--seed-base", "3", "--duration", "12"]
+    assert experiment.main([*args, "--out", str(tmp_path / "a"), "--workers", "2"]) == 0
+    assert experiment.main([*args, "--out", str(tmp_path / "b"), "--workers", "1"]) == 0
+    a = json.loads((tmp_path / "a" / "results.json").read_text())
+    b = json.loads((tmp_path / "b" / "results.json").read_text())
+    assert [(t["controller"], t["seed"]) for t in a["results"]] == [
+        ("open-loop", 3), ("open-loop", 4), ("adaptive", 3), ("adaptive", 4)]  # fmt: skip
+    assert all("wall_time_s" in t["timing"] for t in a["results"])
+    assert _strip_timing(a) == _strip_timing(b)
+    trace = a["results"][0]["trace"]
+    assert len(trace["body_path"]) > 100 and trace["footholds"] and trace["body_acc_mps2_50hz"]
+    assert set(a["aggregates"]) == {"open-loop", "adaptive"}
+    assert a["aggregates"]["adaptive"]["trials"] == 2
+    report = (tmp_path / "a" / "report.md").read_text()
+    assert "| open-loop |" in report and "| 83.2 | 10 | 50 |" in report
+    for png in ("obstacles_paths.png", "obstacles_acceleration.png"):
+        assert (tmp_path / "a" / png).read_bytes()[:4] == b"\x89PNG"
+
+
+def test_limit_cycle_writes_fig3(tmp_path):
+    assert experiment.main(["limit-cycle", "--out", str(tmp_path)]) == 0
+    doc = json.loads((tmp_path / "results.json").read_text())
+    assert 0.0 < doc["settle_s"] < 2 * 3.1416  # converges within a period, as Fig. 3 shows
+    assert (tmp_path / "limit_cycle.png").read_bytes()[:4] == b"\x89PNG"
