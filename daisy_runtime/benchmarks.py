@@ -90,7 +90,7 @@ def _sim():
 # --- the stepped loops ---------------------------------------------------------------------------
 
 
-class _Recording(Actuators):
+class ReplayedActuators(Actuators):
     """Replays recorded feedback to the 50 Hz task and keeps what it sends."""
 
     def __init__(self):
@@ -106,7 +106,9 @@ class _Recording(Actuators):
         return True
 
 
-class _ReplayedImu(Imu):
+class ReplayedImu(Imu):
+    """Gives the 50 Hz task a set IMU sample."""
+
     def __init__(self):
         super().__init__("replayed IMU")
         self.sample = None
@@ -115,7 +117,9 @@ class _ReplayedImu(Imu):
         return self.sample
 
 
-class _NoOdometry(Odometry):
+class NoOdometry(Odometry):
+    """The 50 Hz task reads no odometry."""
+
     def read(self):
         return None
 
@@ -141,8 +145,8 @@ def replay_ticks(
     ticks. Raises when a replayed tick sends anything but what the run sent."""
     samples: list[float] = []
     for k in range(passes):
-        actuators, imu = _Recording(), _ReplayedImu()
-        drivers = DriverSet(actuators, imu, _NoOdometry("no odometry"))
+        actuators, imu = ReplayedActuators(), ReplayedImu()
+        drivers = DriverSet(actuators, imu, NoOdometry("no odometry"))
         for d in drivers.all():
             d.configure(), d.activate()
         summary = RunSummary(scenario=scenario.scenario.name, controller="adaptive", seed=0,

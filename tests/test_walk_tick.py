@@ -10,46 +10,13 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from daisy_runtime.benchmarks import NoOdometry, ReplayedActuators, ReplayedImu
 from daisy_runtime.command_gate import CommandGate
 from daisy_runtime.cpg import step
-from daisy_runtime.drivers.interface import (
-    ActuatorFeedback,
-    Actuators,
-    DriverSet,
-    Imu,
-    ImuSample,
-    Odometry,
-)
+from daisy_runtime.drivers.interface import ActuatorFeedback, DriverSet, ImuSample
 from daisy_runtime.gait_task import LOAD_BAND_RAD, GaitTargets, GaitTask, Phase
 from daisy_runtime.safety import Watchdogs
 from daisy_runtime.walk_tick import walk_command
-
-
-class _Joints(Actuators):
-    def __init__(self):
-        super().__init__("joints")
-        self.feedback, self.sent = None, []
-
-    def read(self):
-        return self.feedback
-
-    def _send(self, command):
-        self.sent.append(command)
-        return True
-
-
-class _Imu(Imu):
-    def __init__(self):
-        super().__init__("imu")
-        self.sample = None
-
-    def read(self):
-        return self.sample
-
-
-class _NoOdometry(Odometry):
-    def read(self):
-        return None
 
 
 class _Summary:
@@ -60,8 +27,8 @@ class _Summary:
 
 
 def _walking_gait(stairs, rng):
-    joints, imu = _Joints(), _Imu()
-    drivers = DriverSet(joints, imu, _NoOdometry("odometry"))
+    joints, imu = ReplayedActuators(), ReplayedImu()
+    drivers = DriverSet(joints, imu, NoOdometry("odometry"))
     for d in drivers.all():
         d.configure(), d.activate()
     gait = GaitTask(stairs, drivers, _Summary(), adaptive=True)
