@@ -27,3 +27,9 @@ controller:
   # spreads each box cell's Gaussian over 0.18 m and drives corrections into their bounds;
   # 0.02 (sigma 0.11 m) keeps them where the boxes are.
   eta_m2: 0.02
+
+sim:
+  # The robot is put down as an operator would: within 5 cm and 3 degrees of the mark, drawn
+  # from the run's seed, so seeds differ for the open loop too (it ignores the noisy sensors).
+  start_jitter_m: 0.05
+  start_jitter_yaw_deg: 3.0

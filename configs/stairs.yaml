@@ -39,3 +39,9 @@ controller:
     # lands after the hind legs stepped back from a riser, and tips backward. Measured, seeds
     # 1-10: 10 reach the top level, 8 with map_slope (seeds 1-20 level: 18).
     pitch_target: level
+
+sim:
+  # The robot is put down as an operator would: within 5 cm and 3 degrees of the mark, drawn
+  # from the run's seed, so seeds differ for the open loop too (it ignores the noisy sensors).
+  start_jitter_m: 0.05
+  start_jitter_yaw_deg: 3.0

@@ -456,6 +456,11 @@ class Simulation(Model):
     depth_noise_at_1m_m: float = Field(default=0.0036, ge=0, le=0.1)
     foot_friction: float = Field(default=1.0, gt=0, le=5)
     fall_tilt_deg: float = Field(default=45.0, gt=0, le=90)
+    # Where the robot is put down, drawn from the seed as an operator places a real robot: body
+    # x and y each uniform in +-start_jitter_m, yaw in +-start_jitter_yaw_deg. Without it every
+    # open-loop trial on a fixed course (the stairs) is the same run.
+    start_jitter_m: float = Field(default=0.0, ge=0, le=0.2)
+    start_jitter_yaw_deg: float = Field(default=0.0, ge=0, le=20)
 
 
 class Safety(Model):

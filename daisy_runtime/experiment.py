@@ -20,6 +20,7 @@ Ray is an optional extra (`pip install -e '.[ray]'`); without `--ray` nothing im
 from __future__ import annotations
 
 import argparse
+import difflib
 import json
 import math
 import os
@@ -80,6 +81,7 @@ def parse_sweep(text: str) -> tuple[str, list]:
         raise ValueError(
             f"--sweep {text!r}: expected KEY=V1,V2,... (e.g. controller.zeta_m4=1e-4,2e-4)"
         )
+
     def scalar(v: str):
         value = yaml.safe_load(v)
         if isinstance(value, str):  # YAML 1.1 reads 1e-4 (no dot) as a string
@@ -101,7 +103,9 @@ def with_override(scenario: Scenario, key: str, value) -> Scenario:
     for i, part in enumerate(parts):
         if not isinstance(node, dict) or part not in node:
             where = ".".join(parts[:i]) or "the scenario"
-            raise ValueError(f"--sweep {key}: no key {part!r} in {where}")
+            near = difflib.get_close_matches(part, list(node) if isinstance(node, dict) else [])
+            hint = f" (did you mean {'.'.join([*parts[:i], near[0]])}?)" if near else ""
+            raise ValueError(f"--sweep {key}: no key {part!r} in {where}{hint}")
         if i < len(parts) - 1:
             node = node[part]
     node[parts[-1]] = value
@@ -121,7 +125,8 @@ def run_trial(task: dict) -> dict:
     os.environ.setdefault("MUJOCO_GL", "egl")
     import logging
 
-    logging.getLogger("daisy_runtime").setLevel(logging.ERROR)  # the trial's warnings: counts
+    # a trial's warnings and watchdog trips are results: its summary counts and lists them
+    logging.getLogger("daisy_runtime").setLevel(logging.CRITICAL)
     from daisy_runtime.runtime import Runtime
     from daisy_runtime.sim.launch import make_sim
 
@@ -221,16 +226,19 @@ def run_ray(tasks: list[dict], address: str | None, progress: Callable = _progre
     except ImportError:
         raise RuntimeError("--ray needs Ray: pip install -e '.[ray]'") from None
     ray.init(address=address, ignore_reinit_error=True, log_to_driver=False)
-    remote = ray.remote(run_trial)
-    refs = [remote.remote(t) for t in tasks]
-    index = {ref: i for i, ref in enumerate(refs)}
-    results: list[dict | None] = [None] * len(tasks)
-    started, pending = time.perf_counter(), list(refs)
-    progress(0, len(tasks), started)
-    while pending:
-        ready, pending = ray.wait(pending, num_returns=1)
-        results[index[ready[0]]] = ray.get(ready[0])
-        progress(len(tasks) - len(pending), len(tasks), started)
+    try:
+        remote = ray.remote(run_trial)
+        refs = [remote.remote(t) for t in tasks]
+        index = {ref: i for i, ref in enumerate(refs)}
+        results: list[dict | None] = [None] * len(tasks)
+        started, pending = time.perf_counter(), list(refs)
+        progress(0, len(tasks), started)
+        while pending:
+            ready, pending = ray.wait(pending, num_returns=1)
+            results[index[ready[0]]] = ray.get(ready[0])
+            progress(len(tasks) - len(pending), len(tasks), started)
+    finally:
+        ray.shutdown()  # disconnects; a local instance started here stops with it
     return results  # type: ignore[return-value]
 
 
@@ -291,8 +299,48 @@ def aggregate(trials: list[dict]) -> dict:
                 "mean": float(np.mean([x["body_acc_peak_mps2"] for x in s])),
                 "max": float(np.max([x["body_acc_peak_mps2"] for x in s])),
             },
+            # the peak is one sample; the 99th percentile says whether the run as a whole is
+            # rougher (not in the paper: ours, beside its figure)
+            "body_acc_p99_mps2": _mean_std(
+                float(np.percentile(t["trace"]["body_acc_mps2_50hz"] or [0.0], 99)) for t in group
+            ),
+            # the command gate cutting what the controller asked for (0 is a feasible gait)
+            "step_limited": _mean_std(x["step_limited"] for x in s),
+            "velocity_limited": _mean_std(x["velocity_limited"] for x in s),
         }
     return out
+
+
+def verdict(experiment: str, aggregates: dict) -> list[str]:
+    """The issue's claims, adaptive against open loop, each said true or not with its numbers
+    (per sweep value when there is a sweep). Lower is better but for success rate."""
+    claims = [
+        ("failed footholds (mean)", lambda a: a["failed_footholds"]["mean"], False),
+        ("success rate", lambda a: a["success_rate"], True),
+        ("peak body acceleration (mean of the trials' peaks)",
+         lambda a: a["body_acc_peak_mps2"]["mean"], False),
+        ("time to goal (mean, trials that got there)", lambda a: a["time_to_goal_s"]["mean"],
+         False),
+    ]  # fmt: skip
+    pairs: dict[str, dict] = {}
+    for a in aggregates.values():
+        sweep = "" if a["sweep"] is None else f" at {a['sweep']['key']}={a['sweep']['value']}"
+        pairs.setdefault(sweep, {})[a["controller"]] = a
+    lines = []
+    for sweep, pair in pairs.items():
+        if set(pair) != set(CONTROLLERS):
+            continue
+        for name, get, higher_better in claims:
+            ours, theirs = get(pair["adaptive"]), get(pair["open-loop"])
+            if ours is None or theirs is None:
+                lines.append(f"- {name}{sweep}: not comparable (no trial reached the goal)")
+                continue
+            better = ours > theirs if higher_better else ours < theirs
+            word = "better" if better else ("the same" if ours == theirs else "WORSE")
+            lines.append(
+                f"- {name}{sweep}: adaptive {ours:.3g} vs open loop {theirs:.3g}: adaptive {word}"
+            )
+    return lines
 
 
 def _fmt(ms: dict, digits: int = 1) -> str:
@@ -326,10 +374,8 @@ def report(experiment: str, aggregates: dict, trials: int, seeds: str, elapsed_s
                 f"{_fmt(a['control_hz'], 0)} | {p['time_s']} | {p['failed_footholds']} "
                 f"| {p['control_hz']} |"
             )
+        lines += _common(experiment, aggregates)
         lines += [
-            "",
-            "Differences from the paper and why:",
-            "",
             "- Times: our box field, gait frequency and stride are the scenario's "
             "(configs/obstacles.yaml), not the authors' exact course; compare the two "
             "controllers with each other, not with the paper's seconds.",
@@ -360,10 +406,8 @@ def report(experiment: str, aggregates: dict, trials: int, seeds: str, elapsed_s
                 f"{p['26deg_success']:.0%} | {p['acc_mean'][0]} ({p['acc_mean'][1]}) | "
                 f"{p['acc_peak']} | - |"
             )
+        lines += _common(experiment, aggregates)
         lines += [
-            "",
-            "Differences from the paper and why:",
-            "",
             "- Part times: our stairs follow the paper's description (5 steps, 14.5 and "
             "16 cm risers, 35-52 cm treads) but not its exact course, gait speed or "
             "start; a part's time is from walking start to the first riser of the 26 deg "
@@ -375,6 +419,52 @@ def report(experiment: str, aggregates: dict, trials: int, seeds: str, elapsed_s
             "(and of every later one).",
         ]
     return "\n".join(lines) + "\n"
+
+
+def _common(experiment: str, aggregates: dict) -> list[str]:
+    """The rows both reports share: the gate and roughness table, the verdict, and the
+    differences that follow from them."""
+    lines = [
+        "",
+        "Beside the paper's figures (ours only): the command gate's cuts per run (steps beyond "
+        "max_step_rad, velocities beyond the joint limit; 0 means the gait asked for nothing "
+        "the actuators cannot do) and the 99th percentile of the 50 Hz body acceleration "
+        "(the peak is a single sample).",
+        "",
+        "| controller | gate: steps cut | gate: velocities cut | acc. p99 (m/s^2) |",
+        "|---|---|---|---|",
+    ]
+    for key, a in aggregates.items():
+        lines.append(
+            f"| {key} | {_fmt(a['step_limited'])} | {_fmt(a['velocity_limited'])} | "
+            f"{_fmt(a['body_acc_p99_mps2'], 2)} |"
+        )
+    lines += ["", "Adaptive against open loop, the issue's claims (computed from the table):", ""]
+    lines += verdict(experiment, aggregates)
+    lines += ["", "Differences from the paper and why:", ""]
+    lines.append(
+        "- Trials: a seed draws where the robot is put down (the scenario's "
+        "sim.start_jitter_m and start_jitter_yaw_deg) and the sensors' noise; the open loop "
+        "ignores the sensors, so its spread comes from the start alone. The paper's trials "
+        "were 5 per controller on one robot; ours are many, on one model of it."
+    )
+    if any(
+        a["controller"] == "adaptive" and (a["step_limited"]["mean"] or 0) > 0
+        for a in aggregates.values()
+    ):
+        lines.append(
+            "- The adaptive runs ask for joint motions the command gate cuts (table above; "
+            "the open loop asks for none). Traced on the stairs (seed 1, hind legs, "
+            "2026-12-15): the attitude correction at its c_y limit (12 deg) and a backward "
+            "foothold shift stand a hind leg almost straight (elbow 0.33 rad against 1.45 in "
+            "the open loop), where the elbow IK of Eq. 5 turns the shoulder's lift into about "
+            "3 times its rate: 7.5 rad/s at lift-off against the X-series' 2.2. The gate "
+            "limits it and the foot lags its track. That the adaptive controller's extra "
+            "failures and higher single-sample peaks come from there is our reading, not yet "
+            "shown: bounding the corrections by the IK's gain has not been tried. The paper's "
+            "robot meets the same actuator bound; the paper does not say whether it did."
+        )
+    return lines
 
 
 def plots(experiment: str, results: list[dict], out: Path) -> list[Path]:

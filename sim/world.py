@@ -17,6 +17,7 @@ falls.
 from __future__ import annotations
 
 import collections
+import math
 import threading
 from dataclasses import dataclass
 
@@ -64,6 +65,21 @@ class Channel:
             return self._latest
 
 
+def _place(data: mujoco.MjData, sim, seed: int) -> tuple[float, float, float]:
+    """Moves the keyframe's body by the start jitter drawn from `seed` (its own stream: the
+    sensors' noise does not depend on it); returns (dx m, dy m, yaw rad). The free joint's
+    qpos is [x, y, z, qw, qx, qy, qz] first (sim/model.py's keyframe)."""
+    if sim.start_jitter_m == 0 and sim.start_jitter_yaw_deg == 0:
+        return (0.0, 0.0, 0.0)
+    rng = np.random.default_rng([seed, 0x57A27])
+    dx, dy = rng.uniform(-sim.start_jitter_m, sim.start_jitter_m, 2)
+    yaw = math.radians(rng.uniform(-sim.start_jitter_yaw_deg, sim.start_jitter_yaw_deg))
+    data.qpos[0] += dx
+    data.qpos[1] += dy
+    data.qpos[3:7] = (math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2))
+    return (float(dx), float(dy), yaw)
+
+
 class SimWorld:
     """Physics, servos and measurement channels for one scenario on one terrain."""
 
@@ -75,6 +91,7 @@ class SimWorld:
         self.model = build_model(scenario, terrain.mjcf)
         self.data = mujoco.MjData(self.model)
         mujoco.mj_resetDataKeyframe(self.model, self.data, 0)
+        self.start_offset = _place(self.data, scenario.sim, seed)
         mujoco.mj_forward(self.model, self.data)
         m = self.model
         robot = scenario.robot

@@ -9,13 +9,15 @@ import pytest
 from daisy_runtime import experiment
 
 
-def _trial(controller, seed, success, failed, stages, acc_peak, goal=None):
+def _trial(controller, seed, success, failed, stages, acc_peak, goal=None, cut=0):
     return {
         "experiment": "stairs", "controller": controller, "seed": seed, "sweep": None,
         "summary": {"time_to_goal_s": goal, "success": success, "fell": False,
                     "failed_footholds": failed, "touchdowns": 100, "control_hz": 50.0,
                     "stage_times_s": stages, "body_acc_mean_mps2": 0.1,
-                    "body_acc_std_mps2": 0.02, "body_acc_peak_mps2": acc_peak},
+                    "body_acc_std_mps2": 0.02, "body_acc_peak_mps2": acc_peak,
+                    "step_limited": cut, "velocity_limited": 2 * cut},
+        "trace": {"body_acc_mps2_50hz": [0.1] * 99 + [acc_peak]},
     }  # fmt: skip
 
 
@@ -40,6 +42,35 @@ def test_aggregate_gives_table_iii_figures():
     assert "| adaptive | 55.0 (7.1) | 100% | 35.0 (7.1) | 100% |" in text
     assert "| paper: open-loop | 151.2 (4.58) | 100% | 140.3 (30.62) | 60% |" in text
     assert "Differences from the paper and why" in text
+    # the verdict says each claim as the numbers have it, worse included
+    assert "- failed footholds (mean): adaptive 3 vs open loop 10: adaptive better" in text
+    assert "- success rate: adaptive 1 vs open loop 0: adaptive better" in text
+    assert (
+        "- peak body acceleration (mean of the trials' peaks): adaptive 2 vs open loop "
+        "3.5: adaptive better" in text
+    )
+    assert "not comparable" in text  # no open-loop trial reached the goal
+    assert "command gate cuts" not in text  # neither asked for more than the actuators do
+
+
+def test_verdict_says_worse_and_explains_gate_cuts():
+    trials = [
+        _trial("adaptive", 1, False, 2, {"17deg": 50.0}, 9.0, cut=40),
+        _trial("open-loop", 1, True, 5, {"17deg": 60.0, "26deg": 90.0}, 4.0, 90.0),
+    ]
+    agg = experiment.aggregate(trials)
+    assert agg["adaptive"]["step_limited"]["mean"] == 40.0
+    assert agg["adaptive"]["velocity_limited"]["mean"] == 80.0
+    assert agg["adaptive"]["body_acc_p99_mps2"]["mean"] == pytest.approx(
+        0.1 + 0.01 * 8.9
+    )  # at index 98.01 of 100
+    lines = experiment.verdict("stairs", agg)
+    assert "- success rate: adaptive 0 vs open loop 1: adaptive WORSE" in lines
+    assert any("peak body acceleration" in x and x.endswith("adaptive WORSE") for x in lines)
+    assert any("failed footholds" in x and x.endswith("adaptive better") for x in lines)
+    text = experiment.report("stairs", agg, 1, "1", 1.0)
+    assert "| adaptive | 40.0 (0.0) | 80.0 (0.0) |" in text
+    assert "joint motions the command gate cuts" in text
 
 
 def test_sweep_overrides_name_what_is_wrong(stairs):
@@ -47,6 +78,9 @@ def test_sweep_overrides_name_what_is_wrong(stairs):
     assert key == "controller.zeta_m4" and values == [1e-4, 2.5e-4]
     changed = experiment.with_override(stairs, key, 2.5e-4)
     assert changed.controller.zeta_m4 == 2.5e-4 and stairs.controller.zeta_m4 != 2.5e-4
+    with pytest.raises(ValueError, match=r"no key 'zeta' in controller \(did you mean "
+                       r"controller.zeta_m4\?\)"):  # fmt: skip
+        experiment.with_override(stairs, "controller.zeta", 0.25)  # the issue's example
     with pytest.raises(ValueError, match="no key 'zetta' in controller"):
         experiment.with_override(stairs, "controller.zetta", 1.0)
     with pytest.raises(ValueError, match="controller.zeta_m4=5.0"):
@@ -89,6 +123,23 @@ def test_two_trial_run_is_reproducible_and_writes_everything(tmp_path):
     assert "| open-loop |" in report and "| 83.2 | 10 | 50 |" in report
     for png in ("obstacles_paths.png", "obstacles_acceleration.png"):
         assert (tmp_path / "a" / png).read_bytes()[:4] == b"\x89PNG"
+
+
+def test_sweep_on_ray_gives_what_the_pool_gives(tmp_path):
+    """--ray (a local instance) and --sweep end to end: one value per row, the same trials as
+    the process pool. Needs the `ray` extra (not installed in CI: skipped there)."""
+    pytest.importorskip("ray")
+    args = ["obstacles", "--trials", "1", "--duration", "6",
+            "--sweep", "controller.max_step_m=0.01,0.03"]  # fmt: skip
+    assert experiment.main([*args, "--out", str(tmp_path / "ray"), "--ray"]) == 0
+    assert experiment.main([*args, "--out", str(tmp_path / "pool"), "--workers", "2"]) == 0
+    a = json.loads((tmp_path / "ray" / "results.json").read_text())
+    b = json.loads((tmp_path / "pool" / "results.json").read_text())
+    assert _strip_timing(a) == _strip_timing(b)
+    assert sorted(a["aggregates"]) == sorted(
+        f"{c} controller.max_step_m={v}" for c in experiment.CONTROLLERS for v in (0.01, 0.03)
+    )
+    assert "| adaptive controller.max_step_m=0.03 |" in (tmp_path / "ray" / "report.md").read_text()
 
 
 def test_limit_cycle_writes_fig3(tmp_path):

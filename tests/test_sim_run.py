@@ -265,3 +265,32 @@ def test_body_acceleration_rotates_the_specific_force_to_the_world():
         imu = ImuSample(q, np.zeros(3), f, 0.0)
         expect = np.linalg.norm(Rotation.from_quat(q[[1, 2, 3, 0]]).apply(f) + GRAVITY)
         assert body_acceleration(imu) == pytest.approx(expect, rel=1e-12, abs=1e-12)
+
+
+def test_start_jitter_places_the_robot_from_the_seed_within_its_bounds():
+    """The scenario's start jitter moves the body as an operator's placement would: bounded,
+    the same for a seed, different across seeds, on the ground as the unmoved robot is."""
+    base = load_scenario(CONFIGS / "flat.yaml")
+    assert base.sim.start_jitter_m == 0.0
+    jittered = base.model_copy(
+        update={"sim": base.sim.model_copy(update={"start_jitter_m": 0.05,
+                                                    "start_jitter_yaw_deg": 3.0})}
+    )  # fmt: skip
+    still = make_sim(base, 1, depth_camera=False).world
+    pos0, quat0 = still.body_pose()
+    assert still.start_offset == (0.0, 0.0, 0.0)
+    still.step_to(1.0)
+    settled_z = still.body_pose()[0][2]
+    poses = {}
+    for seed in (1, 1, 2, 3):
+        world = make_sim(jittered, seed, depth_camera=False).world
+        dx, dy, yaw = world.start_offset
+        assert abs(dx) <= 0.05 and abs(dy) <= 0.05 and abs(yaw) <= math.radians(3.0)
+        pos, quat = world.body_pose()
+        np.testing.assert_allclose(pos[:2], pos0[:2] + (dx, dy), atol=1e-9)
+        assert math.atan2(2 * quat[0] * quat[3], 1 - 2 * quat[3] ** 2) == pytest.approx(yaw)
+        world.step_to(1.0)  # uncommanded, it settles on the ground as the unmoved one does
+        assert world.body_pose()[0][2] == pytest.approx(settled_z, abs=1e-3)
+        poses.setdefault(seed, []).append(world.start_offset)
+    assert poses[1][0] == poses[1][1]
+    assert len({poses[s][0] for s in (1, 2, 3)}) == 3
