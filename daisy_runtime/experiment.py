@@ -455,13 +455,14 @@ def _common(experiment: str, aggregates: dict) -> list[str]:
         lines.append(
             "- The adaptive runs ask for joint motions the command gate cuts (table above; "
             "the open loop asks for none). Traced on the stairs (seed 1, hind legs, "
-            "2026-12-15): the attitude correction at its c_y limit (12 deg) and a backward "
-            "foothold shift stand a hind leg almost straight (elbow 0.33 rad against 1.45 in "
-            "the open loop), where the elbow IK of Eq. 5 turns the shoulder's lift into about "
-            "3 times its rate: 7.5 rad/s at lift-off against the X-series' 2.2. The gate "
-            "limits it and the foot lags its track. That the adaptive controller's extra "
-            "failures and higher single-sample peaks come from there is our reading, not yet "
-            "shown: bounding the corrections by the IK's gain has not been tried. The paper's "
+            "2026-12-15): the cuts fall in the first ticks of a swing, when the leg's "
+            "corrections reset (Section IV-C) and c_x and a return toward nominal within "
+            "the CPG's tau while the shoulder lifts; the level-ground offset and the elbow IK "
+            "of Eq. 5 turn that into 7.5 rad/s of elbow (the X-series' bound is 2.2) on a "
+            "leg standing almost straight (elbow 0.33 rad against 1.45 in the open loop, "
+            "the attitude correction at its 12 deg c_y limit). The gate limits it and the "
+            "foot lags its track. That the extra failures and the higher single-sample "
+            "peaks come from there is our reading, not yet shown. The paper's "
             "robot meets the same actuator bound; the paper does not say whether it did."
         )
     return lines
