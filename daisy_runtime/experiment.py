@@ -307,8 +307,22 @@ def aggregate(trials: list[dict]) -> dict:
             # the command gate cutting what the controller asked for (0 is a feasible gait)
             "step_limited": _mean_std(x["step_limited"] for x in s),
             "velocity_limited": _mean_std(x["velocity_limited"] for x in s),
+            "failures": _failure_causes(s),
         }
     return out
+
+
+def _failure_causes(summaries: list[dict]) -> dict[str, int]:
+    """Why the unsuccessful trials ended, counted: the tilt watchdog stopped the walk, the
+    body fell (touched the ground or tipped), or time ran out short of the goal."""
+    out: dict[str, int] = {}
+    for x in summaries:
+        if x["success"]:
+            continue
+        tilt = any(e["watchdog"] == "tilt" and e["tripped"] for e in x.get("safety_events", []))
+        cause = "fell" if x["fell"] else "tilt watchdog" if tilt else "out of time"
+        out[cause] = out.get(cause, 0) + 1
+    return dict(sorted(out.items()))
 
 
 def verdict(experiment: str, aggregates: dict) -> list[str]:
@@ -418,6 +432,19 @@ def report(experiment: str, aggregates: dict, trials: int, seeds: str, elapsed_s
             "- A trial that does not reach a part's end counts as a failure of that part "
             "(and of every later one).",
         ]
+        pair = {a["controller"]: a for a in aggregates.values() if a["sweep"] is None}
+        if set(pair) == set(CONTROLLERS) and (
+            pair["adaptive"]["success_rate"] < pair["open-loop"]["success_rate"]
+        ):
+            lines.append(
+                "- Success rate: the paper has the adaptive controller at 100 % and the open "
+                "loop at 60 % on the 26 deg part; here the adaptive one reaches the top less "
+                "often. Traced (seeds 7 and 35, 2026-12-15): a front foot lands on the nosing "
+                "of the third step, the correction not having moved it off; the stance push "
+                "on the raised foot lifts the body's front, and the attitude correction (1 "
+                "rad/s, at most 12 deg of c_y) does not level it before the 35 deg tilt "
+                "watchdog stops the walk or the robot tips back."
+            )
     return "\n".join(lines) + "\n"
 
 
@@ -448,23 +475,11 @@ def _common(experiment: str, aggregates: dict) -> list[str]:
         "ignores the sensors, so its spread comes from the start alone. The paper's trials "
         "were 5 per controller on one robot; ours are many, on one model of it."
     )
-    if any(
-        a["controller"] == "adaptive" and (a["step_limited"]["mean"] or 0) > 0
-        for a in aggregates.values()
-    ):
-        lines.append(
-            "- The adaptive runs ask for joint motions the command gate cuts (table above; "
-            "the open loop asks for none). Traced on the stairs (seed 1, hind legs, "
-            "2026-12-15): the cuts fall in the first ticks of a swing, when the leg's "
-            "corrections reset (Section IV-C) and c_x and a return toward nominal within "
-            "the CPG's tau while the shoulder lifts; the level-ground offset and the elbow IK "
-            "of Eq. 5 turn that into 7.5 rad/s of elbow (the X-series' bound is 2.2) on a "
-            "leg standing almost straight (elbow 0.33 rad against 1.45 in the open loop, "
-            "the attitude correction at its 12 deg c_y limit). The gate limits it and the "
-            "foot lags its track. That the extra failures and the higher single-sample "
-            "peaks come from there is our reading, not yet shown. The paper's "
-            "robot meets the same actuator bound; the paper does not say whether it did."
-        )
+    for key, a in aggregates.items():
+        if a["failures"]:
+            causes = ", ".join(f"{n} {cause}" for cause, n in a["failures"].items())
+            lines.append(f"- {key}: {a['trials'] - round(a['success_rate'] * a['trials'])} "
+                         f"of {a['trials']} trials did not reach the goal: {causes}.")  # fmt: skip
     return lines
 
 

@@ -249,23 +249,54 @@ class GaitTask:
          self.active_dy) = offsets  # fmt: skip
 
     def _stroke_now(self, body_shift_m: float) -> np.ndarray:
-        """(4, 6) a, b, c_x (Eq. 10-11, for the offsets in force and this body shift, m) and the
-        nominal c_y, rad: the CPG's targets but the attitude correction. Recomputed only when
-        an offset or the shift changes (do not modify the array)."""
-        key = (self.active_dx.tobytes(), self.active_dy.tobytes(), body_shift_m)
+        """(4, 6) a, b, c_x (Eq. 10-11, for the offsets in force now and this body shift, m) and
+        the nominal c_y, rad: the CPG's targets but the attitude correction. Recomputed only
+        when an offset, a swing's progress or the shift changes (do not modify the array).
+
+        A grounded leg's stroke is Eq. 11's for the offsets it landed with. A swing's offsets
+        go from those it lifted off with to its own corrected ones with the (1 - cos psi) / 2
+        profile of its theta1 sweep, as its track does (`swing_track`): the stroke under a
+        lifting foot is the one it stood on, the stroke under a landing foot the corrected
+        one. Eq. 11's stroke switched at lift-off instead (the reset of IV-C) moved the
+        lifting foot by the whole reset within the CPG's tau: on the stairs, elbow commands of
+        7.5 rad/s against the X-series' 2.2, which the command gate cut."""
+        w = self._swing_progress()
+        dx = self._landed_dx + w * (self.active_dx - self._landed_dx)
+        dy = self.lift_dy + w * (self.active_dy - self.lift_dy)
+        key = (dx.tobytes(), dy.tobytes(), body_shift_m)
         if key != self._params_key:
-            n, p, g = self.nominal, self.nominal_params, self.geom
-            self._stroke = stroke_stack(
-                n.u_back_m - self.active_dx + body_shift_m, float(n.stride_m),
-                g.track_v(n.track_y_m + self.active_dy), p.b, p.c_y, g.foot_forward_offset_m,
-            )  # fmt: skip
+            self._stroke = self._stroke_for(dx, dy, body_shift_m)
             self._params_key = key
         return self._stroke
 
+    def _stroke_for(self, dx_m: np.ndarray, dy_m: np.ndarray, body_shift_m: float) -> np.ndarray:
+        """`stroke_stack` (4, 6) of Eq. 10-11 for these offsets (m) and body shift."""
+        n, p, g = self.nominal, self.nominal_params, self.geom
+        return stroke_stack(
+            n.u_back_m - dx_m + body_shift_m, float(n.stride_m),
+            g.track_v(n.track_y_m + dy_m), p.b, p.c_y, g.foot_forward_offset_m,
+        )  # fmt: skip
+
+    def _swing_progress(self) -> np.ndarray:
+        """(6,) how far each swing is, (1 - cos psi) / 2 in [0, 1]; 1 for grounded legs."""
+        out = self.last_output
+        if out is None:
+            return np.ones(6)
+        psi = np.minimum(out.phase, np.pi)
+        return np.where(out.stance, 1.0, 0.5 * (1.0 - np.cos(psi)))
+
+    def landing_params(self) -> CpgParameters:
+        """The parameters the swings land with: Eq. 10-11 for the offsets in force and the
+        latest body shift, c_y with the attitude correction (what foothold prediction plays
+        forward: Eq. 8's touchdown is where the corrected stroke puts the foot)."""
+        stack = self._stroke_for(self.active_dx, self.active_dy, self.targets.body_shift_m)
+        stack[3] += self.c_y_offset
+        return CpgParameters.from_array(stack, copy=False)
+
     def _targets_now(self, targets: GaitTargets | None = None) -> CpgParameters:
-        """The CPG's parameter targets: c_x and a (Eq. 10-11) for the offsets in force and the
-        body shift of `targets` (default: the latest), c_y with the attitude correction (the
-        walking tick adds it in its compiled call, the same sum)."""
+        """The CPG's parameter targets now: c_x and a (Eq. 10-11, `_stroke_now`) and the body
+        shift of `targets` (default: the latest), c_y with the attitude correction (the walking
+        tick adds it in its compiled call, the same sum)."""
         stack = self._stroke_now((self.targets if targets is None else targets).body_shift_m)
         stack = stack.copy()
         stack[3] += self.c_y_offset

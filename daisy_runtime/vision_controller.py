@@ -322,7 +322,7 @@ class VisionController:
         if self.fallback is not None:
             return
         odo = self.drivers.odometry.read()
-        out, state = self.gait.last_output, self.gait.state
+        out = self.gait.last_output
         if odo is None or out is None:
             return
         ctrl = self.scenario.controller
@@ -338,7 +338,7 @@ class VisionController:
         targets = self.gait.targets
         pred = predict_footholds(
             self.geom_k,
-            state.params,
+            self.gait.landing_params(),
             out.phase,
             # the locked frequency: the instantaneous Eq. 3 omega swings with every phase error
             # (even below zero), which would put touchdowns hours away

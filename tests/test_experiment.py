@@ -50,12 +50,15 @@ def test_aggregate_gives_table_iii_figures():
         "3.5: adaptive better" in text
     )
     assert "not comparable" in text  # no open-loop trial reached the goal
-    assert "command gate cuts" not in text  # neither asked for more than the actuators do
+    assert "- open-loop: 2 of 2 trials did not reach the goal: 2 out of time." in text
+    assert "- adaptive: " not in text.split("Differences")[1]  # every adaptive trial got there
 
 
 def test_verdict_says_worse_and_explains_gate_cuts():
+    tilted = _trial("adaptive", 1, False, 2, {"17deg": 50.0}, 9.0, cut=40)
+    tilted["summary"]["safety_events"] = [{"watchdog": "tilt", "tripped": True}]
     trials = [
-        _trial("adaptive", 1, False, 2, {"17deg": 50.0}, 9.0, cut=40),
+        tilted,
         _trial("open-loop", 1, True, 5, {"17deg": 60.0, "26deg": 90.0}, 4.0, 90.0),
     ]
     agg = experiment.aggregate(trials)
@@ -70,7 +73,7 @@ def test_verdict_says_worse_and_explains_gate_cuts():
     assert any("failed footholds" in x and x.endswith("adaptive better") for x in lines)
     text = experiment.report("stairs", agg, 1, "1", 1.0)
     assert "| adaptive | 40.0 (0.0) | 80.0 (0.0) |" in text
-    assert "joint motions the command gate cuts" in text
+    assert "- adaptive: 1 of 1 trials did not reach the goal: 1 tilt watchdog." in text
 
 
 def test_sweep_overrides_name_what_is_wrong(stairs):

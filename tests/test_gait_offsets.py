@@ -81,6 +81,37 @@ def test_a_swing_moves_its_foot_sideways_gradually_from_the_track_it_lifted_off(
     np.testing.assert_allclose(gait.track_at(np.full(6, 4.0))[~lifting], d[~lifting])
 
 
+def test_a_swing_goes_from_the_stroke_it_lifted_off_to_the_corrected_one(gait):
+    """A leg that stood on a corrected stroke (dX = -0.1) lifts off, its correction reset
+    (IV-C) and a new one (+0.05) arriving: the CPG's stroke target is the old stroke at lift-off
+    (the lifting foot is not moved), Eq. 11's corrected stroke at touchdown, and in between
+    moves with the theta1 sweep's (1 - cos psi) / 2. Grounded legs keep what they landed with;
+    foothold prediction plays the landing stroke."""
+    from daisy_runtime.cpg import CpgOutput
+
+    gait._landed_dx = np.array([-0.1, 0.0, 0.0, 0.0, 0.0, 0.0])
+    gait.active_dx = np.array([0.05, 0.0, 0.0, 0.0, 0.0, 0.0])  # leg 1 in the air
+    stood = gait._stroke_for(gait._landed_dx, np.zeros(6), 0.0)
+    corrected = gait._stroke_for(gait.active_dx, np.zeros(6), 0.0)
+    stance = np.array([False, True, True, True, True, True])
+
+    def target_at(psi):
+        phase = np.where(stance, 4.0, psi)
+        gait.last_output = CpgOutput(*(np.zeros(6),) * 2, phase, np.ones(6), stance,
+                                     np.zeros(6), np.ones(6), substeps=1)  # fmt: skip
+        return gait._stroke_now(0.0).copy()
+
+    np.testing.assert_allclose(target_at(0.0)[:, 0], stood[:, 0])  # a, b, c_x, c_y at lift-off
+    np.testing.assert_allclose(target_at(np.pi)[:, 0], corrected[:, 0])  # at touchdown
+    halfway = target_at(np.pi / 2)
+    mid = gait._stroke_for(np.array([-0.025, 0, 0, 0, 0, 0.0]), np.zeros(6), 0.0)
+    np.testing.assert_allclose(halfway, mid)
+    np.testing.assert_allclose(halfway[:, 1:], stood[:, 1:])  # grounded legs untouched
+    landing = gait.landing_params()
+    np.testing.assert_allclose(landing.c_x, corrected[2])
+    np.testing.assert_allclose(landing.a, corrected[0])
+
+
 def test_stroke_reachability_refuses_folded_legs(gait):
     assert gait.stroke_reachable(np.zeros(6), np.zeros(6)).all()
     inward = -0.15 * gait.geom.side  # tracks pulled 15 cm toward the body

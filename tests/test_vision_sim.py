@@ -104,10 +104,12 @@ def test_cloud_to_world_is_deprojection_self_filter_and_transform(obstacle_run):
     seg = leg_segments_body(runtime.vision.geom, backend.drivers.actuators.read().position_rad,
                             g.mount_height_m, g.shoulder_height_m)  # fmt: skip
     a, b = seg[:, :2].reshape(-1, 3), seg[:, 1:].reshape(-1, 3)
-    # the legs reach into the image in this test: move a foot segment in front of the camera
-    a[-1], b[-1] = [0.5, -0.2, -0.1], [0.5, 0.2, -0.1]
     reach = SELF_FILTER_M + g.foot_radius_m
     body = frame.points() @ frame.body_from_camera[:3, :3].T + frame.body_from_camera[:3, 3]
+    # the legs reach into the image in this test: move a foot segment across what the camera
+    # sees (through one of its points, 0.4 m long sideways)
+    seen = body[len(body) // 2]
+    a[-1], b[-1] = seen - [0.0, 0.2, 0.0], seen + [0.0, 0.2, 0.0]
     ab = b - a
     t = np.clip(((body[:, None] - a) * ab).sum(-1) / (ab * ab).sum(-1), 0.0, 1.0)
     dist = np.linalg.norm(body[:, None] - (a + t[..., None] * ab), axis=-1).min(axis=1)
