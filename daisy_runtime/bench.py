@@ -115,6 +115,8 @@ def suite(quick: bool, progress=print) -> dict:
          lambda: b.bench_map_update(STAIRS, 20 if quick else 200)),
         ("the real-time scheduler (stairs, adaptive, camera on)",
          lambda: b.bench_scheduler(STAIRS, 10.0 if quick else 60.0, FIFO_PRIORITY)),
+        ("telemetry: a logged stepped run (stairs, adaptive)",
+         lambda: b.bench_telemetry(STAIRS, 20.0 if quick else 60.0)),
         ("peak memory of a headless sim run",
          lambda: b.bench_rss(STAIRS, 20.0 if quick else 60.0)),
     ]  # fmt: skip
@@ -155,6 +157,11 @@ def print_table(figures: dict, out=None) -> None:
     print(f"  field_build_reference_ms p50 {ref['p50']:.2f}, p99 {ref['p99']:.2f} (the paper's "
           f"method); map update of {figures['map_update_ms']['points']} points "
           f"({figures['map_update_ms']['image']})", file=out)  # fmt: skip
+    tel, log = figures["telemetry_tick_us"], figures["telemetry_log"]
+    print(f"  telemetry_tick_us (the 50 Hz task's cost of logging): p50 {tel['p50']:.1f}, p99 "
+          f"{tel['p99']:.1f} us; {log['written']} records written, {log['dropped']} dropped, "
+          f"{log['mb_per_min']:.1f} MB per simulated minute, the logged run at "
+          f"{log['real_time_factor']:.1f}x real time", file=out)  # fmt: skip
     print(f"  scheduler: {sched['ticks']} ticks in {sched['duration_s']:.1f} s, missed "
           f"{sched['missed_ticks']}, overruns {sched['overruns']}, max {sched['max']:.3f} ms "
           f"(target <= 2), SCHED_FIFO {'used' if sched['sched_fifo'] else 'not used'} "

@@ -260,6 +260,46 @@ def bench_loops(config: Path, duration_s: float, seed: int = 1, passes: int = 4)
     }
 
 
+# --- telemetry -----------------------------------------------------------------------------------
+
+
+def bench_telemetry(config: Path, duration_s: float, seed: int = 1) -> dict:
+    """One stepped adaptive run of `config` logging to an MCAP file: what the 50 Hz task pays
+    for telemetry (the tap after each tick: references into the queue), whether the writer
+    kept up (drops), and the run's real-time factor with the writer thread working."""
+    import tempfile
+
+    from daisy_runtime.telemetry import Telemetry
+    from daisy_runtime.telemetry_mcap import FoxgloveSink
+
+    launch = _sim()
+    scenario = load_scenario(config)
+    backend = launch.make_sim(scenario, seed)
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "bench.mcap"
+        telemetry = Telemetry(FoxgloveSink(scenario, "adaptive", seed, path=path),
+                              queue_size=scenario.telemetry.queue_size)  # fmt: skip
+        runtime = Runtime(scenario, backend.drivers, backend.observer, "adaptive", seed,
+                          progress=False, telemetry=telemetry)  # fmt: skip
+        taps: list[float] = []
+        runtime.tap._after_cpg = _timed(taps, runtime.tap._after_cpg)
+        summary = runtime.run_stepped(duration_s, backend.world.step_to)
+        size_mb = path.stat().st_size / 1e6
+    warm = int(scenario.rates.base_rate_hz)
+    stats_ = telemetry.stats
+    return {
+        "telemetry_tick_us": stats(taps[warm:], 1e6),
+        "telemetry_log": {
+            "records": stats_.queued,
+            "written": stats_.written,
+            "dropped": stats_.dropped,
+            "file_mb": size_mb,
+            "mb_per_min": size_mb / summary["sim_time_s"] * 60.0,
+            "real_time_factor": summary["real_time_factor"],
+        },
+    }
+
+
 # --- the potential field -------------------------------------------------------------------------
 
 

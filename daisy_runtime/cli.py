@@ -16,6 +16,7 @@ import os
 import signal
 import sys
 import threading
+import time
 from pathlib import Path
 
 import yaml
@@ -109,6 +110,31 @@ def build_parser() -> argparse.ArgumentParser:
         default=None,
         help="robot: play this D435i recording (.bag / .db3) instead of the live camera",
     )
+    parser.add_argument(
+        "--realtime",
+        action="store_true",
+        help="--sim without a window: run on the wall clock, as the robot does (default "
+        "headless: stepped)",
+    )
+    parser.add_argument(
+        "--log",
+        metavar="PATH",
+        type=Path,
+        default=None,
+        help="write telemetry to this MCAP file (default: telemetry.directory of the config, "
+        "if set, with a timestamped name)",
+    )
+    parser.add_argument(
+        "--live",
+        action="store_true",
+        help="serve the telemetry on a Foxglove WebSocket server (port telemetry.live_port)",
+    )
+    parser.add_argument(
+        "--live-host",
+        metavar="HOST",
+        default=None,
+        help="address the live view binds to (default 127.0.0.1: this machine only)",
+    )
     parser.add_argument("-v", "--verbose", action="store_true", help="log at INFO level")
     return parser
 
@@ -174,13 +200,18 @@ def run_sim(parser: argparse.ArgumentParser, args: argparse.Namespace, scenario:
     from daisy_runtime.sim.launch import make_sim, run_realtime
 
     seed = 0 if args.seed is None else args.seed
+    telemetry = make_telemetry(args, scenario, seed)
+    if isinstance(telemetry, int):
+        return telemetry
     backend = make_sim(scenario, seed)
-    runtime = Runtime(scenario, backend.drivers, backend.observer, args.controller, seed)
+    runtime = Runtime(
+        scenario, backend.drivers, backend.observer, args.controller, seed, telemetry=telemetry
+    )
     duration = 120.0 if args.duration is None else args.duration
     try:
         with stop_controls(runtime, scenario.safety.estop_key if viewer else None):
-            if viewer:
-                summary = run_realtime(runtime, backend, duration, viewer=True)
+            if viewer or args.realtime:
+                summary = run_realtime(runtime, backend, duration, viewer=viewer)
             else:
                 summary = runtime.run_stepped(duration, backend.world.step_to)
     except StartupError as exc:
@@ -200,7 +231,12 @@ def run_robot(args: argparse.Namespace, scenario: Scenario) -> int:
         depth_recording=args.depth_recording,
     )  # fmt: skip
     seed = 0 if args.seed is None else args.seed
-    runtime = Runtime(scenario, backend.drivers, backend.observer, args.controller, seed)
+    telemetry = make_telemetry(args, scenario, seed)
+    if isinstance(telemetry, int):
+        return telemetry
+    runtime = Runtime(
+        scenario, backend.drivers, backend.observer, args.controller, seed, telemetry=telemetry
+    )
     holder.append(runtime)
     duration = float("inf") if args.duration is None else args.duration
     print(
@@ -216,6 +252,47 @@ def run_robot(args: argparse.Namespace, scenario: Scenario) -> int:
         return EXIT_CHECK_FAILED
     _report(args, summary, "on the robot")
     return EXIT_OK
+
+
+def log_path(args: argparse.Namespace, scenario: Scenario) -> Path | None:
+    """--log, else telemetry.directory with a timestamped name, else None."""
+    if args.log is not None:
+        return args.log
+    directory = scenario.telemetry.directory
+    if directory is None:
+        return None
+    stamp = time.strftime("%Y%m%dT%H%M%SZ", time.gmtime())
+    return Path(directory) / f"daisy-{scenario.scenario.name}-{stamp}.mcap"
+
+
+def make_telemetry(args: argparse.Namespace, scenario: Scenario, seed: int):
+    """The run's Telemetry (None without --log, --live or telemetry.directory), or the exit
+    status when it cannot be set up (a log that exists, a port in use): nothing has started."""
+    path = log_path(args, scenario)
+    if path is None and not args.live:
+        return None
+    if path is not None and path.exists():
+        print(f"daisy-run: --log {path}: the file exists (logs are never overwritten)",
+              file=sys.stderr)  # fmt: skip
+        return EXIT_BAD_CONFIG
+    from daisy_runtime.telemetry import Telemetry
+    from daisy_runtime.telemetry_mcap import LIVE_HOST, FoxgloveSink
+
+    cfg = scenario.telemetry
+    try:
+        sink = FoxgloveSink(
+            scenario, args.controller, seed, path=path, live=args.live,
+            live_host=args.live_host or LIVE_HOST, live_port=cfg.live_port,
+        )  # fmt: skip
+    except (OSError, RuntimeError) as exc:
+        print(f"daisy-run: telemetry could not start: {exc}", file=sys.stderr)
+        return EXIT_CHECK_FAILED
+    if sink.live_port is not None:
+        print(f"daisy-run: live view on ws://{args.live_host or LIVE_HOST}:{sink.live_port} "
+              "(Foxglove: open connection, Foxglove WebSocket)", file=sys.stderr)  # fmt: skip
+    if path is not None:
+        print(f"daisy-run: logging to {path}", file=sys.stderr)
+    return Telemetry(sink, queue_size=cfg.queue_size)
 
 
 def _report(args: argparse.Namespace, summary: dict, where: str) -> None:

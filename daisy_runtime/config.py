@@ -463,6 +463,16 @@ class Simulation(Model):
     start_jitter_yaw_deg: float = Field(default=0.0, ge=0, le=20)
 
 
+class TelemetryConfig(Model):
+    """MCAP logs and the Foxglove live view (telemetry.py); `daisy-run --log` / `--live` too."""
+
+    # every run logs to <directory>/daisy-<scenario>-<UTC time>.mcap (relative: to the working
+    # directory); null: only with --log
+    directory: str | None = Field(default=None, min_length=1)
+    queue_size: int = Field(default=8192, ge=16, le=1_000_000)  # records; beyond: dropped, counted
+    live_port: int = Field(default=8765, ge=0, le=65535)  # 0: any free port
+
+
 class Safety(Model):
     """Watchdogs and the command gate's bounds, with the reaction each one triggers."""
 
@@ -496,6 +506,7 @@ class Scenario(Model):
     startup: Startup = Startup()
     safety: Safety = Safety()
     sim: Simulation = Simulation()
+    telemetry: TelemetryConfig = TelemetryConfig()
 
 
 # --- loading --------------------------------------------------------------------------------------

@@ -168,6 +168,7 @@ class GaitTask:
         self._stroke = self.nominal_params.as_array()
         self.last_output = None
         self.last_feedback = None
+        self.last_imu = None  # the IMU sample the last tick read (telemetry)
         self._stance = observe(self.state, self.gains).stance
         self._phase_start_s: float | None = None
         self._from_q: np.ndarray | None = None
@@ -368,6 +369,11 @@ class GaitTask:
         self._last_cmd = ActuatorCommand(safe, velocity, effort)
         self.drivers.actuators.write(self._last_cmd)
 
+    @property
+    def last_command(self) -> ActuatorCommand | None:
+        """The last command sent (gated), None before the first."""
+        return self._last_cmd
+
     # --- control ---
 
     def request_stop(self) -> None:
@@ -401,6 +407,7 @@ class GaitTask:
     def run(self, t_s: float) -> None:
         fb = self.drivers.actuators.read()
         imu = self.drivers.imu.read()
+        self.last_imu = imu
         if fb is None:
             return  # nothing measured yet: send nothing (the modules stay idle)
         if self._feedback_stale(t_s, fb):

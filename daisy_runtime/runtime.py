@@ -30,6 +30,7 @@ from daisy_runtime.leg_odometry import LegOdometry
 from daisy_runtime.safety import Watchdogs
 from daisy_runtime.scheduler import Scheduler, TaskSpec
 from daisy_runtime.summary import Observer, RunSummary
+from daisy_runtime.telemetry import Tap, Telemetry
 from daisy_runtime.vision_controller import VisionController
 
 log = logging.getLogger(__name__)
@@ -65,8 +66,11 @@ class Runtime:
         seed: int,
         progress: bool = True,
         wrap_task: Callable[[str, Callable[[float], None]], Callable[[float], None]] | None = None,
+        telemetry: Telemetry | None = None,
     ):
-        """wrap_task(name, run) -> run: replaces each task's function (benchmarks time them)."""
+        """wrap_task(name, run) -> run: replaces each task's function (benchmarks time them);
+        telemetry: where the tasks' results are logged (telemetry.py), started and stopped with
+        the run."""
         if controller not in CONTROLLERS:
             raise ValueError(f"controller {controller!r}: expected one of {CONTROLLERS}")
         self.scenario = scenario
@@ -98,6 +102,10 @@ class Runtime:
             TaskSpec("supervisor", SUPERVISOR_RATE_HZ, self._supervise),
             TaskSpec("progress", PROGRESS_RATE_HZ, self._progress),
         ]
+        self.telemetry = telemetry
+        self.tap = None if telemetry is None else Tap(telemetry, self)
+        if self.tap is not None:
+            tasks = [TaskSpec(t.name, t.rate_hz, self.tap.wrap(t.name, t.run)) for t in tasks]
         if wrap_task is not None:
             tasks = [TaskSpec(t.name, t.rate_hz, wrap_task(t.name, t.run)) for t in tasks]
         self.scheduler = Scheduler(scenario.rates.base_rate_hz, tasks)
@@ -105,6 +113,8 @@ class Runtime:
     # --- lifecycle ---
 
     def start(self) -> None:
+        if self.telemetry is not None:
+            self.telemetry.start()
         for step in ("configure", "activate"):
             if step == "activate":
                 # The compiled kernels, once every device is found (a missing robot is
@@ -127,6 +137,8 @@ class Runtime:
     def shutdown(self) -> None:
         for driver in self.drivers.all():
             driver.shutdown()
+        if self.telemetry is not None:
+            self.telemetry.stop()  # what is queued is written, the log closed
 
     def request_stop(self, reason: str) -> None:
         if self._stopped_by is None:
@@ -272,6 +284,8 @@ class Runtime:
         out = self.summary.as_dict()
         out["controller_stats"] = asdict(self.vision.stats)
         out["safety_events"] = [asdict(e) for e in self.watchdogs.events]
+        if self.telemetry is not None:
+            out["telemetry"] = asdict(self.telemetry.stats)
         return out
 
     def _progress_final(self) -> None:

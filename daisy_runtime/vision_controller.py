@@ -181,6 +181,10 @@ class VisionController:
         self.limits = CorrectionLimits(ctrl.zeta_m4, ctrl.max_step_m, tuple(ctrl.max_offset_m))
         self.perception: Perception | None = None
         self.prediction: Prediction | None = None
+        # the last step's footholds, world xy (6, 2): predicted moved by the step taken (NaN:
+        # no prediction), and the last depth frame fused (both read by telemetry)
+        self.corrected_xy_m: np.ndarray | None = None
+        self.last_frame: DepthFrame | None = None
         self.stats = ControllerStats()
         self._dx = np.zeros(6)
         self._dy = np.zeros(6)
@@ -308,6 +312,7 @@ class VisionController:
             np.ascontiguousarray(rot), np.asarray(odo.position_m, float), a, b,
             SELF_FILTER_M + g.foot_radius_m,
         )  # fmt: skip
+        self.last_frame = frame
         if len(world) == 0:
             return
         origin = rot @ frame.body_from_camera[:3, 3] + odo.position_m
@@ -379,6 +384,9 @@ class VisionController:
         self.stats.unreachable += int((active & ~reachable).sum())
         active = active & reachable  # a step the leg could not follow is not taken
         active = self._keep_support(pred, active, step_b, dx, dy, odo, rot)
+        c, s_ = np.cos(yaw), np.sin(yaw)
+        step_w = np.where(active[:, None], step_b @ np.array([[c, s_], [-s_, c]]), 0.0)
+        self.corrected_xy_m = pred.foothold_xy_m + step_w
         self._dx = np.where(active, dx, self._dx)
         self._dy = np.where(active, dy, self._dy)
         self._last_step = np.where(active, np.linalg.norm(step_b, axis=1), self._last_step)

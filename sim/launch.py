@@ -7,6 +7,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import mujoco
 import numpy as np
 
 from daisy_runtime.config import Scenario, leg_geometry
@@ -80,6 +81,37 @@ def make_sim(scenario: Scenario, seed: int, depth_camera: bool = True) -> SimBac
     return SimBackend(world, terrain, drivers, SimObserver(world, terrain))
 
 
+FOOTHOLD_RGBA = {"predicted": (0.9, 0.2, 0.1, 0.8), "corrected": (0.1, 0.8, 0.2, 0.8)}
+FOOTHOLD_RADIUS_M = 0.025
+
+
+def draw_footholds(scn, vision) -> int:
+    """The vision controller's predicted and corrected footholds as spheres in the viewer's
+    user scene `scn` (an MjvScene; replaces what was drawn there), at the mapped ground height
+    under each; returns how many were drawn. In the map's frame, which is the simulated world's
+    up to the odometry's drift."""
+    pred = vision.prediction
+    spots = []
+    if pred is not None:
+        spots += [("predicted", xy) for xy in pred.foothold_xy_m]
+    if vision.corrected_xy_m is not None:
+        spots += [("corrected", xy) for xy in vision.corrected_xy_m]
+    height_at = None if vision.perception is None else vision.perception.snapshot.height_at
+    scn.ngeom = 0
+    for kind, xy in spots:
+        if not np.all(np.isfinite(xy)) or scn.ngeom >= scn.maxgeom:
+            continue
+        z = float(height_at(np.array([xy[0]]), np.array([xy[1]]))[0]) if height_at else 0.0
+        z = 0.0 if not np.isfinite(z) else z
+        mujoco.mjv_initGeom(
+            scn.geoms[scn.ngeom], mujoco.mjtGeom.mjGEOM_SPHERE,
+            np.full(3, FOOTHOLD_RADIUS_M), np.array([xy[0], xy[1], z + FOOTHOLD_RADIUS_M]),
+            np.eye(3).ravel(), np.array(FOOTHOLD_RGBA[kind], dtype=np.float32),
+        )  # fmt: skip
+        scn.ngeom += 1
+    return scn.ngeom
+
+
 def run_realtime(runtime, backend: SimBackend, duration_s: float, viewer: bool = False) -> dict:
     """Real-time clock: the physics follows the wall clock in its own thread (with MuJoCo's
     passive viewer when `viewer`), the runtime's tasks run in theirs at absolute deadlines.
@@ -113,6 +145,8 @@ def run_realtime(runtime, backend: SimBackend, duration_s: float, viewer: bool =
                         runtime.request_stop("viewer closed")
                         handle = None
                     else:
+                        with handle.lock():
+                            draw_footholds(handle.user_scn, runtime.vision)
                         handle.sync()
                 stop.wait(0.002)
             if handle is not None:
