@@ -23,6 +23,7 @@ import yaml
 
 from daisy_runtime.config import ConfigError, Robot, Scenario, load_config, load_scenario
 from daisy_runtime.dry_run import dry_run, format_report, report_ok
+from daisy_runtime.faults import parse_fault_arg
 from daisy_runtime.runtime import Runtime, StartupError
 
 EXIT_OK = 0
@@ -135,6 +136,13 @@ def build_parser() -> argparse.ArgumentParser:
         default=None,
         help="address the live view binds to (default 127.0.0.1: this machine only)",
     )
+    parser.add_argument(
+        "--fault",
+        metavar="KIND@T[:DURATION]",
+        action="append",
+        default=[],
+        help="--sim: inject a fault at T s for DURATION s (repeatable; kinds in README)",
+    )
     parser.add_argument("-v", "--verbose", action="store_true", help="log at INFO level")
     return parser
 
@@ -177,6 +185,19 @@ def main(argv: list[str] | None = None) -> int:
         _print_problems(exc)
         return EXIT_BAD_CONFIG
 
+    if args.fault:
+        if not args.sim:
+            parser.error("--fault injects faults in simulation only (--sim)")
+        try:
+            added = [parse_fault_arg(text) for text in args.fault]
+        except ValueError as exc:
+            parser.error(str(exc))
+        scenario = scenario.model_copy(update={"faults": [*scenario.faults, *added]})
+    if scenario.faults and not args.sim:
+        print(f"daisy-run: {config_path}: faults: injected faults are for --sim only; remove "
+              "them to run the robot", file=sys.stderr)  # fmt: skip
+        return EXIT_BAD_CONFIG
+
     if args.sim:
         return run_sim(parser, args, scenario)
 
@@ -205,8 +226,9 @@ def run_sim(parser: argparse.ArgumentParser, args: argparse.Namespace, scenario:
         return telemetry
     backend = make_sim(scenario, seed)
     runtime = Runtime(
-        scenario, backend.drivers, backend.observer, args.controller, seed, telemetry=telemetry
-    )
+        scenario, backend.drivers, backend.observer, args.controller, seed,
+        wrap_task=backend.wrap_task, telemetry=telemetry,
+    )  # fmt: skip
     duration = 120.0 if args.duration is None else args.duration
     try:
         with stop_controls(runtime, scenario.safety.estop_key if viewer else None):
@@ -216,6 +238,8 @@ def run_sim(parser: argparse.ArgumentParser, args: argparse.Namespace, scenario:
                 summary = runtime.run_stepped(duration, backend.world.step_to)
     except StartupError as exc:
         print(f"daisy-run: start-up failed: {exc}", file=sys.stderr)
+        if args.summary is not None:
+            args.summary.write_text(json.dumps(runtime.failed_start_summary(str(exc)), indent=2))
         return EXIT_CHECK_FAILED
     _report(args, summary, "simulated")
     return EXIT_OK

@@ -481,6 +481,9 @@ class Safety(Model):
     odometry_timeout_s: float = Field(default=0.5, gt=0, le=30)  # -> freeze map, open loop
     odometry_min_confidence: float = Field(default=0.3, ge=0, le=1)  # below: lost
     tilt_limit_deg: float = Field(default=35.0, gt=0, le=90)  # -> stop, lower the body
+    # a pose that moves farther than this between two samples jumped: -> freeze map, open loop
+    odometry_max_jump_m: float = Field(default=0.15, gt=0, le=10)
+    imu_timeout_s: float = Field(default=0.5, gt=0, le=30)  # no finite IMU sample -> stop, sit
     max_step_rad: float = Field(default=0.1, gt=0, le=1)  # between consecutive commands
     estop_key: str | None = Field(default="x", min_length=1, max_length=1)  # in a terminal
 
@@ -491,6 +494,24 @@ class Startup(Model):
     stand_up_s: float = Field(default=3.0, gt=0, le=30)
     effort_ramp_s: float = Field(default=2.0, ge=0, le=30)
     sit_down_s: float = Field(default=2.0, gt=0, le=30)
+
+
+FAULT_KINDS = (
+    "feedback_loss", "module_missing", "feedback_latency", "mstop", "over_temperature",
+    "depth_stall", "depth_nan", "depth_empty", "odometry_jump", "odometry_nan", "imu_nan",
+    "cpu_stall", "shove",
+)  # fmt: skip
+
+
+class FaultSpec(Model):
+    """One injected fault (simulation only; daisy_runtime/faults.py has the reactions)."""
+
+    kind: Literal[FAULT_KINDS]  # type: ignore[valid-type]
+    start_s: float = Field(ge=0, le=1e6)  # run time it begins
+    duration_s: float = Field(default=0.5, ge=0, le=1e6)  # 0: an instant (a jump, a stall)
+    # kind-specific: feedback_latency latency_s; odometry_jump offset_m; cpu_stall stall_s;
+    # shove force_n and direction_deg (in the body's xy plane, 90 = to the left)
+    params: dict[str, float] = Field(default_factory=dict)
 
 
 class Scenario(Model):
@@ -507,6 +528,7 @@ class Scenario(Model):
     safety: Safety = Safety()
     sim: Simulation = Simulation()
     telemetry: TelemetryConfig = TelemetryConfig()
+    faults: list[FaultSpec] = Field(default_factory=list)  # injected in simulation only
 
 
 # --- loading --------------------------------------------------------------------------------------

@@ -44,6 +44,7 @@ from daisy_runtime.locomotion import (
     stance_foot_dz,
     tracks_in_use,
 )
+from daisy_runtime.safety import imu_finite
 from daisy_runtime.statics import GRAVITY_MPS2, feed_forward
 from daisy_runtime.summary import RunSummary
 from daisy_runtime.walk_tick import foothold_offsets, walk_tick
@@ -169,6 +170,8 @@ class GaitTask:
         self.last_output = None
         self.last_feedback = None
         self.last_imu = None  # the IMU sample the last tick read (telemetry)
+        self._last_finite_q: np.ndarray | None = None  # for modules missing from feedback
+        self._silent_logged = False
         self._stance = observe(self.state, self.gains).stance
         self._phase_start_s: float | None = None
         self._from_q: np.ndarray | None = None
@@ -407,9 +410,12 @@ class GaitTask:
     def run(self, t_s: float) -> None:
         fb = self.drivers.actuators.read()
         imu = self.drivers.imu.read()
+        if imu is not None and not imu_finite(imu):
+            imu = None  # never used: the attitude correction holds (the imu watchdog acts)
         self.last_imu = imu
         if fb is None:
             return  # nothing measured yet: send nothing (the modules stay idle)
+        fb = self._fill_silent(t_s, fb)
         if self._feedback_stale(t_s, fb):
             return
         self.last_feedback = fb
@@ -445,6 +451,27 @@ class GaitTask:
         effort = self._ramp(t_s) * self._feed_forward(fb.position_rad, np.ones(6), imu).reshape(-1)
         velocity = np.zeros(18) if self._last_q is None else (safe - self._last_q) / self.dt
         self._send(safe, self.gate.velocity(velocity, t_s), effort)
+
+    def _fill_silent(self, t_s: float, fb: ActuatorFeedback) -> ActuatorFeedback:
+        """Feedback with the modules missing from it (NaN, as HEBI reports them) filled from the
+        last finite measurement, else the last command, else zero: the statics and IK need
+        every joint. The driver's error fault stops the walk; this only keeps the tick safe."""
+        q = fb.position_rad
+        if np.all(np.isfinite(q)):
+            self._last_finite_q = q
+            return fb
+        bad = ~np.isfinite(q)
+        fill = self._last_finite_q if self._last_finite_q is not None else self._last_q
+        fill = np.zeros(18) if fill is None else fill
+        if not self._silent_logged:
+            log.error("t=%.2f s: no position from modules %s: their last known angles are used",
+                      t_s, [self.gate.names[i] for i in np.flatnonzero(bad)])  # fmt: skip
+            self._silent_logged = True
+        return replace(
+            fb, position_rad=np.where(bad, fill, q),
+            velocity_rad_s=np.where(np.isfinite(fb.velocity_rad_s), fb.velocity_rad_s, 0.0),
+            effort_nm=np.where(np.isfinite(fb.effort_nm), fb.effort_nm, 0.0),
+        )  # fmt: skip
 
     def _feedback_stale(self, t_s: float, fb) -> bool:
         """The feedback watchdog (safety.py), every tick: stale feedback holds the last command

@@ -25,6 +25,7 @@ from threadpoolctl import threadpool_limits
 
 from daisy_runtime.config import Scenario
 from daisy_runtime.drivers.interface import DriverSet, FaultSeverity
+from daisy_runtime.faults import RunRecord, evaluate
 from daisy_runtime.gait_task import GaitTask, Phase
 from daisy_runtime.leg_odometry import LegOdometry
 from daisy_runtime.safety import Watchdogs
@@ -91,6 +92,8 @@ class Runtime:
         self._last_print = 0.0
         self._stopped_by: str | None = None
         self.started = threading.Event()  # set when start() has activated every driver
+        self.driver_faults: list[tuple[float, str, str]] = []  # (t_s, device, code), errors
+        self.fell_at_s: float | None = None
         self._aborted = False
         tasks = [TaskSpec("cpg", scenario.rates.base_rate_hz, self.gait.run)]
         if isinstance(drivers.odometry, LegOdometry):  # kinematic odometry: every base tick
@@ -163,13 +166,18 @@ class Runtime:
             for fault in driver.faults():
                 level = logging.ERROR if fault.severity is FaultSeverity.ERROR else logging.WARNING
                 log.log(level, "t=%.2f s: %s %s: %s", t_s, fault.device, fault.code, fault.message)
-                if fault.severity is FaultSeverity.ERROR and self.gait.phase is not Phase.DONE:
-                    self.request_stop(f"fault {fault.device}/{fault.code}")
+                if fault.severity is FaultSeverity.ERROR:
+                    self.driver_faults.append((t_s, fault.device, fault.code))
+                    if self.gait.phase is not Phase.DONE:
+                        self.request_stop(f"fault {fault.device}/{fault.code}")
         self._watch_sensors(t_s)
         if self.gait.phase is Phase.WALK:
             self.summary.on_supervise(t_s)
+        if self.summary.fell and self.fell_at_s is None:
+            self.fell_at_s = t_s
         if self.observer.fallen() and self.gait.phase is Phase.WALK:
             self.summary.fell = True
+            self.fell_at_s = t_s if self.fell_at_s is None else self.fell_at_s
             self.request_stop("fall")
         if self.summary.time_to_goal_s is not None:
             self.request_stop("goal reached")
@@ -189,14 +197,15 @@ class Runtime:
         for e in events:
             level = logging.ERROR if e.tripped else logging.WARNING
             log.log(level, "t=%.2f s: %s watchdog: %s: %s", t_s, e.watchdog, e.detail, e.reaction)
-            if e.watchdog == "tilt" and e.tripped and self.gait.phase is not Phase.DONE:
-                self.request_stop(f"tilt: {e.detail}")
+            if e.watchdog in ("tilt", "imu") and e.tripped and self.gait.phase is not Phase.DONE:
+                self.request_stop(f"{e.watchdog}: {e.detail}")
         ok = self.watchdogs.vision_ok
         if not ok and self.vision.fallback is None:
             why = [n for n in ("depth", "odometry") if self.watchdogs.tripped[n]]
             self.vision.set_fallback(f"{' and '.join(why)} watchdog")
         elif ok and self.vision.fallback is not None:
-            self.vision.set_fallback(None)
+            # the odometry frame may have moved under a frozen map: rebuild it
+            self.vision.set_fallback(None, clear_map="odometry" in self.vision.fallback)
 
     def _progress(self, t_s: float) -> None:
         if not self.progress:
@@ -286,6 +295,26 @@ class Runtime:
         out["safety_events"] = [asdict(e) for e in self.watchdogs.events]
         if self.telemetry is not None:
             out["telemetry"] = asdict(self.telemetry.stats)
+        if self.scenario.faults:
+            out["faults"] = self._faults_handled(started=True, end_s=sim_time_s)
+        return out
+
+    def _faults_handled(self, started: bool, end_s: float) -> list[dict]:
+        """The summary's `faults` (faults.py): each injected fault and its reaction."""
+        record = RunRecord(
+            safety_events=self.watchdogs.events, driver_faults=self.driver_faults,
+            started=started, commanded=self.gait.last_command is not None,
+            fell_at_s=self.fell_at_s, end_s=end_s,
+            camera_present=self.drivers.depth_camera is not None,
+        )  # fmt: skip
+        return evaluate(self.scenario.faults, self.scenario.safety, record)
+
+    def failed_start_summary(self, reason: str) -> dict:
+        """What a refused start-up leaves to report: why, and the faults' reactions."""
+        out = {"scenario": self.summary.scenario, "controller": self.summary.controller,
+               "seed": self.summary.seed, "started": False, "startup_error": reason}  # fmt: skip
+        if self.scenario.faults:
+            out["faults"] = self._faults_handled(started=False, end_s=0.0)
         return out
 
     def _progress_final(self) -> None:

@@ -5,7 +5,11 @@
 - depth: no new depth frame for `depth_timeout_s` -> freeze the map, open loop.
 - odometry: no pose for `odometry_timeout_s`, a non-finite pose, or a confidence below
   `odometry_min_confidence` -> freeze the map, open loop.
+- odometry also trips when the pose moves farther than `odometry_max_jump_m` between two
+  checks (a relocalisation or a glitch); when it clears, the map is rebuilt from scratch.
 - tilt: the body (IMU) tilted beyond `tilt_limit_deg` -> stop walking, lower the body.
+- imu: no finite IMU sample for `imu_timeout_s` (the tilt is then unobservable) -> stop
+  walking, sit down. A non-finite sample is never used (the attitude correction holds).
 
 The depth and odometry reactions are undone when the source has been good again for
 RECOVER_S: the adaptive controller resumes (said in the log too). `Watchdogs.check` is pure
@@ -21,11 +25,12 @@ import numpy as np
 from daisy_runtime.config import Safety
 from daisy_runtime.drivers.interface import ImuSample, OdometrySample
 
-WATCHDOGS = ("feedback", "depth", "odometry", "tilt")
+WATCHDOGS = ("feedback", "depth", "odometry", "tilt", "imu")
 RECOVER_S = 1.0  # a source must be good this long before the controller trusts it again
 HOLD = "hold the last command, stop walking"
 FALLBACK = "freeze the map, open loop"
 LOWER = "stop walking, lower the body"
+BLIND = "stop walking, sit down (tilt unobservable)"
 
 
 @dataclass(frozen=True)
@@ -33,7 +38,7 @@ class SafetyEvent:
     """A watchdog that tripped or cleared."""
 
     time_s: float
-    watchdog: str  # feedback | depth | odometry | tilt
+    watchdog: str  # feedback | depth | odometry | tilt | imu
     tripped: bool  # False: cleared
     reaction: str
     detail: str
@@ -52,6 +57,8 @@ class Watchdogs:
     tripped: dict[str, bool] = field(default_factory=lambda: dict.fromkeys(WATCHDOGS, False))
     _good_since: dict[str, float] = field(default_factory=dict)
     _last_depth_s: float | None = None
+    _last_pose: np.ndarray | None = None  # the last finite odometry position checked
+    _last_imu_s: float | None = None  # when a finite IMU sample was last seen
     events: list[SafetyEvent] = field(default_factory=list)
 
     def depth_frame_seen(self, t_s: float) -> None:
@@ -74,12 +81,26 @@ class Watchdogs:
             why = f"no depth frame for {age:.2f} s"
             self._update(out, t_s, "depth", age > c.depth_timeout_s, FALLBACK, why)
         bad, why = _odometry_bad(t_s, odometry, c, started_s)
+        if not bad and odometry is not None:
+            jump = self._jump(odometry.position_m)
+            if jump > c.odometry_max_jump_m:
+                bad, why = True, f"odometry jumped {jump:.3f} m between checks"
         self._update(out, t_s, "odometry", bad, FALLBACK, why)
-        if imu is not None and np.all(np.isfinite(imu.orientation_wxyz)):
+        if imu is not None and imu_finite(imu):
+            self._last_imu_s = t_s
             tilt = tilt_deg(imu.orientation_wxyz)
             why = f"body tilted {tilt:.1f} deg (limit {c.tilt_limit_deg:g})"
             self._update(out, t_s, "tilt", tilt > c.tilt_limit_deg, LOWER, why)
+        last = self._last_imu_s if self._last_imu_s is not None else started_s
+        why = f"no finite IMU sample for {t_s - last:.2f} s"
+        self._update(out, t_s, "imu", t_s - last > c.imu_timeout_s, BLIND, why)
         return out
+
+    def _jump(self, position_m: np.ndarray) -> float:
+        """How far the pose moved since the last finite one checked (m)."""
+        p = np.asarray(position_m, float)
+        last, self._last_pose = self._last_pose, p
+        return 0.0 if last is None else float(np.linalg.norm(p - last))
 
     def feedback(self, t_s: float, age_s: float) -> SafetyEvent | None:
         """The 50 Hz task's own check of its feedback's age."""
@@ -101,13 +122,20 @@ class Watchdogs:
                 event = SafetyEvent(t_s, name, True, reaction, detail)
         elif was:
             since = self._good_since.setdefault(name, t_s)
-            # feedback and tilt stay tripped: their reactions end the walk
+            # feedback, tilt and imu stay tripped: their reactions end the walk
             if name in ("depth", "odometry") and t_s - since >= RECOVER_S:
                 self.tripped[name] = False
                 event = SafetyEvent(t_s, name, False, "adaptive controller resumes", "good again")
         if event is not None:
             out.append(event)
             self.events.append(event)
+
+
+def imu_finite(imu: ImuSample) -> bool:
+    """Every field of the sample finite (a NaN sample is never used)."""
+    return bool(np.all(np.isfinite(imu.orientation_wxyz))
+                and np.all(np.isfinite(imu.angular_velocity_rad_s))
+                and np.all(np.isfinite(imu.linear_acceleration_mps2)))  # fmt: skip
 
 
 def _odometry_bad(t_s, odo: OdometrySample | None, c: Safety, started_s: float):

@@ -85,6 +85,20 @@ class ControllerStats:
     escapes: int = 0  # stalled unsafe footholds sent to a clear spot inside the bounds
 
 
+def _usable(odo: OdometrySample | None) -> bool:
+    """A pose to build on: present and finite."""
+    return (odo is not None and bool(np.all(np.isfinite(odo.position_m)))
+            and bool(np.all(np.isfinite(odo.orientation_wxyz))))  # fmt: skip
+
+
+def _has_returns(frame: DepthFrame | None) -> bool:
+    """A frame with at least one finite, positive depth: what the depth watchdog counts."""
+    if frame is None:
+        return False
+    d = frame.depth_m
+    return bool(np.any((d > 0) & np.isfinite(d)))
+
+
 def leg_segments_body(geom, q_hebi: np.ndarray, mount_height_m: float, shoulder_m: float):
     """(6, 3, 3) body-frame points hip (joint 2), elbow (joint 3) and foot of each leg."""
     theta = paper_from_actuator(geom, q_hebi.reshape(6, 3))
@@ -127,7 +141,7 @@ def cloud_to_world(depth, fx, fy, cx, cy, body_from_camera, rot, pos, seg_a, seg
     for v in range(h):
         for u in range(w):
             z = float(depth[v, u])
-            if not z > 0.0:
+            if not (z > 0.0 and z < np.inf):  # no return (0), or a NaN or inf pixel
                 continue
             x, y = (u - cx) * z / fx, (v - cy) * z / fy
             b0 = r[0, 0] * x + r[0, 1] * y + r[0, 2] * z + r[0, 3]
@@ -232,26 +246,28 @@ class VisionController:
         body_shift_needed(square[:3], np.zeros(2), 0.02)
         body_shift_needed(square, np.zeros(2), 0.02)
 
-    def set_fallback(self, reason: str | None) -> None:
+    def set_fallback(self, reason: str | None, clear_map: bool = False) -> None:
         """Freeze the map and open the loop (reason given), or resume (None): the safety
-        reaction to a stalled depth camera or lost odometry. Opening the loop drops every
-        correction in force: the gait runs the nominal CPG, as the open-loop controller."""
-        if reason is not None and self.fallback is None:
-            self._dx[:] = 0.0
-            self._dy[:] = 0.0
-            self._body_shift = self._shift_target = 0.0
-            self.gait.set_targets(replace(self.gait.targets, dx_m=self._dx.copy(),
-                                          dy_m=self._dy.copy(), body_shift_m=0.0))  # fmt: skip
+        reaction to a stalled depth camera or lost odometry. Open, no correction is made or
+        changed: the legs in the air land where their corrections were taking them (dropping
+        them mid-swing moved the feet at once: elbow steps the gate had to cut), every later
+        swing runs the nominal CPG (its swing has no correction), and the body shift stays
+        as it is. `clear_map` (on resuming): start the map again, empty (odometry that
+        jumped or was lost may have moved its frame under the old one)."""
+        if reason is None and clear_map:
+            self.map = ElevationMap(self.map.spec, centre_xy_m=self.map.centre_xy_m)
+            self._prior_done = False
+            self.perception = None
         self.fallback = reason
 
     def map_task(self, t_s: float) -> None:
         if self.fallback is not None:  # frozen: only watch for the camera coming back
             camera = self.drivers.depth_camera
-            if camera is not None and camera.read() is not None:
+            if camera is not None and _has_returns(camera.read()):
                 self.last_frame_s = t_s
             return
         odo = self.drivers.odometry.read()
-        if odo is None:
+        if not _usable(odo):  # none yet, or broken (the odometry watchdog will say so)
             return
         if not self._prior_done:
             self._ground_prior(odo)
@@ -260,8 +276,9 @@ class VisionController:
         self._last_var = var
         camera = self.drivers.depth_camera
         frame = camera.read() if camera is not None else None
-        if frame is not None:
+        if _has_returns(frame):  # an empty (or all non-finite) frame is no frame
             self.last_frame_s = t_s
+        if frame is not None:
             self.fuse_frame(frame, odo)
         snap = self.map.snapshot(t_s)
         # The field serves only foothold correction, which the open loop does not run (the
@@ -328,7 +345,7 @@ class VisionController:
             return
         odo = self.drivers.odometry.read()
         out = self.gait.last_output
-        if odo is None or out is None:
+        if not _usable(odo) or out is None:
             return
         ctrl = self.scenario.controller
         swing = ~out.stance

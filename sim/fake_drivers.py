@@ -30,6 +30,7 @@ from daisy_runtime.drivers.interface import (
     Odometry,
     OdometrySample,
 )
+from daisy_runtime.faults import param as fault_param
 from daisy_runtime.sim.world import SimWorld
 
 
@@ -42,23 +43,68 @@ def _latest(driver, channel, code: str, what: str):
     return sample
 
 
+SILENT = 7  # the module the module faults are about: L3_J2_shoulder
+
+
 class SimActuators(Actuators):
     def __init__(self, world: SimWorld, name: str = "actuators"):
         super().__init__(name)
         self.world = world
+        self._last = None  # the newest feedback delivered (a lost link repeats it)
+        self._raised: set[str] = set()  # module faults reported and not yet cleared
+
+    def _on_configure(self) -> bool:
+        if self.world.faults.active("module_missing", self.world.time_s) is not None:
+            self.fault(self.world.time_s, "lookup", "1 of 18 modules not found: L3_J2_shoulder "
+                       "(family Daisy)")  # fmt: skip
+            return False
+        return True
 
     def read(self) -> ActuatorFeedback | None:
-        sample = _latest(self, self.world.feedback, "no_feedback", "feedback")
+        now, faults = self.world.time_s, self.world.faults
+        if faults and faults.active("feedback_loss", now) is not None:
+            sample = self._last  # nothing new arrives
+        elif faults and (late := faults.all_active("feedback_latency", now)):
+            latency = max(fault_param(spec, "latency_s") for spec in late)  # overlapping: worst
+            sample = self.world.feedback.latest(now - latency) or self._last
+        else:
+            sample = _latest(self, self.world.feedback, "no_feedback", "feedback")
         if sample is None:
             return None
+        self._last = sample
         pos, vel, eff, stamp = sample
+        healthy = np.ones(18, dtype=bool)
+        if faults:
+            healthy = self._module_faults(now, healthy)
+            if faults.active("module_missing", now) is not None:  # gone silent while running
+                pos, vel, eff = pos.copy(), vel.copy(), eff.copy()
+                pos[SILENT], vel[SILENT], eff[SILENT] = np.nan, np.nan, np.nan
+                healthy[SILENT] = False
+                if "module_silent" not in self._raised:
+                    self.fault(now, "module_silent", "L3_J2_shoulder: missing from the feedback")
+                    self._raised = self._raised | {"module_silent"}
         return ActuatorFeedback(
             position_rad=pos.copy(),
             velocity_rad_s=vel.copy(),
             effort_nm=eff.copy(),
-            healthy=np.ones(18, dtype=bool),
+            healthy=healthy,
             stamp_s=stamp,
         )
+
+    def _module_faults(self, now: float, healthy: np.ndarray) -> np.ndarray:
+        """M-stop and over-temperature as the HEBI driver reports them: an error fault once
+        per kind until it clears, the modules concerned unhealthy."""
+        for code, module, what in (("mstop", slice(None), "M-stop triggered"),
+                                   ("over_temperature", SILENT, "L3_J2_shoulder: in its "
+                                    "thermal limit")):  # fmt: skip
+            on = self.world.faults.active(code, now) is not None
+            if on and code not in self._raised:
+                self.fault(now, code, what)
+            self._raised = self._raised | {code} if on else self._raised - {code}
+            if on:
+                healthy = healthy.copy()
+                healthy[module] = False
+        return healthy
 
     def _send(self, command: ActuatorCommand) -> bool:
         self.world.submit(command, self.world.time_s)
@@ -82,6 +128,9 @@ class SimImu(Imu):
         if sample is None:
             return None
         quat, gyro, acc, stamp = sample
+        if self.world.faults and self.world.faults.active("imu_nan", self.world.time_s):
+            nan = np.full(3, np.nan)
+            return ImuSample(np.full(4, np.nan), nan, nan.copy(), stamp)
         if self._sample is None or self._sample.stamp_s != stamp:
             self._sample = ImuSample(
                 orientation_wxyz=quat.copy(),
@@ -133,6 +182,9 @@ class SimOdometry(Odometry):
         if sample is None:
             return None
         pos, quat, stamp = sample
+        faults, now = self.world.faults, self.world.time_s
+        if faults and faults.active("odometry_nan", now) is not None:
+            return OdometrySample(np.full(3, np.nan), np.full(4, np.nan), np.eye(6), 0.0, stamp)
         if self._last_stamp == stamp:  # noise and drift once per pose, however often it is read
             return self._sample
         step = math.hypot(pos[0] - self._last_true[0], pos[1] - self._last_true[1])
@@ -145,8 +197,9 @@ class SimOdometry(Odometry):
         cov = np.diag([sigma_p**2] * 3 + [1e-6, 1e-6, sigma_yaw**2])
         c, s = math.cos(self._yaw), math.sin(self._yaw)
         drifted = np.array([c * pos[0] - s * pos[1], s * pos[0] + c * pos[1], pos[2]])
+        jump = faults.odometry_offset(now) if faults else 0.0
         self._sample = OdometrySample(
-            position_m=drifted + self._drift + self._rng.normal(0.0, self._noise, 3),
+            position_m=drifted + self._drift + jump + self._rng.normal(0.0, self._noise, 3),
             orientation_wxyz=_quat_mul(_yaw_quat(self._yaw), quat),
             covariance=cov,
             confidence=1.0,
@@ -169,6 +222,10 @@ class SimDepthCamera(DepthCamera):
             return None
         depth, stamp = sample
         self._last_stamp = stamp
+        if self.world.faults:
+            depth = self.world.faults.depth(self.world.time_s, depth)
+            if depth is None:
+                return None  # stalled: the frame never comes
         return DepthFrame(
             depth_m=depth,
             intrinsics=self.intrinsics,

@@ -5,6 +5,7 @@ The entry point wires these into the runtime; the runtime itself never imports t
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import mujoco
@@ -47,6 +48,8 @@ class SimBackend:
     terrain: Terrain
     drivers: DriverSet
     observer: SimObserver
+    # for the Runtime's wrap_task: a cpu_stall fault stops every task (None without one)
+    wrap_task: Callable | None = None
 
 
 def depth_spec(scenario: Scenario) -> DepthCameraSpec:
@@ -78,7 +81,9 @@ def make_sim(scenario: Scenario, seed: int, depth_camera: bool = True) -> SimBac
             leg_geometry(scenario.robot),
             scenario.robot.geometry.foot_radius_m,
         )
-    return SimBackend(world, terrain, drivers, SimObserver(world, terrain))
+    stalls = any(f.kind == "cpu_stall" for f in scenario.faults)
+    wrap = world.faults.wrap_task(lambda: world.time_s) if stalls else None
+    return SimBackend(world, terrain, drivers, SimObserver(world, terrain), wrap)
 
 
 FOOTHOLD_RGBA = {"predicted": (0.9, 0.2, 0.1, 0.8), "corrected": (0.1, 0.8, 0.2, 0.8)}

@@ -26,6 +26,7 @@ import numpy as np
 
 from daisy_runtime.config import Scenario
 from daisy_runtime.drivers.interface import ActuatorCommand
+from daisy_runtime.sim.faults import SimFaults
 from daisy_runtime.sim.model import BASE_BODY, CAMERA, build_model
 
 _EPS = 1e-9
@@ -92,6 +93,7 @@ class SimWorld:
         self.data = mujoco.MjData(self.model)
         mujoco.mj_resetDataKeyframe(self.model, self.data, 0)
         self.start_offset = _place(self.data, scenario.sim, seed)
+        self.faults = SimFaults(scenario.faults, seed)
         mujoco.mj_forward(self.model, self.data)
         m = self.model
         robot = scenario.robot
@@ -182,7 +184,13 @@ class SimWorld:
         while self._pending and self._pending[0][0] <= now + _EPS:
             self._apply(*self._pending.popleft()[1:])
             self._cmd_time = now
-        d.ctrl[:] = self.servo_torque(now)
+        powered = not self.faults or self.faults.active("mstop", now) is None
+        d.ctrl[:] = self.servo_torque(now) if powered else 0.0  # M-stop: the modules let go
+        if self.faults:
+            w, x, y, z = d.xquat[self._base]
+            yaw = math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+            force = self.faults.body_force(now, yaw)
+            d.xfrc_applied[self._base, :3] = 0.0 if force is None else force
         mujoco.mj_step(self.model, d)
         self._track_contacts()
         if d.time >= self._next_sample - _EPS:

@@ -62,7 +62,7 @@ def test_layers_point_down_only():
                 and not (path.stem == "cli" and module == "daisy_runtime.drivers.robot")
             ):
                 offenders.append(f"{path.name} imports the driver {module}")
-            elif module.startswith("daisy_runtime.sim") and path.stem not in ("cli", "bench", "benchmarks", "experiment"):
+            elif module.startswith("daisy_runtime.sim") and path.stem not in ("cli", "bench", "benchmarks", "experiment", "fuzz"):
                 offenders.append(f"{path.name} imports the simulator {module}")
     assert not offenders, offenders
 

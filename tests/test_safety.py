@@ -118,7 +118,11 @@ def test_a_stalled_depth_camera_freezes_the_map_and_opens_the_loop(obstacles):
     assert after[0][3] == after[-1][3], "no corrections with the loop open"
     assert after[0][4] == after[-1][4], "the map is frozen"
     assert all(t[1] is Phase.WALK for t in after), "the robot walks on, open loop"
-    assert np.all(rt.gait.targets.dx_m == 0) and rt.gait.targets.body_shift_m == 0
+    # the swings in the air when it tripped landed with their corrections; every swing since
+    # has had none
+    newer = rt.gait.swing_id > rt.gait.targets.swing_id
+    assert newer.any()
+    assert np.all(rt.gait.active_dx[newer] == 0) and np.all(rt.gait.active_dy[newer] == 0)
 
 
 def test_stale_actuator_feedback_holds_the_last_command(flat):

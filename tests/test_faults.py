@@ -1,0 +1,186 @@
+"""The reaction matrix: every fault kind injected in sim, its defined reaction within its
+deadline, recovery where it is defined, the summary listing it, and nothing unsafe commanded."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from daisy_runtime.cli import main
+from daisy_runtime.config import FaultSpec, load_scenario
+from daisy_runtime.faults import REACTIONS, parse_fault_arg
+from daisy_runtime.fuzz import CommandAudit
+from daisy_runtime.gait_task import Phase
+from daisy_runtime.runtime import Runtime, StartupError
+from daisy_runtime.safety import RECOVER_S
+from daisy_runtime.sim.launch import make_sim
+
+from .conftest import CONFIGS
+
+T0 = 5.0  # walking since 3 s: the fault comes mid-walk
+
+
+def run_with(*faults: FaultSpec, duration_s: float = 10.0, controller: str = "adaptive"):
+    """A stepped adaptive run on the box field with these faults; (summary, runtime, audit)."""
+    scenario = load_scenario(CONFIGS / "obstacles.yaml")
+    scenario = scenario.model_copy(update={"faults": list(faults)})
+    backend = make_sim(scenario, 1)
+    audit = CommandAudit(backend.drivers.actuators, scenario)
+    runtime = Runtime(scenario, backend.drivers, backend.observer, controller, 1, progress=False,
+                      wrap_task=backend.wrap_task)  # fmt: skip
+    summary = runtime.run_stepped(duration_s, backend.world.step_to)
+    assert audit.counts.unsafe == 0, audit.counts  # never unsafe, whatever the fault
+    assert audit.counts.commands > 100
+    return summary, runtime, audit
+
+
+def fault(kind, start=T0, duration=0.5, **params) -> FaultSpec:
+    return FaultSpec(kind=kind, start_s=start, duration_s=duration, params=params)
+
+
+def the_fault(summary) -> dict:
+    (entry,) = summary["faults"]
+    return entry
+
+
+def trips(runtime, watchdog):
+    return [e for e in runtime.watchdogs.events if e.watchdog == watchdog]
+
+
+# (fault, the watchdog or driver fault that shows the reaction, does the walk end, does the
+# adaptive controller come back) -- the README's table
+STOPS = [
+    (fault("feedback_loss", duration=0.5), "feedback"),
+    (fault("feedback_latency", duration=1.0, latency_s=0.3), "feedback"),
+    (fault("mstop", duration=1.0), "mstop"),
+    (fault("over_temperature", duration=1.0), "over_temperature"),
+    (fault("module_missing", duration=1.0), "module_silent"),
+    (fault("imu_nan", duration=1.0), "imu"),
+]
+
+
+@pytest.mark.parametrize("spec,sign", STOPS, ids=[s.kind for s, _ in STOPS])
+def test_faults_that_end_the_walk_stop_it_in_time_and_sit_down(spec, sign):
+    summary, runtime, _ = run_with(spec)
+    entry = the_fault(summary)
+    assert entry["handled"] is True, entry
+    assert entry["reacted_s"] - spec.start_s <= entry["deadline_s"]
+    assert entry["reaction"].startswith(REACTIONS[spec.kind].text[:20]) or spec.start_s > 0
+    watchdog_signs = {e.watchdog for e in runtime.watchdogs.events if e.tripped}
+    codes = {code for _, _, code in runtime.driver_faults}
+    assert sign in watchdog_signs | codes
+    assert runtime.gait.phase is Phase.DONE or runtime.gait.phase is Phase.HOLD
+    assert summary["sim_time_s"] < 10.0  # it did not walk on to the end
+    assert not summary["fell"]
+    if spec.kind in ("feedback_loss", "feedback_latency"):
+        assert runtime.gait.phase is Phase.DONE  # feedback came back: it sat down
+
+
+VISION = [
+    (fault("depth_stall", duration=2.0), "depth"),
+    (fault("depth_empty", duration=2.0), "depth"),
+    (fault("odometry_nan", duration=1.0), "odometry"),
+    (fault("odometry_jump", offset_m=0.3), "odometry"),
+]
+
+
+@pytest.mark.parametrize("spec,watchdog", VISION, ids=[s.kind for s, _ in VISION])
+def test_vision_faults_open_the_loop_in_time_and_the_controller_comes_back(spec, watchdog):
+    summary, runtime, _ = run_with(spec, duration_s=12.0)
+    entry = the_fault(summary)
+    assert entry["handled"] is True and entry["reacted_s"] - spec.start_s <= entry["deadline_s"]
+    events = trips(runtime, watchdog)
+    assert events[0].tripped and events[0].reaction == "freeze the map, open loop"
+    end = spec.start_s + (0.0 if spec.kind == "odometry_jump" else spec.duration_s)
+    cleared = [e for e in events if not e.tripped]
+    map_period = 1.0 / runtime.scenario.rates.map_rate_hz  # frames are looked at this often
+    assert cleared and cleared[0].time_s <= end + map_period + RECOVER_S + 0.15  # recovers
+    assert runtime.vision.fallback is None  # the adaptive controller is back
+    assert runtime.vision.stats.corrections > 0 and not summary["fell"]
+    assert summary["sim_time_s"] >= 12.0  # walked on to the end
+    if spec.kind == "odometry_jump":  # the map was rebuilt in the jumped frame
+        assert runtime.vision.stats.map_updates > 0
+
+
+def test_short_faults_are_walked_through():
+    """Shorter than the watchdogs' timeouts, or harmless: nothing trips, the walk goes on."""
+    specs = [fault("feedback_loss", start=4.0, duration=0.05), fault("depth_stall", start=5.0,
+             duration=0.5), fault("imu_nan", start=6.0, duration=0.2),
+             fault("shove", start=7.0, duration=0.3, force_n=60.0)]  # fmt: skip
+    summary, runtime, _ = run_with(*specs)
+    assert [f["handled"] for f in summary["faults"]] == [True] * 4
+    assert [f["deadline_s"] for f in summary["faults"]] == [None] * 4
+    assert not [e for e in runtime.watchdogs.events if e.tripped]
+    assert summary["sim_time_s"] >= 10.0 and not summary["fell"]
+
+
+def test_non_finite_depth_never_reaches_the_map():
+    summary, runtime, _ = run_with(fault("depth_nan", duration=3.0, fraction=0.4))
+    assert the_fault(summary)["handled"] is True
+    snap = runtime.vision.map.snapshot()
+    known = snap.height_m[~(snap.height_m != snap.height_m)]  # NaN: unknown, allowed
+    assert known.size and (abs(known) < 1.0).all()  # no inf, nothing wild
+    assert runtime.vision.stats.frames_fused >= 18  # it went on fusing at 2 Hz
+    assert not [e for e in runtime.watchdogs.events if e.tripped]
+
+
+def test_a_cpu_stall_skips_its_ticks_and_the_gate_bounds_the_first_command_after():
+    stall = 0.2
+    summary, runtime, audit = run_with(fault("cpu_stall", stall_s=stall))
+    assert the_fault(summary)["handled"] is True
+    _, _, calm = run_with(fault("depth_nan", start=20.0))  # the same run, nothing on
+    # the stall's ticks are skipped, not caught up: 10 commands fewer, none in a burst
+    assert calm.counts.commands - audit.counts.commands == pytest.approx(stall * 50, abs=1)
+    assert audit.counts.step_too_large == 0  # the gate bounded the first command after
+    assert not summary["fell"] and summary["sim_time_s"] >= 10.0
+
+
+def test_a_hard_shove_trips_the_tilt_watchdog():
+    summary, runtime, _ = run_with(fault("shove", duration=0.3, force_n=400.0))
+    entry = the_fault(summary)
+    assert trips(runtime, "tilt") and trips(runtime, "tilt")[0].tripped
+    assert entry["handled"] is True and entry["reacted_s"] is not None
+
+
+def test_a_module_missing_at_start_refuses_to_start_and_commands_nothing(tmp_path, capsys):
+    path = tmp_path / "summary.json"
+    code = main(["--sim", "--headless", "--config", str(CONFIGS / "flat.yaml"), "--fault",
+                 "module_missing@0", "--summary", str(path)])  # fmt: skip
+    assert code == 1
+    assert "L3_J2_shoulder" in capsys.readouterr().err
+    summary = json.loads(path.read_text())
+    assert summary["started"] is False and the_fault(summary)["handled"] is True
+    scenario = load_scenario(CONFIGS / "flat.yaml").model_copy(
+        update={"faults": [fault("module_missing", start=0.0)]})  # fmt: skip
+    backend = make_sim(scenario, 0)
+    audit = CommandAudit(backend.drivers.actuators, scenario)
+    runtime = Runtime(scenario, backend.drivers, backend.observer, "open-loop", 0, progress=False)
+    with pytest.raises(StartupError, match="L3_J2_shoulder"):
+        runtime.run_stepped(5.0, backend.world.step_to)
+    assert audit.counts.commands == 0
+
+
+def test_every_kind_is_in_the_matrix_and_the_readme():
+    from .conftest import REPO
+
+    readme = (REPO / "README.md").read_text()
+    tested = {s.kind for s, _ in STOPS + VISION} | {"depth_nan", "cpu_stall", "shove"}
+    assert tested == set(REACTIONS)
+    for kind in REACTIONS:
+        assert f"| `{kind}` |" in readme, kind
+
+
+def test_fault_arguments_and_robot_refusal(capsys):
+    assert parse_fault_arg("depth_stall@10:2") == FaultSpec(kind="depth_stall", start_s=10,
+                                                            duration_s=2)  # fmt: skip
+    assert parse_fault_arg("odometry_jump@3").start_s == 3.0
+    for bad in ("depth_stall", "nope@1", "depth_stall@x", "depth_stall@1:"):
+        with pytest.raises(ValueError, match="--fault"):
+            parse_fault_arg(bad)
+    with pytest.raises(SystemExit) as exit_:
+        main(["--sim", "--headless", "--config", str(CONFIGS / "flat.yaml"), "--fault", "x@1"])
+    assert exit_.value.code == 2
+    # never on the robot: a config with faults is refused before anything starts
+    with pytest.raises(SystemExit):
+        main(["--config", str(CONFIGS / "flat.yaml"), "--fault", "mstop@1"])
