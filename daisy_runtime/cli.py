@@ -247,8 +247,14 @@ def run_sim(parser: argparse.ArgumentParser, args: argparse.Namespace, scenario:
 
 def run_robot(args: argparse.Namespace, scenario: Scenario) -> int:
     """daisy-run --config FILE: the same runtime on the real Daisy, on the wall clock."""
-    from daisy_runtime.drivers.robot import make_robot
+    from daisy_runtime.drivers.robot import make_robot, recording_problem
 
+    if args.depth_recording is not None:
+        problem = recording_problem(scenario, args.depth_recording)
+        if problem is not None:
+            print(f"daisy-run: --depth-recording {args.depth_recording}: {problem}",
+                  file=sys.stderr)  # fmt: skip
+            return EXIT_BAD_CONFIG
     holder: list[Runtime] = []
     backend = make_robot(
         scenario, clock=lambda: holder[0].scheduler.now_s if holder else 0.0,

@@ -146,6 +146,10 @@ class Hebi(Model):
     def _gains_exist(cls, path: str | None) -> str | None:
         if path is not None and not Path(path).is_file():
             raise ValueError(f"no such gains file: {path}")
+        if path is not None:
+            problem = gains_xml_problem(Path(path))
+            if problem:
+                raise ValueError(f"{path}: not a HEBI gains file for 18 modules: {problem}")
         return path
 
     @field_validator("module_names")
@@ -223,6 +227,33 @@ class Sensors(Model):
     # t265: the tracking camera's pose; legs: kinematic odometry from the joints, the feet on
     # the ground and the IMU (no tracking camera needed; in sim too)
     odometry: Literal["t265", "legs"] = "t265"
+
+
+def gains_xml_problem(path: Path) -> str | None:
+    """What is wrong with a HEBI gains XML file (None: it is well formed): the root is
+    <group_gains>, and every value is a list of 1 or 18 numbers or booleans."""
+    import xml.etree.ElementTree as ET
+
+    try:
+        root = ET.parse(path).getroot()
+    except ET.ParseError as exc:
+        return f"XML error at line {exc.position[0]}, column {exc.position[1]}"
+    if root.tag != "group_gains":
+        return f"the root element is <{root.tag}>, expected <group_gains>"
+    leaves = [e for e in root.iter() if len(e) == 0 and e is not root]
+    if not leaves:
+        return "no gains in it"
+    for leaf in leaves:
+        words = (leaf.text or "").split()
+        if len(words) not in (0, 1, 18):  # 0: an empty section (the modules keep theirs)
+            return f"<{leaf.tag}> has {len(words)} values, expected 1 or 18"
+        for w in words:
+            if w.lower() not in ("true", "false", "nan", "inf", "-inf"):
+                try:
+                    float(w)
+                except ValueError:
+                    return f"<{leaf.tag}> holds {w!r}, expected numbers"
+    return None
 
 
 class Robot(Model):

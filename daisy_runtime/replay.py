@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-from mcap.exceptions import McapError
+from mcap.exceptions import InvalidMagic, McapError
 from mcap.records import Channel, Message, Schema
 from mcap.stream_reader import StreamReader
 from mcap_protobuf.decoder import DecoderFactory
@@ -70,9 +70,9 @@ def read(path: Path, topics: set[str] | None = None) -> Log:
                     decode = decoders[record.channel_id]
                     msg = decode(record.data) if decode is not None else record.data
                     log.messages.setdefault(topic, []).append((record.log_time / 1e9, msg))
-        except (McapError, EOFError, ValueError) as exc:
-            if not log.messages and not channels:
-                raise
+        except InvalidMagic:
+            raise  # not MCAP at all
+        except (McapError, EOFError, ValueError) as exc:  # cut short: what was complete
             log.truncated = f"{type(exc).__name__}: {exc}"
     return log
 

@@ -56,6 +56,18 @@ class RobotBackend:
     observer: RobotObserver
 
 
+def recording_problem(scenario: Scenario, path: str) -> str | None:
+    """What keeps a depth recording from standing in for the camera (None: it can): opened,
+    its streams checked and closed again, before anything else starts."""
+    camera = D435iDepthCamera(scenario.robot.sensors.depth_camera, bag_path=path)
+    try:
+        if camera.configure():
+            return None
+        return "; ".join(f.message for f in camera.faults()) or "the recording would not open"
+    finally:
+        camera.shutdown()
+
+
 def make_robot(
     scenario: Scenario, clock: Callable[[], float], depth_recording: str | None = None
 ) -> RobotBackend:

@@ -27,8 +27,15 @@ def run_with(*faults: FaultSpec, duration_s: float = 10.0, controller: str = "ad
     scenario = scenario.model_copy(update={"faults": list(faults)})
     backend = make_sim(scenario, 1)
     audit = CommandAudit(backend.drivers.actuators, scenario)
-    runtime = Runtime(scenario, backend.drivers, backend.observer, controller, 1, progress=False,
-                      wrap_task=backend.wrap_task)  # fmt: skip
+    runtime = Runtime(
+        scenario,
+        backend.drivers,
+        backend.observer,
+        controller,
+        1,
+        progress=False,
+        wrap_task=backend.wrap_task,
+    )
     summary = runtime.run_stepped(duration_s, backend.world.step_to)
     assert audit.counts.unsafe == 0, audit.counts  # never unsafe, whatever the fault
     assert audit.counts.commands > 100
@@ -105,9 +112,12 @@ def test_vision_faults_open_the_loop_in_time_and_the_controller_comes_back(spec,
 
 def test_short_faults_are_walked_through():
     """Shorter than the watchdogs' timeouts, or harmless: nothing trips, the walk goes on."""
-    specs = [fault("feedback_loss", start=4.0, duration=0.05), fault("depth_stall", start=5.0,
-             duration=0.5), fault("imu_nan", start=6.0, duration=0.2),
-             fault("shove", start=7.0, duration=0.3, force_n=60.0)]  # fmt: skip
+    specs = [
+        fault("feedback_loss", start=4.0, duration=0.05),
+        fault("depth_stall", start=5.0, duration=0.5),
+        fault("imu_nan", start=6.0, duration=0.2),
+        fault("shove", start=7.0, duration=0.3, force_n=60.0),
+    ]
     summary, runtime, _ = run_with(*specs)
     assert [f["handled"] for f in summary["faults"]] == [True] * 4
     assert [f["deadline_s"] for f in summary["faults"]] == [None] * 4
@@ -145,14 +155,25 @@ def test_a_hard_shove_trips_the_tilt_watchdog():
 
 def test_a_module_missing_at_start_refuses_to_start_and_commands_nothing(tmp_path, capsys):
     path = tmp_path / "summary.json"
-    code = main(["--sim", "--headless", "--config", str(CONFIGS / "flat.yaml"), "--fault",
-                 "module_missing@0", "--summary", str(path)])  # fmt: skip
+    code = main(
+        [
+            "--sim",
+            "--headless",
+            "--config",
+            str(CONFIGS / "flat.yaml"),
+            "--fault",
+            "module_missing@0",
+            "--summary",
+            str(path),
+        ]
+    )
     assert code == 1
     assert "L3_J2_shoulder" in capsys.readouterr().err
     summary = json.loads(path.read_text())
     assert summary["started"] is False and the_fault(summary)["handled"] is True
     scenario = load_scenario(CONFIGS / "flat.yaml").model_copy(
-        update={"faults": [fault("module_missing", start=0.0)]})  # fmt: skip
+        update={"faults": [fault("module_missing", start=0.0)]}
+    )
     backend = make_sim(scenario, 0)
     audit = CommandAudit(backend.drivers.actuators, scenario)
     runtime = Runtime(scenario, backend.drivers, backend.observer, "open-loop", 0, progress=False)
@@ -172,8 +193,9 @@ def test_every_kind_is_in_the_matrix_and_the_readme():
 
 
 def test_fault_arguments_and_robot_refusal(capsys):
-    assert parse_fault_arg("depth_stall@10:2") == FaultSpec(kind="depth_stall", start_s=10,
-                                                            duration_s=2)  # fmt: skip
+    assert parse_fault_arg("depth_stall@10:2") == FaultSpec(
+        kind="depth_stall", start_s=10, duration_s=2
+    )
     assert parse_fault_arg("odometry_jump@3").start_s == 3.0
     for bad in ("depth_stall", "nope@1", "depth_stall@x", "depth_stall@1:"):
         with pytest.raises(ValueError, match="--fault"):
@@ -184,3 +206,79 @@ def test_fault_arguments_and_robot_refusal(capsys):
     # never on the robot: a config with faults is refused before anything starts
     with pytest.raises(SystemExit):
         main(["--config", str(CONFIGS / "flat.yaml"), "--fault", "mstop@1"])
+
+
+# --- bad input: a clear error naming what and where, exit 2, nothing commanded --------------
+
+
+def _robot_with_gains(tmp_path, xml: str):
+    """A scenario whose robot file points at a gains file holding `xml`."""
+    from .conftest import REPO
+
+    gains = tmp_path / "gains.xml"
+    gains.write_text(xml)
+    robot = (REPO / "configs" / "daisy.yaml").read_text()
+    robot = robot.replace("gains/daisy_gains.xml", str(gains))
+    (tmp_path / "daisy.yaml").write_text(robot)
+    scenario = (
+        (CONFIGS / "stairs.yaml")
+        .read_text()
+        .replace("robot: daisy.yaml", f"robot: {tmp_path / 'daisy.yaml'}")
+    )
+    path = tmp_path / "stairs.yaml"
+    path.write_text(scenario)
+    return path, gains
+
+
+@pytest.mark.parametrize(
+    "xml,says",
+    [
+        ("<group_gains><position><kp>1 2</kp></position>", "XML error at line 1"),
+        ("<gains><kp>1</kp></gains>", "expected <group_gains>"),
+        ("<group_gains><position><kp>1 2</kp></position></group_gains>", "<kp> has 2 values"),
+        ("<group_gains><position><kp>fast</kp></position></group_gains>", "holds 'fast'"),
+    ],
+)
+def test_malformed_gains_xml_is_refused_before_anything_starts(
+    tmp_path, capsys, xml, says, monkeypatch
+):
+    import daisy_runtime.drivers.robot as robot_drivers
+
+    path, gains = _robot_with_gains(tmp_path, xml)
+    monkeypatch.setattr(robot_drivers, "make_robot", _never)
+    assert main(["--config", str(path)]) == 2  # the robot: no lookup, nothing commanded
+    err = capsys.readouterr().err
+    assert str(gains) in err and says in err and "hebi.gains_file" in err
+    assert main(["--check-config", str(path)]) == 2
+
+
+def _never(*args, **kwargs):
+    raise AssertionError("the robot's drivers were built: nothing may start on bad input")
+
+
+def test_a_recording_without_depth_is_refused_before_anything_starts(
+    tmp_path, capsys, monkeypatch, robot
+):
+    import daisy_runtime.drivers.robot as robot_drivers
+
+    from .test_realsense import FakeD435i, record
+
+    fake = FakeD435i(colour_only=True)
+    path = record(fake, tmp_path, lambda: [fake.send_colour() for _ in range(2)])
+    monkeypatch.setattr(robot_drivers, "make_robot", _never)
+    code = main(["--config", str(CONFIGS / "stairs.yaml"), "--depth-recording", str(path)])
+    assert code == 2
+    err = capsys.readouterr().err
+    assert str(path) in err and "color rgb8" in err
+    assert (
+        main(
+            [
+                "--config",
+                str(CONFIGS / "stairs.yaml"),
+                "--depth-recording",
+                str(tmp_path / "missing.bag"),
+            ]
+        )
+        == 2
+    )
+    assert "no such recording" in capsys.readouterr().err

@@ -85,7 +85,9 @@ def test_a_20s_log_has_every_channel_at_its_task_rate(logged):
 
 def test_replay_summarises_the_run_and_plots_it(logged, tmp_path, capsys):
     path, summary = logged
-    assert replay.main([str(path), "--plot", str(tmp_path), "--json", str(tmp_path / "s.json")]) == 0
+    assert (
+        replay.main([str(path), "--plot", str(tmp_path), "--json", str(tmp_path / "s.json")]) == 0
+    )
     s = json.loads((tmp_path / "s.json").read_text())
     assert s["truncated"] is None and s["controller"] == "adaptive" and s["seed"] == 1
     assert s["scenario"] == "obstacles"
