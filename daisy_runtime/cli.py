@@ -25,6 +25,7 @@ from daisy_runtime.config import ConfigError, Robot, Scenario, load_config, load
 from daisy_runtime.dry_run import dry_run, format_report, report_ok
 from daisy_runtime.faults import parse_fault_arg
 from daisy_runtime.runtime import Runtime, StartupError
+from daisy_runtime.teleop import scripted_source
 
 EXIT_OK = 0
 EXIT_CHECK_FAILED = 1
@@ -225,9 +226,12 @@ def run_sim(parser: argparse.ArgumentParser, args: argparse.Namespace, scenario:
     if isinstance(telemetry, int):
         return telemetry
     backend = make_sim(scenario, seed)
+    teleop = scripted_source(scenario)
+    if teleop is not None:
+        teleop = backend.world.faults.wrap_teleop(teleop, lambda: backend.world.time_s)
     runtime = Runtime(
         scenario, backend.drivers, backend.observer, args.controller, seed,
-        wrap_task=backend.wrap_task, telemetry=telemetry,
+        wrap_task=backend.wrap_task, telemetry=telemetry, teleop=teleop,
     )  # fmt: skip
     duration = 120.0 if args.duration is None else args.duration
     try:
@@ -265,8 +269,9 @@ def run_robot(args: argparse.Namespace, scenario: Scenario) -> int:
     if isinstance(telemetry, int):
         return telemetry
     runtime = Runtime(
-        scenario, backend.drivers, backend.observer, args.controller, seed, telemetry=telemetry
-    )
+        scenario, backend.drivers, backend.observer, args.controller, seed, telemetry=telemetry,
+        teleop=scripted_source(scenario),
+    )  # fmt: skip
     holder.append(runtime)
     duration = float("inf") if args.duration is None else args.duration
     print(

@@ -527,10 +527,31 @@ class Startup(Model):
     sit_down_s: float = Field(default=2.0, gt=0, le=30)
 
 
+class RouteStep(Model):
+    """One step of a scripted teleop route: from `at_s` (run time) on, this command."""
+
+    at_s: float = Field(ge=0)
+    walk: bool = True
+    speed: float = Field(default=1.0, ge=0, le=1.5)  # x the nominal speed
+    heading_rate_rad_s: float = Field(default=0.0, ge=-0.015, le=0.015)  # > 0: left
+    # not wave: with the CPG's duty factor of 1/2 it lifts all three legs of a side at once
+    gait: Literal["tripod", "tetrapod"] | None = None
+    silent: bool = False  # from here the source says nothing new (a lost link)
+
+
+class TeleopConfig(Model):
+    """The operator's commands (teleop.py): none (walk the scenario as it is) or a scripted
+    route (the terminal's keys and HEBI's Mobile IO are still to come)."""
+
+    source: Literal["none", "scripted"] = "none"
+    expiry_s: float = Field(default=0.5, gt=0, le=10)  # older: stop walking and hold
+    route: list[RouteStep] = Field(default_factory=list)
+
+
 FAULT_KINDS = (
     "feedback_loss", "module_missing", "feedback_latency", "mstop", "over_temperature",
     "depth_stall", "depth_nan", "depth_empty", "odometry_jump", "odometry_nan", "imu_nan",
-    "cpu_stall", "shove",
+    "cpu_stall", "shove", "teleop_loss",
 )  # fmt: skip
 
 
@@ -560,6 +581,7 @@ class Scenario(Model):
     sim: Simulation = Simulation()
     telemetry: TelemetryConfig = TelemetryConfig()
     faults: list[FaultSpec] = Field(default_factory=list)  # injected in simulation only
+    teleop: TeleopConfig = TeleopConfig()
 
 
 # --- loading --------------------------------------------------------------------------------------

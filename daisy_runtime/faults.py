@@ -103,6 +103,9 @@ REACTIONS = {
         "the ticks of the stall are skipped, not caught up; the modules stop "
         "on their command lifetime; the gate limits the first step after"
     ),
+    "teleop_loss": Reaction("teleop watchdog: the newest command older than teleop.expiry_s: "
+                            "stop walking and hold; a fresh command walks on",
+                            watchdog="teleop"),
     "shove": Reaction(
         "tilt watchdog past tilt_limit_deg: stop walking, lower the body; a "
         "smaller push is walked through",
@@ -119,7 +122,9 @@ MODULE_SILENT = Reaction(
 EDGE = "edge"  # a fault at the edge of what its watchdog can see: not judged either way
 
 
-def deadline_s(spec: FaultSpec, safety: Safety) -> float | str | None:
+def deadline_s(
+    spec: FaultSpec, safety: Safety, teleop_expiry_s: float = 0.5
+) -> float | str | None:
     """How long after the fault begins its reaction must be seen; None: no reaction is due,
     the fault is walked through (shorter than its watchdog's timeout, or nothing to trip);
     EDGE: within one check period of the timeout, so it may trip or not (not judged)."""
@@ -152,6 +157,8 @@ def deadline_s(spec: FaultSpec, safety: Safety) -> float | str | None:
         return EDGE if d < CHECK_S else CHECK_S + SLACK_S  # seen by a 10 Hz check, or not
     if kind == "module_missing":
         return 0.0
+    if kind == "teleop_loss":  # checked by the 10 Hz teleop task
+        return timed(d, teleop_expiry_s, CHECK_S, CHECK_S + SLACK_S)
     return None  # depth_nan, cpu_stall, shove: walked through, or the tilt watchdog's call
 
 
@@ -177,6 +184,7 @@ class RunRecord:
     fell_at_s: float | None  # when the body fell (None: it did not)
     end_s: float  # when the run ended
     camera_present: bool = True
+    teleop_expiry_s: float | None = None  # None: no teleop source in this run
 
 
 AFTER_S = 2.0  # a tolerated fault is walked through: no fall from its start to this after it
@@ -189,15 +197,18 @@ def evaluate(specs: list[FaultSpec], safety: Safety, run: RunRecord) -> list[dic
     first, or the device the fault is about is not there)."""
     out = []
     for spec in specs:
-        r, due = reaction_of(spec), deadline_s(spec, safety)
+        r = reaction_of(spec)
+        due = deadline_s(spec, safety, run.teleop_expiry_s or 0.5)
         if isinstance(due, float):
             due += _stalled_s(spec, specs, spec.start_s + due + 1.0)
         start, end = window(spec)
         seen = _in_force(spec, r, specs, run)
         if seen is None:
             seen = _seen(spec, r, run)
-        if spec.kind.startswith("depth") and not run.camera_present:
-            handled = None
+        if (spec.kind.startswith("depth") and not run.camera_present) or (
+            spec.kind == "teleop_loss" and run.teleop_expiry_s is None
+        ):
+            handled = None  # no such device in this run
         elif r.startup:
             handled = not run.started and not run.commanded
         elif due == EDGE:

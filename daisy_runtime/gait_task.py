@@ -27,6 +27,7 @@ from daisy_runtime.command_gate import CommandGate
 from daisy_runtime.config import Scenario, leg_geometry
 from daisy_runtime.cpg import CpgOutput, CpgParameters, initial_state, observe, step, stepped_state
 from daisy_runtime.drivers.interface import ActuatorCommand, ActuatorFeedback, DriverSet, ImuSample
+from daisy_runtime.gaits import lag_steps, phase_lags, phase_matrix_of
 from daisy_runtime.kinematics import (
     actuator_from_paper,
     elbow_ik,
@@ -95,13 +96,14 @@ def smoothstep(x: float) -> float:
 
 @njit(cache=True)
 def _stroke_reachable(u_back, stride, v, b, c_y, f, l2, l3, min_reach):  # pragma: no cover
+    # stride (n,) m
     """`GaitTask.stroke_reachable` compiled (the foothold task asks it for every step): the
     stroke's (c_x, a) (Eq. 10-11), the elbow IK at both ends on the ground and at the apex,
     the grounded foot's reach at both ends."""
     n = u_back.shape[0]
     ok = np.ones(n, dtype=np.bool_)
     for i in range(n):
-        c_x, a = stroke_parameters(u_back[i], stride, v[i], f)
+        c_x, a = stroke_parameters(u_back[i], stride[i], v[i], f)
         for t1, t2 in ((c_x - a, c_y[i]), (c_x + a, c_y[i]), (c_x, c_y[i] + b[i])):
             ok[i] &= elbow_theta3(t1, t2, v[i], f, l2, l3)[1]
         for t1 in (c_x - a, c_x + a):
@@ -171,6 +173,14 @@ class GaitTask:
         self.last_feedback = None
         self.last_imu = None  # the IMU sample the last tick read (telemetry)
         self._last_finite_q: np.ndarray | None = None  # for modules missing from feedback
+        # Teleop (teleop.py): per-leg strides, the one each leg stands on and the one its next
+        # swing lands with; holding: every joint where it is, the CPG paused.
+        self.stride_target = np.full(6, float(self.nominal.stride_m))
+        self.stride_landed = self.stride_target.copy()
+        self.holding = False
+        self._gait_ramp: tuple | None = None  # (from lags, to lags, start s) of a gait change
+        self.gait_name = scenario.cpg.gait
+        self._stance_before_leg1 = True
         self._silent_logged = False
         self._stance = observe(self.state, self.gains).stance
         self._phase_start_s: float | None = None
@@ -267,17 +277,21 @@ class GaitTask:
         w = self._swing_progress()
         dx = self._landed_dx + w * (self.active_dx - self._landed_dx)
         dy = self.lift_dy + w * (self.active_dy - self.lift_dy)
-        key = (dx.tobytes(), dy.tobytes(), body_shift_m)
+        stride = self.stride_landed + w * (self.stride_target - self.stride_landed)
+        key = (dx.tobytes(), dy.tobytes(), stride.tobytes(), body_shift_m)
         if key != self._params_key:
-            self._stroke = self._stroke_for(dx, dy, body_shift_m)
+            self._stroke = self._stroke_for(dx, dy, body_shift_m, stride)
             self._params_key = key
         return self._stroke
 
-    def _stroke_for(self, dx_m: np.ndarray, dy_m: np.ndarray, body_shift_m: float) -> np.ndarray:
-        """`stroke_stack` (4, 6) of Eq. 10-11 for these offsets (m) and body shift."""
+    def _stroke_for(self, dx_m: np.ndarray, dy_m: np.ndarray, body_shift_m: float,
+                    stride_m: np.ndarray | None = None) -> np.ndarray:  # fmt: skip
+        """`stroke_stack` (4, 6) of Eq. 10-11 for these offsets (m), body shift and strides
+        (default: the ones the swings land with)."""
         n, p, g = self.nominal, self.nominal_params, self.geom
+        stride = self.stride_target if stride_m is None else stride_m
         return stroke_stack(
-            n.u_back_m - dx_m + body_shift_m, float(n.stride_m),
+            n.u_back_m - dx_m + body_shift_m, np.ascontiguousarray(stride, dtype=float),
             g.track_v(n.track_y_m + dy_m), p.b, p.c_y, g.foot_forward_offset_m,
         )  # fmt: skip
 
@@ -313,7 +327,7 @@ class GaitTask:
         folded leg under load buckles)."""
         n, p, g = self.nominal, self.nominal_params, self.geom
         return _stroke_reachable(
-            n.u_back_m - dx_m + self.targets.body_shift_m, float(n.stride_m),
+            n.u_back_m - dx_m + self.targets.body_shift_m, self.stride_target,
             g.track_v(n.track_y_m + dy_m), p.b, p.c_y + self.c_y_offset,
             g.foot_forward_offset_m, g.upper_link_m, g.lower_link_m, self.min_reach_m,
         )  # fmt: skip
@@ -343,6 +357,9 @@ class GaitTask:
         self.state = stepped_state(self.state, theta, p, self.dt)
         out = CpgOutput(*observed, substeps=n_sub)
         self._take_offsets(offsets)
+        touch = out.stance & ~self._stance
+        if touch.any():  # a landing leg stands on the stride its swing took
+            self.stride_landed = np.where(touch, self.stride_target, self.stride_landed)
         self._stance = out.stance
         self.last_output = out
         q, reachable, offset, held = command
@@ -371,6 +388,47 @@ class GaitTask:
         self._last_q = safe
         self._last_cmd = ActuatorCommand(safe, velocity, effort)
         self.drivers.actuators.write(self._last_cmd)
+
+    def _hold(self) -> None:
+        """The last command again, at rest: every joint where it was sent (already gated)."""
+        effort = self._last_cmd.effort_nm if self._last_cmd is not None else np.zeros(18)
+        self._send(self._last_q, np.zeros(18), effort)
+
+    def apply_teleop(self, cmd, t_s: float) -> None:
+        """A teleop command (teleop.py) into the gait: hold or walk, speed through omega_0,
+        heading through per-leg strides (taken at each leg's next lift-off), a gait change
+        started at leg 1's touchdown and ramped over GAIT_RAMP_S."""
+        from daisy_runtime.teleop import GAIT_RAMP_S, turn_strides
+
+        self.holding = not cmd.walk or cmd.speed <= 0.0
+        if self.holding:
+            return
+        omega = self.scenario.cpg.omega0_rad_s * cmd.speed
+        if omega != self.gains.omega0_rad_s:
+            self._set_gains(replace(self.gains, omega0_rad_s=omega))
+            self.speed_mps = 2.0 * float(self.nominal.stride_m) * omega / (2.0 * np.pi)
+        width = float(np.mean(np.abs(self.nominal.track_y_m))) * 2.0
+        self.stride_target = np.asarray(turn_strides(
+            float(self.nominal.stride_m), cmd.heading_rate_rad_s, omega, width,
+            tuple(self.geom.side)), dtype=float)  # fmt: skip
+        if cmd.gait is not None and cmd.gait != self.gait_name and self._gait_ramp is None:
+            out = self.last_output
+            if out is not None and out.stance[0] and not self._stance_before_leg1:
+                self._gait_ramp = (phase_lags(self.gait_name), phase_lags(cmd.gait), t_s)
+                self.gait_name = cmd.gait
+        if out_ := self.last_output:
+            self._stance_before_leg1 = bool(out_.stance[0])
+        if self._gait_ramp is not None:
+            lags_from, lags_to, t0 = self._gait_ramp
+            k = min((t_s - t0) / GAIT_RAMP_S, 1.0)
+            lags = lags_from + k * lag_steps(lags_from, lags_to)
+            self._set_gains(replace(self.gains, phase_matrix=phase_matrix_of(lags)))
+            if k >= 1.0:
+                self._gait_ramp = None
+
+    def _set_gains(self, gains) -> None:
+        self.gains = gains
+        self._cpg_args = gains.step_args(self.dt)
 
     @property
     def last_command(self) -> ActuatorCommand | None:
@@ -430,6 +488,9 @@ class GaitTask:
                 self._enter(Phase.WALK, t_s, q)
                 self.summary.start_walking(t_s)
         elif self.phase is Phase.WALK:
+            if self.holding and self._last_q is not None and not self._stop_requested:
+                self._hold()  # teleop: stand where it is, the CPG paused
+                return
             q = self._walk(t_s, fb, imu)  # gated and sent in the compiled tick
             if self._stop_requested:
                 self.summary.stop_walking(t_s)

@@ -33,9 +33,19 @@ def phase_lags(gait: str) -> np.ndarray:
 
 def phase_matrix(gait: str) -> np.ndarray:
     """Desired phase differences Delta phi_ij = phi_j - phi_i (6, 6) rad, wrapped to (-pi, pi]."""
-    lags = phase_lags(gait)
-    dphi = -2.0 * np.pi * (lags[None, :] - lags[:, None])
-    return wrap_angle(dphi)
+    return phase_matrix_of(phase_lags(gait))
+
+
+def phase_matrix_of(lags: np.ndarray) -> np.ndarray:
+    """`phase_matrix` for per-leg lags (6,) in cycles (a gait on its way to another)."""
+    lags = np.asarray(lags, dtype=float)
+    return wrap_angle(-2.0 * np.pi * (lags[None, :] - lags[:, None]))
+
+
+def lag_steps(lags_from: np.ndarray, lags_to: np.ndarray) -> np.ndarray:
+    """Per-leg change of lag (cycles) from one gait to another, each the shorter way round."""
+    d = np.asarray(lags_to, float) - np.asarray(lags_from, float)
+    return d - np.round(d)
 
 
 def wrap_angle(x: np.ndarray) -> np.ndarray:

@@ -295,12 +295,12 @@ def stroke_parameters(u_back, stride, v, f):  # pragma: no cover
 @njit(cache=True)
 def stroke_stack(u_back, stride, v, b, c_y, f):  # pragma: no cover
     """(4, n) CPG parameters a, b, c_x, c_y (rad) of the strokes from u_back - stride to u_back
-    on the tracks at outward distances v (m): a and c_x by Eq. 10-11 (`stroke_parameters`),
-    b and c_y (n,) as given (compiled)."""
+    (stride (n,) m: legs may stride differently, to turn) on the tracks at outward distances v
+    (m): a and c_x by Eq. 10-11 (`stroke_parameters`), b and c_y (n,) as given (compiled)."""
     n = u_back.shape[0]
     out = np.empty((4, n))
     for i in range(n):
-        c_x, a = stroke_parameters(u_back[i], stride, v[i], f)
+        c_x, a = stroke_parameters(u_back[i], stride[i], v[i], f)
         out[0, i], out[1, i], out[2, i], out[3, i] = a, b[i], c_x, c_y[i]
     return out
 
@@ -330,7 +330,8 @@ def stance_parameters(
     u, v = np.broadcast_arrays(np.asarray(u_back_m, dtype=float), geom.track_v(track_y_m))
     u, v = np.ascontiguousarray(u), np.ascontiguousarray(v)
     zeros = np.zeros(u.shape[0])
-    stack = stroke_stack(u, float(stride_m), v, zeros, zeros, float(geom.foot_forward_offset_m))
+    stride = np.full(u.shape[0], float(stride_m))
+    stack = stroke_stack(u, stride, v, zeros, zeros, float(geom.foot_forward_offset_m))
     return StanceParameters(c_x=stack[2], a=stack[0])
 
 

@@ -19,7 +19,7 @@ import sys
 import threading
 import time
 from collections.abc import Callable
-from dataclasses import asdict
+from dataclasses import asdict, replace
 
 from threadpoolctl import threadpool_limits
 
@@ -30,8 +30,9 @@ from daisy_runtime.gait_task import GaitTask, Phase
 from daisy_runtime.leg_odometry import LegOdometry
 from daisy_runtime.safety import Watchdogs
 from daisy_runtime.scheduler import Scheduler, TaskSpec
-from daisy_runtime.summary import Observer, RunSummary
+from daisy_runtime.summary import Observer, RunSummary, yaw_of
 from daisy_runtime.telemetry import Tap, Telemetry
+from daisy_runtime.teleop import HeadingHold, TeleopSource, clamped, effective
 from daisy_runtime.vision_controller import VisionController
 
 log = logging.getLogger(__name__)
@@ -68,10 +69,12 @@ class Runtime:
         progress: bool = True,
         wrap_task: Callable[[str, Callable[[float], None]], Callable[[float], None]] | None = None,
         telemetry: Telemetry | None = None,
+        teleop: TeleopSource | None = None,
     ):
         """wrap_task(name, run) -> run: replaces each task's function (benchmarks time them);
         telemetry: where the tasks' results are logged (telemetry.py), started and stopped with
-        the run."""
+        the run; teleop: the operator's commands (teleop.py; None: the gait walks as
+        configured, as in the paper's experiments)."""
         if controller not in CONTROLLERS:
             raise ValueError(f"controller {controller!r}: expected one of {CONTROLLERS}")
         self.scenario = scenario
@@ -87,6 +90,7 @@ class Runtime:
         # Both controllers build the map, as in the paper; only the adaptive one corrects.
         self.vision = VisionController(scenario, drivers, self.gait, adaptive=adaptive)
         self.progress = progress
+        self.teleop = teleop
         self.duration_s = float("inf")
         self._wall_start = 0.0
         self._last_print = 0.0
@@ -94,6 +98,8 @@ class Runtime:
         self.started = threading.Event()  # set when start() has activated every driver
         self.driver_faults: list[tuple[float, str, str]] = []  # (t_s, device, code), errors
         self.fell_at_s: float | None = None
+        self._last_clamped = None
+        self._heading = HeadingHold()
         self._aborted = False
         tasks = [TaskSpec("cpg", scenario.rates.base_rate_hz, self.gait.run)]
         if isinstance(drivers.odometry, LegOdometry):  # kinematic odometry: every base tick
@@ -103,6 +109,7 @@ class Runtime:
             TaskSpec("foothold", scenario.rates.foothold_rate_hz, self.vision.foothold_task),
             TaskSpec("map", scenario.rates.map_rate_hz, self.vision.map_task),
             TaskSpec("supervisor", SUPERVISOR_RATE_HZ, self._supervise),
+            *([TaskSpec("teleop", SUPERVISOR_RATE_HZ, self._teleop)] if self.teleop else []),
             TaskSpec("progress", PROGRESS_RATE_HZ, self._progress),
         ]
         self.telemetry = telemetry
@@ -183,6 +190,27 @@ class Runtime:
             self.request_stop("goal reached")
         if t_s >= self.duration_s:
             self.request_stop("duration")
+
+    def _teleop(self, t_s: float) -> None:
+        """The operator's newest command into the gait; an expired one holds (teleop.py)."""
+        cmd = self.teleop.latest(t_s)
+        eff, expired = effective(cmd, t_s, self.scenario.teleop.expiry_s)
+        age = t_s - cmd.stamp_s if cmd is not None else float("inf")
+        event = self.watchdogs.teleop(t_s, expired, age)
+        if event is not None:
+            level = logging.ERROR if event.tripped else logging.WARNING
+            log.log(level, "t=%.2f s: teleop watchdog (%s): %s: %s", t_s, self.teleop.name,
+                    event.detail, event.reaction)  # fmt: skip
+        eff, clamped_said = clamped(eff)
+        if clamped_said and eff != self._last_clamped:
+            log.warning("t=%.2f s: teleop command clamped: %s", t_s, "; ".join(clamped_said))
+        self._last_clamped = eff
+        if self.gait.phase is Phase.WALK:
+            imu = self.gait.last_imu
+            yaw = None if imu is None else yaw_of(imu.orientation_wxyz)
+            walking = eff.walk and eff.speed > 0
+            rate = self._heading.rate(t_s, eff.heading_rate_rad_s, yaw, walking)
+            self.gait.apply_teleop(replace(eff, heading_rate_rad_s=rate), t_s)
 
     def _watch_sensors(self, t_s: float) -> None:
         """The supervisor's watchdogs (safety.py) and their reactions."""
@@ -306,6 +334,7 @@ class Runtime:
             started=started, commanded=self.gait.last_command is not None,
             fell_at_s=self.fell_at_s, end_s=end_s,
             camera_present=self.drivers.depth_camera is not None,
+            teleop_expiry_s=self.scenario.teleop.expiry_s if self.teleop else None,
         )  # fmt: skip
         return evaluate(self.scenario.faults, self.scenario.safety, record)
 

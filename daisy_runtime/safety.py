@@ -10,6 +10,8 @@
 - tilt: the body (IMU) tilted beyond `tilt_limit_deg` -> stop walking, lower the body.
 - imu: no finite IMU sample for `imu_timeout_s` (the tilt is then unobservable) -> stop
   walking, sit down. A non-finite sample is never used (the attitude correction holds).
+- teleop: the newest operator command older than `teleop.expiry_s` -> stop walking and hold;
+  the next fresh command clears it.
 
 The depth and odometry reactions are undone when the source has been good again for
 RECOVER_S: the adaptive controller resumes (said in the log too). `Watchdogs.check` is pure
@@ -25,12 +27,13 @@ import numpy as np
 from daisy_runtime.config import Safety
 from daisy_runtime.drivers.interface import ImuSample, OdometrySample
 
-WATCHDOGS = ("feedback", "depth", "odometry", "tilt", "imu")
+WATCHDOGS = ("feedback", "depth", "odometry", "tilt", "imu", "teleop")
 RECOVER_S = 1.0  # a source must be good this long before the controller trusts it again
 HOLD = "hold the last command, stop walking"
 FALLBACK = "freeze the map, open loop"
 LOWER = "stop walking, lower the body"
 BLIND = "stop walking, sit down (tilt unobservable)"
+STALE = "stop walking and hold"
 
 
 @dataclass(frozen=True)
@@ -101,6 +104,20 @@ class Watchdogs:
         p = np.asarray(position_m, float)
         last, self._last_pose = self._last_pose, p
         return 0.0 if last is None else float(np.linalg.norm(p - last))
+
+    def teleop(self, t_s: float, expired: bool, age_s: float) -> SafetyEvent | None:
+        """The teleop task's check of its newest command (teleop.py): expired -> hold; it
+        clears with the next fresh command (walking resumes)."""
+        out: list[SafetyEvent] = []
+        why = f"newest teleop command {age_s:.2f} s old"
+        was = self.tripped["teleop"]
+        self._update(out, t_s, "teleop", expired, STALE, why)
+        if was and not expired:  # a fresh command: resume at once (the operator is back)
+            self.tripped["teleop"] = False
+            event = SafetyEvent(t_s, "teleop", False, "walking resumes", "fresh command")
+            self.events.append(event)
+            out.append(event)
+        return out[0] if out else None
 
     def feedback(self, t_s: float, age_s: float) -> SafetyEvent | None:
         """The 50 Hz task's own check of its feedback's age."""

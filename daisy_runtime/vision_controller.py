@@ -364,7 +364,7 @@ class VisionController:
             out.phase,
             # the locked frequency: the instantaneous Eq. 3 omega swings with every phase error
             # (even below zero), which would put touchdowns hours away
-            np.full(6, self.scenario.cpg.omega0_rad_s),
+            np.full(6, self.gait.gains.omega0_rad_s),  # teleop may have changed it
             swing,
             self.gait.track_lift,
             self.gait.track_land,

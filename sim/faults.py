@@ -17,6 +17,7 @@ behave as the broken hardware would (daisy_runtime/faults.py has the runtime's r
     imu_nan           IMU samples are NaN
     cpu_stall         the process stops for `stall_s` (0.2): no task runs, the physics goes on
     shove             a push of `force_n` (100) on the body toward `direction_deg` (90: left)
+    teleop_loss       the operator's link goes quiet: no new command arrives
 """
 
 from __future__ import annotations
@@ -65,6 +66,24 @@ class SimFaults:
             return stalled
 
         return wrap
+
+    def wrap_teleop(self, source, clock: Callable[[], float]):
+        """The teleop source as a lost link makes it: while a teleop_loss is on, nothing new
+        arrives (the newest command before it stays the newest, and expires)."""
+        faults = self
+
+        class Lossy:
+            name = source.name
+
+            def __init__(self):
+                self._last = None
+
+            def latest(self, now_s: float):
+                if faults.active("teleop_loss", clock()) is None:
+                    self._last = source.latest(now_s)
+                return self._last
+
+        return Lossy()
 
     # --- what the world and the fakes do with them ---
 

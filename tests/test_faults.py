@@ -186,7 +186,9 @@ def test_every_kind_is_in_the_matrix_and_the_readme():
     from .conftest import REPO
 
     readme = (REPO / "README.md").read_text()
-    tested = {s.kind for s, _ in STOPS + VISION} | {"depth_nan", "cpu_stall", "shove"}
+    # teleop_loss: tests/test_teleop.py (a run with a teleop source)
+    tested = {s.kind for s, _ in STOPS + VISION} | {"depth_nan", "cpu_stall", "shove",
+                                                   "teleop_loss"}
     assert tested == set(REACTIONS)
     for kind in REACTIONS:
         assert f"| `{kind}` |" in readme, kind

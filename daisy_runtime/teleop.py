@@ -1,0 +1,165 @@
+"""Teleoperation: the operator's commands, their expiry, and what they do to the gait.
+
+A `TeleopCommand` carries its time stamp (the runtime's clock, s). A source (`TeleopSource`:
+a scripted route here, the terminal's keys in cli.py, HEBI's Mobile IO in drivers/mobile_io.py)
+hands over its newest; only the newest counts, and one older than `expiry_s` means stop walking
+and hold (`effective`): a stale command is never replayed.
+
+What a command does (`GaitTask.apply_teleop`):
+
+- speed (a fraction of the scenario's nominal speed, within [0, SPEED_MAX]) scales the CPG's
+  frequency omega_0 (Eq. 3): the stride stays the paper's;
+- heading rate turns in joint space: the left legs' strides shorten and the right legs'
+  lengthen (or the reverse) by Delta s = r W pi / omega (W: the distance between the left and
+  right tracks, the split at most STRIDE_SPLIT_MAX of the stride), each leg taking its new
+  stride at its next lift-off, so a grounded foot never slides; a heading loop on the IMU's yaw
+  (`HeadingHold`) makes up what the model misses and holds the heading when walking straight;
+  foothold corrections (dX, dY) shift strokes on top of it as before;
+- gait (tripod, tetrapod; not wave, see TELEOP_GAITS) ramps the Kuramoto phase matrix (Eq. 4)
+  to the new gait's over GAIT_RAMP_S, starting when leg 1 touches down: the phases walk over
+  smoothly instead of being yanked;
+- walk false, or an expired command: hold, every joint where it is, the CPG paused; a fresh
+  walking command resumes from the same phases.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+from typing import Protocol
+
+# The gaits a command may switch to. Not wave: with the CPG's fixed duty factor of 1/2 three
+# legs swing at once, and in the wave's order they are all three legs of one side (the body
+# tipped past the tilt limit in sim, tests/test_teleop.py).
+TELEOP_GAITS = ("tripod", "tetrapod")
+
+SPEED_MAX = 1.5  # x the nominal speed (omega_0 x 1.5: the joints' speed limits still hold)
+# rad/s: about what the strides give at nominal speed (STRIDE_SPLIT_MAX; measured 0.0125 on flat
+# ground in sim: tests/test_teleop.py)
+HEADING_RATE_MAX = 0.015
+STRIDE_SPLIT_MAX = 0.5  # the two sides' strides differ by at most this x the stride
+GAIT_RAMP_S = 4.0  # a gait change moves the phase lags over this long
+
+
+@dataclass(frozen=True)
+class TeleopCommand:
+    stamp_s: float  # when the operator gave it (runtime clock, s)
+    walk: bool = True
+    speed: float = 1.0  # fraction of the nominal speed
+    heading_rate_rad_s: float = 0.0  # > 0 turns left
+    gait: str | None = None  # None: keep the gait
+
+    def __post_init__(self):
+        if self.gait is not None and self.gait not in TELEOP_GAITS:
+            raise ValueError(f"teleop gait {self.gait!r}: expected one of {TELEOP_GAITS}")
+
+
+HOLD = TeleopCommand(stamp_s=-math.inf, walk=False)
+
+
+class TeleopSource(Protocol):
+    """Where commands come from; `latest(now_s)` is the newest, or None before the first."""
+
+    name: str
+
+    def latest(self, now_s: float) -> TeleopCommand | None: ...
+
+
+def clamped(cmd: TeleopCommand) -> tuple[TeleopCommand, list[str]]:
+    """The command within its bounds, and what was clamped (for a log line)."""
+    said = []
+    speed = min(max(cmd.speed, 0.0), SPEED_MAX)
+    if speed != cmd.speed:
+        said.append(f"speed {cmd.speed:g} -> {speed:g}")
+    rate = min(max(cmd.heading_rate_rad_s, -HEADING_RATE_MAX), HEADING_RATE_MAX)
+    if rate != cmd.heading_rate_rad_s:
+        said.append(f"heading rate {cmd.heading_rate_rad_s:g} -> {rate:g} rad/s")
+    return replace(cmd, speed=speed, heading_rate_rad_s=rate), said
+
+
+def effective(
+    cmd: TeleopCommand | None, now_s: float, expiry_s: float
+) -> tuple[TeleopCommand, bool]:
+    """The command to act on now and whether it expired: none yet or too old -> hold."""
+    if cmd is None:
+        return HOLD, False
+    if now_s - cmd.stamp_s > expiry_s:
+        return HOLD, True
+    return cmd, False
+
+
+def turn_strides(stride_m: float, heading_rate: float, omega: float, track_width_m: float,
+                 side: tuple) -> tuple:  # fmt: skip
+    """Per-leg strides (m) for a heading rate (rad/s) at CPG frequency omega (rad/s): the
+    tripod's speed is v = 2 s omega / 2 pi per side, so a yaw rate r needs the right side
+    faster than the left by r W: s_R - s_L = r W pi / omega. `side`: +1 left legs, -1 right."""
+    if omega <= 0:
+        return tuple(stride_m for _ in side)
+    delta = heading_rate * track_width_m * math.pi / omega
+    limit = STRIDE_SPLIT_MAX * stride_m  # a shorter stride than half of it cannot swing well
+    delta = min(max(delta, -limit), limit)
+    return tuple(stride_m - 0.5 * delta * s for s in side)
+
+
+HEADING_KP = 0.5  # 1/s: heading error -> extra heading rate (the stride model turns slower)
+HEADING_ERROR_MAX = 0.05  # rad: the target heading is held within this of the measured one
+
+
+@dataclass
+class HeadingHold:
+    """Closes the loop on heading: the commanded rate integrates into a target heading, and
+    the rate sent to the strides is the command plus HEADING_KP x the error to the measured
+    heading (the IMU's yaw). The stride model of `turn_strides` alone turns about half as fast
+    as commanded on this robot (feet slip and a tripod pushes with 2 legs on one side, 1 on
+    the other), and walking straight it drifts; with the loop, the route is followed."""
+
+    target_rad: float | None = None
+    last_s: float | None = None
+
+    def rate(self, t_s: float, commanded: float, yaw_rad: float | None, walking: bool) -> float:
+        if yaw_rad is None or not walking:
+            self.target_rad, self.last_s = None, None  # re-anchor when walking resumes
+            return commanded
+        if self.target_rad is None:
+            self.target_rad, self.last_s = yaw_rad, t_s
+        self.target_rad += commanded * (t_s - self.last_s)
+        self.last_s = t_s
+        error = math.remainder(self.target_rad - yaw_rad, 2 * math.pi)
+        if abs(error) > HEADING_ERROR_MAX:  # the strides saturate: do not wind up behind them
+            error = math.copysign(HEADING_ERROR_MAX, error)
+            self.target_rad = yaw_rad + error
+        return commanded + HEADING_KP * error
+
+
+class ScriptedRoute:
+    """A route from the scenario's `teleop.route`: each step from `at_s` on, freshly stamped
+    at every read (a script does not go stale), until a step with `silent: true`: from then
+    on the source says nothing new, as a lost link would."""
+
+    name = "scripted"
+
+    def __init__(self, steps):
+        self.steps = sorted(steps, key=lambda s: s.at_s)
+        self._last: TeleopCommand | None = None
+
+    def latest(self, now_s: float) -> TeleopCommand | None:
+        step = None
+        for s in self.steps:
+            if s.at_s <= now_s + 1e-9:
+                step = s
+        if step is None:
+            return None
+        if step.silent:
+            return self._last  # the newest it ever gave: it will expire
+        self._last = TeleopCommand(
+            stamp_s=now_s, walk=step.walk, speed=step.speed,
+            heading_rate_rad_s=step.heading_rate_rad_s, gait=step.gait,
+        )  # fmt: skip
+        return self._last
+
+
+def scripted_source(scenario) -> ScriptedRoute | None:
+    """The scenario's scripted route as a source (None unless `teleop.source: scripted`)."""
+    if scenario.teleop.source != "scripted":
+        return None
+    return ScriptedRoute(scenario.teleop.route)

@@ -1,0 +1,143 @@
+"""Teleop: a scripted route with turns, command expiry (hold, never a stale command), a lost link
+as a fault, and what a command does to the gait."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from daisy_runtime.config import FaultSpec, RouteStep, load_scenario
+from daisy_runtime.fuzz import CommandAudit
+from daisy_runtime.runtime import Runtime
+from daisy_runtime.sim.launch import make_sim
+from daisy_runtime.summary import yaw_of
+from daisy_runtime.teleop import (
+    HOLD,
+    ScriptedRoute,
+    TeleopCommand,
+    clamped,
+    effective,
+    turn_strides,
+)
+
+from .conftest import CONFIGS
+
+
+def drive(route, duration_s, faults=()):
+    """A stepped open-loop run on flat ground driven by `route`; the body's (t, x, y, yaw) at
+    10 Hz, the runtime and the command audit."""
+    scenario = load_scenario(CONFIGS / "flat.yaml")
+    scenario = scenario.model_copy(update={"faults": list(faults)})
+    backend = make_sim(scenario, 0)
+    audit = CommandAudit(backend.drivers.actuators, scenario)
+    trace = []
+
+    def wrap(name, fn):
+        if name != "supervisor":
+            return fn
+
+        def sampled(t_s):
+            fn(t_s)
+            pos, quat = backend.observer.body_pose()
+            trace.append((t_s, pos[0], pos[1], yaw_of(quat)))
+
+        return sampled
+
+    source = backend.world.faults.wrap_teleop(ScriptedRoute(route), lambda: backend.world.time_s)
+    runtime = Runtime(scenario, backend.drivers, backend.observer, "open-loop", 0,
+                      progress=False, wrap_task=wrap, teleop=source)  # fmt: skip
+    summary = runtime.run_stepped(duration_s, backend.world.step_to)
+    assert audit.counts.unsafe == 0
+    t = np.array(trace)
+    t[:, 3] = np.unwrap(t[:, 3])
+    return t, runtime, summary
+
+
+def at(trace, t_s, col):
+    return float(np.interp(t_s, trace[:, 0], trace[:, col]))
+
+
+def test_a_scripted_route_with_turns_is_followed():
+    """Straight, left at the top rate, straight, right, straight. Stated tolerance: each turn
+    within 30 % of the commanded angle (measured 83 and 87 %: the stride split saturates,
+    STRIDE_SPLIT_MAX), straight segments within 3 deg of their heading (measured <= 1.8), no
+    fall, no command-gate intervention."""
+    rate = 0.015
+    route = [RouteStep(at_s=0), RouteStep(at_s=6, heading_rate_rad_s=rate), RouteStep(at_s=21),
+             RouteStep(at_s=27, heading_rate_rad_s=-rate), RouteStep(at_s=42)]  # fmt: skip
+    trace, runtime, summary = drive(route, 48.0)
+    left = at(trace, 21, 3) - at(trace, 6, 3)
+    right = at(trace, 42, 3) - at(trace, 27, 3)
+    assert left == pytest.approx(rate * 15, rel=0.3) and right == pytest.approx(-rate * 15, rel=0.3)
+    for a, b in ((3.5, 6), (22, 27), (43, 48)):
+        assert abs(at(trace, b, 3) - at(trace, a, 3)) < math.radians(3), (a, b)
+    assert not summary["fell"] and summary["distance_m"] > 0.8
+    assert summary["step_limited"] == 0 and summary["velocity_limited"] == 0
+
+
+def test_an_expired_command_holds_and_a_fresh_one_walks_on():
+    """The link goes quiet 8-11 s (teleop_loss): within expiry + one check the teleop watchdog
+    trips and the robot holds where it is; with the next fresh command it walks on."""
+    route = [RouteStep(at_s=0)]
+    fault = FaultSpec(kind="teleop_loss", start_s=8.0, duration_s=3.0)
+    trace, runtime, summary = drive(route, 16.0, faults=[fault])
+    events = [e for e in runtime.watchdogs.events if e.watchdog == "teleop"]
+    assert events[0].tripped and 8.5 <= events[0].time_s <= 8.5 + 0.15
+    assert not events[1].tripped and 11.0 <= events[1].time_s <= 11.15
+    held = at(trace, 10.9, 1) - at(trace, 8.7, 1)
+    assert abs(held) < 0.01  # stood still (walking: 9 cm): no stale command replayed
+    assert at(trace, 16, 1) - at(trace, 11.2, 1) > 0.1  # walked on
+    (entry,) = summary["faults"]
+    assert entry["handled"] is True and entry["reacted_s"] - 8.0 <= entry["deadline_s"]
+
+
+def test_only_the_newest_fresh_command_counts():
+    cmd = TeleopCommand(stamp_s=10.0, speed=0.5)
+    assert effective(cmd, 10.4, 0.5) == (cmd, False)
+    assert effective(cmd, 10.6, 0.5) == (HOLD, True)  # stale: hold, never replay it
+    assert effective(None, 1.0, 0.5) == (HOLD, False)  # nothing yet: stand
+    fast, said = clamped(TeleopCommand(stamp_s=0.0, speed=3.0, heading_rate_rad_s=-1.0))
+    assert fast.speed == 1.5 and fast.heading_rate_rad_s == -0.015 and len(said) == 2
+    for bad in ("gallop", "wave"):  # wave: three legs of one side in the air at once
+        with pytest.raises(ValueError, match=f"teleop gait '{bad}'"):
+            TeleopCommand(stamp_s=0.0, gait=bad)
+    route = ScriptedRoute([RouteStep(at_s=0, speed=0.5), RouteStep(at_s=5, silent=True)])
+    assert route.latest(4.0).stamp_s == 4.0  # a script is fresh while it speaks
+    assert route.latest(9.0).stamp_s == 4.0  # then its newest stays the newest: it expires
+
+
+def test_turning_splits_the_strides_left_and_right_within_bounds():
+    side = (1, -1, 1, -1, 1, -1)  # legs 1, 3, 5 left
+    s = turn_strides(0.13, 0.01, 1.0, 0.8, side)
+    assert s[1] > 0.13 > s[0] and s[0] == s[2] == s[4]  # a left turn: the right side longer
+    assert s[1] - s[0] == pytest.approx(0.01 * 0.8 * math.pi)
+    wide = turn_strides(0.13, 1.0, 1.0, 0.8, side)
+    assert min(wide) == pytest.approx(0.13 * 0.75) and max(wide) == pytest.approx(0.13 * 1.25)
+
+
+def test_speed_scales_the_cpg_frequency():
+    route = [RouteStep(at_s=0, speed=1.5)]
+    trace, runtime, summary = drive(route, 12.0)
+    assert runtime.gait.gains.omega0_rad_s == pytest.approx(1.5 * runtime.scenario.cpg.omega0_rad_s)
+    slow, _, _ = drive([RouteStep(at_s=0, speed=0.75)], 12.0)
+    fast_d = at(trace, 12, 1) - at(trace, 4, 1)
+    slow_d = at(slow, 12, 1) - at(slow, 4, 1)
+    assert fast_d > 1.5 * slow_d  # 1.5 against 0.75 of the nominal speed
+
+
+@pytest.mark.parametrize("gait", ["tetrapod"])
+def test_a_gait_switch_mid_walk_locks_to_the_new_gait_smoothly(gait):
+    """tripod -> `gait` at 8 s: the lags ramp from leg 1's next touchdown; by the end the
+    oscillators hold the new gait's phase differences, with no fall and nothing for the command
+    gate to cut."""
+    from daisy_runtime.gaits import phase_matrix, wrap_angle
+
+    trace, runtime, summary = drive([RouteStep(at_s=0), RouteStep(at_s=8, gait=gait)], 30.0)
+    assert runtime.gait.gait_name == gait and runtime.gait._gait_ramp is None
+    psi = runtime.gait.last_output.phase
+    err = wrap_angle((psi[None, :] - psi[:, None]) - phase_matrix(gait))
+    assert np.max(np.abs(err)) < 0.2, np.round(err, 2)
+    assert not summary["fell"]
+    assert summary["step_limited"] == 0 and summary["velocity_limited"] == 0
