@@ -25,7 +25,7 @@ from daisy_runtime.config import ConfigError, Robot, Scenario, load_config, load
 from daisy_runtime.dry_run import dry_run, format_report, report_ok
 from daisy_runtime.faults import parse_fault_arg
 from daisy_runtime.runtime import Runtime, StartupError
-from daisy_runtime.teleop import scripted_source
+from daisy_runtime.teleop import KEYS, KeyboardTeleop, ScriptedRoute
 
 EXIT_OK = 0
 EXIT_CHECK_FAILED = 1
@@ -144,6 +144,13 @@ def build_parser() -> argparse.ArgumentParser:
         default=[],
         help="--sim: inject a fault at T s for DURATION s (repeatable; kinds in README)",
     )
+    parser.add_argument(
+        "--teleop",
+        choices=("none", "scripted", "keyboard", "mobile-io"),
+        default=None,
+        help="where walking commands come from (default: teleop.source of the config): the "
+        "config's route, this terminal's keys, or HEBI's Mobile IO app",
+    )
     parser.add_argument("-v", "--verbose", action="store_true", help="log at INFO level")
     return parser
 
@@ -226,16 +233,23 @@ def run_sim(parser: argparse.ArgumentParser, args: argparse.Namespace, scenario:
     if isinstance(telemetry, int):
         return telemetry
     backend = make_sim(scenario, seed)
-    teleop = scripted_source(scenario)
+    holder: list[Runtime] = []
+    teleop = make_teleop(args, scenario, lambda: holder[0].scheduler.now_s if holder else 0.0,
+                         lambda why: holder[0].request_stop(why) if holder else None)  # fmt: skip
+    if isinstance(teleop, int):
+        return teleop
+    keys_taken = isinstance(teleop, KeyboardTeleop)  # its reader watches the e-stop key too
     if teleop is not None:
         teleop = backend.world.faults.wrap_teleop(teleop, lambda: backend.world.time_s)
     runtime = Runtime(
         scenario, backend.drivers, backend.observer, args.controller, seed,
         wrap_task=backend.wrap_task, telemetry=telemetry, teleop=teleop,
     )  # fmt: skip
+    holder.append(runtime)
     duration = 120.0 if args.duration is None else args.duration
     try:
-        with stop_controls(runtime, scenario.safety.estop_key if viewer else None):
+        estop = None if keys_taken or not viewer else scenario.safety.estop_key
+        with stop_controls(runtime, estop):
             if viewer or args.realtime:
                 summary = run_realtime(runtime, backend, duration, viewer=viewer)
             else:
@@ -268,9 +282,13 @@ def run_robot(args: argparse.Namespace, scenario: Scenario) -> int:
     telemetry = make_telemetry(args, scenario, seed)
     if isinstance(telemetry, int):
         return telemetry
+    teleop = make_teleop(args, scenario, lambda: holder[0].scheduler.now_s if holder else 0.0,
+                         lambda why: holder[0].request_stop(why) if holder else None)  # fmt: skip
+    if isinstance(teleop, int):
+        return teleop
     runtime = Runtime(
         scenario, backend.drivers, backend.observer, args.controller, seed, telemetry=telemetry,
-        teleop=scripted_source(scenario),
+        teleop=teleop,
     )  # fmt: skip
     holder.append(runtime)
     duration = float("inf") if args.duration is None else args.duration
@@ -280,13 +298,69 @@ def run_robot(args: argparse.Namespace, scenario: Scenario) -> int:
         file=sys.stderr,
     )
     try:
-        with stop_controls(runtime, scenario.safety.estop_key):
+        keys_taken = isinstance(teleop, KeyboardTeleop)  # its reader watches the e-stop key
+        with stop_controls(runtime, None if keys_taken else scenario.safety.estop_key):
             summary = runtime.run_realtime(duration)
     except StartupError as exc:
         print(f"daisy-run: the robot did not start, nothing was commanded: {exc}", file=sys.stderr)
         return EXIT_CHECK_FAILED
     _report(args, summary, "on the robot")
     return EXIT_OK
+
+
+def make_teleop(args: argparse.Namespace, scenario: Scenario, clock, on_estop):
+    """The run's teleop source (None: none), or the exit status when it cannot be had: the
+    keyboard without a terminal (2), no Mobile IO found (1). `clock`: the runtime's clock;
+    `on_estop(reason)`: the keyboard's reader saw `safety.estop_key`."""
+    source = args.teleop or scenario.teleop.source
+    if source == "none":
+        return None
+    if source == "scripted":
+        return ScriptedRoute(scenario.teleop.route)
+    if source == "keyboard":
+        if sys.stdin is None or not sys.stdin.isatty():
+            print("daisy-run: --teleop keyboard needs a terminal (stdin is not one)",
+                  file=sys.stderr)  # fmt: skip
+            return EXIT_BAD_CONFIG
+        keys = KeyboardTeleop()
+        estop = scenario.safety.estop_key
+        threading.Thread(target=_read_teleop_keys, args=(keys, clock, estop, on_estop),
+                         daemon=True, name="teleop-keys").start()  # fmt: skip
+        print("daisy-run: keys: " + ", ".join(f"{k!r} {what}" for k, what in KEYS.items()),
+              file=sys.stderr)  # fmt: skip
+        return keys
+    from daisy_runtime.drivers.mobile_io import MobileIoTeleop
+
+    mobile = MobileIoTeleop(scenario.teleop.mobile_io, clock)
+    problem = mobile.connect()
+    if problem is not None:
+        print(f"daisy-run: --teleop mobile-io: {problem}; nothing was commanded", file=sys.stderr)
+        return EXIT_CHECK_FAILED
+    mobile.start()
+    return mobile
+
+
+def _read_teleop_keys(keys: KeyboardTeleop, clock, estop_key, on_estop) -> None:
+    """This terminal's keys into `keys` (the e-stop key stops walking and sits down), and a
+    heartbeat every 0.1 s while it reads."""
+    import select
+    import termios
+    import tty
+
+    fd = sys.stdin.fileno()
+    saved = termios.tcgetattr(fd)
+    try:
+        tty.setcbreak(fd)
+        while True:
+            ready, _, _ = select.select([fd], [], [], 0.1)
+            if ready:
+                key = os.read(fd, 1).decode(errors="ignore")
+                if key == estop_key:
+                    on_estop(f"e-stop key {key!r}")
+                keys.on_key(key, clock())
+            keys.heartbeat(clock())
+    finally:
+        termios.tcsetattr(fd, termios.TCSADRAIN, saved)
 
 
 def log_path(args: argparse.Namespace, scenario: Scenario) -> Path | None:

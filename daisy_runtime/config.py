@@ -536,16 +536,26 @@ class RouteStep(Model):
     heading_rate_rad_s: float = Field(default=0.0, ge=-0.015, le=0.015)  # > 0: left
     # not wave: with the CPG's duty factor of 1/2 it lifts all three legs of a side at once
     gait: Literal["tripod", "tetrapod"] | None = None
+    body_height_m: float | None = Field(default=None, ge=-0.05, le=0.05)  # offset, m
     silent: bool = False  # from here the source says nothing new (a lost link)
 
 
-class TeleopConfig(Model):
-    """The operator's commands (teleop.py): none (walk the scenario as it is) or a scripted
-    route (the terminal's keys and HEBI's Mobile IO are still to come)."""
+class MobileIoConfig(Model):
+    """HEBI's Mobile IO app, found by family and name (as HEBI's own Daisy software does)."""
 
-    source: Literal["none", "scripted"] = "none"
+    family: str = Field(default="HEBI", min_length=1)
+    name: str = Field(default="mobileIO", min_length=1)
+    lookup_timeout_s: float = Field(default=5.0, gt=0, le=60)
+
+
+class TeleopConfig(Model):
+    """The operator's commands (teleop.py): none (walk the scenario as it is), a scripted
+    route, the terminal's keys, or HEBI's Mobile IO app (`daisy-run --teleop` overrides)."""
+
+    source: Literal["none", "scripted", "keyboard", "mobile-io"] = "none"
     expiry_s: float = Field(default=0.5, gt=0, le=10)  # older: stop walking and hold
     route: list[RouteStep] = Field(default_factory=list)
+    mobile_io: MobileIoConfig = MobileIoConfig()
 
 
 FAULT_KINDS = (

@@ -181,6 +181,8 @@ class GaitTask:
         self._gait_ramp: tuple | None = None  # (from lags, to lags, start s) of a gait change
         self.gait_name = scenario.cpg.gait
         self._stance_before_leg1 = True
+        self.body_height_m = float(cpg.body_height_m)
+        self._height_t: float | None = None
         self._silent_logged = False
         self._stance = observe(self.state, self.gains).stance
         self._phase_start_s: float | None = None
@@ -191,15 +193,8 @@ class GaitTask:
         self.first_pose_q = self._cpg_pose(self.state).reshape(-1)
         self.rest_q = self._rest_pose().reshape(-1)
         # The walking tick's constant arguments, assembled once (see walk_tick.walk_tick).
-        g, a = self.geom, self.attitude_gains
         self._cpg_args = self.gains.step_args(self.dt)
-        self._walk_args = (
-            self.foot_dz is not None, 0.0 if self.foot_dz is None else float(self.foot_dz),
-            bool(self.attitude_on), float(a.rate_per_s), float(a.restore_per_s),
-            float(a.limit_rad), LOAD_BAND_RAD, float(self.com_xy[0]), float(self.com_xy[1]),
-            float(self.weight_n), float(self.thigh_kg), float(self.shin_kg),
-            g.mount_angle_rad, g.joint_signs, *g.kernel_args,
-        )  # fmt: skip
+        self._walk_args = self._build_walk_args()
         gate = self.gate
         self._gate_args = (gate.q_min, gate.q_max, gate.max_step_rad, gate.v_max)
 
@@ -398,11 +393,18 @@ class GaitTask:
         """A teleop command (teleop.py) into the gait: hold or walk, speed through omega_0,
         heading through per-leg strides (taken at each leg's next lift-off), a gait change
         started at leg 1's touchdown and ramped over GAIT_RAMP_S."""
-        from daisy_runtime.teleop import GAIT_RAMP_S, turn_strides
+        from daisy_runtime.teleop import BODY_HEIGHT_RATE_MPS, GAIT_RAMP_S, turn_strides
 
         self.holding = not cmd.walk or cmd.speed <= 0.0
         if self.holding:
             return
+        base = self.scenario.cpg.body_height_m
+        wanted = base + (cmd.body_height_m or 0.0)
+        if abs(wanted - self.body_height_m) > 1e-6:  # ramped: at most BODY_HEIGHT_RATE_MPS
+            step = BODY_HEIGHT_RATE_MPS * (t_s - self._height_t if self._height_t else 0.1)
+            self.set_body_height(self.body_height_m + float(np.clip(wanted - self.body_height_m,
+                                                                    -step, step)))  # fmt: skip
+        self._height_t = t_s
         omega = self.scenario.cpg.omega0_rad_s * cmd.speed
         if omega != self.gains.omega0_rad_s:
             self._set_gains(replace(self.gains, omega0_rad_s=omega))
@@ -425,6 +427,27 @@ class GaitTask:
             self._set_gains(replace(self.gains, phase_matrix=phase_matrix_of(lags)))
             if k >= 1.0:
                 self._gait_ramp = None
+
+    def _build_walk_args(self) -> tuple:
+        g, a = self.geom, self.attitude_gains
+        return (
+            self.foot_dz is not None, 0.0 if self.foot_dz is None else float(self.foot_dz),
+            bool(self.attitude_on), float(a.rate_per_s), float(a.restore_per_s),
+            float(a.limit_rad), LOAD_BAND_RAD, float(self.com_xy[0]), float(self.com_xy[1]),
+            float(self.weight_n), float(self.thigh_kg), float(self.shin_kg),
+            g.mount_angle_rad, g.joint_signs, *g.kernel_args,
+        )  # fmt: skip
+
+    def set_body_height(self, height_m: float) -> None:
+        """Walk at this body height (m): the ground level c_y of every leg and the level-stance
+        foot height for it (Eq. 15's stance at the new height). Callers ramp it."""
+        cpg = self.scenario.cpg.model_copy(update={"body_height_m": float(height_m)})
+        robot = self.scenario.robot
+        self.nominal_params = nominal_parameters(robot, cpg)
+        self.foot_dz = stance_foot_dz(robot, cpg) if cpg.level_stance else None
+        self._walk_args = self._build_walk_args()
+        self._params_key = None  # the strokes' c_y changed
+        self.body_height_m = float(height_m)
 
     def _set_gains(self, gains) -> None:
         self.gains = gains

@@ -18,6 +18,9 @@ What a command does (`GaitTask.apply_teleop`):
 - gait (tripod, tetrapod; not wave, see TELEOP_GAITS) ramps the Kuramoto phase matrix (Eq. 4)
   to the new gait's over GAIT_RAMP_S, starting when leg 1 touches down: the phases walk over
   smoothly instead of being yanked;
+- body height (within BODY_HEIGHT_RANGE_M of cpg.body_height_m, ramped at
+  BODY_HEIGHT_RATE_MPS): the ground level c_y and the level-stance foot height of Eq. 15's
+  stance at that height;
 - walk false, or an expired command: hold, every joint where it is, the CPG paused; a fresh
   walking command resumes from the same phases.
 """
@@ -39,6 +42,8 @@ SPEED_MAX = 1.5  # x the nominal speed (omega_0 x 1.5: the joints' speed limits 
 HEADING_RATE_MAX = 0.015
 STRIDE_SPLIT_MAX = 0.5  # the two sides' strides differ by at most this x the stride
 GAIT_RAMP_S = 4.0  # a gait change moves the phase lags over this long
+BODY_HEIGHT_RANGE_M = 0.05  # the body within +-this of the configured cpg.body_height_m
+BODY_HEIGHT_RATE_MPS = 0.02  # and moving at most this fast
 
 
 @dataclass(frozen=True)
@@ -48,6 +53,7 @@ class TeleopCommand:
     speed: float = 1.0  # fraction of the nominal speed
     heading_rate_rad_s: float = 0.0  # > 0 turns left
     gait: str | None = None  # None: keep the gait
+    body_height_m: float | None = None  # offset from cpg.body_height_m (m); None: keep
 
     def __post_init__(self):
         if self.gait is not None and self.gait not in TELEOP_GAITS:
@@ -74,7 +80,11 @@ def clamped(cmd: TeleopCommand) -> tuple[TeleopCommand, list[str]]:
     rate = min(max(cmd.heading_rate_rad_s, -HEADING_RATE_MAX), HEADING_RATE_MAX)
     if rate != cmd.heading_rate_rad_s:
         said.append(f"heading rate {cmd.heading_rate_rad_s:g} -> {rate:g} rad/s")
-    return replace(cmd, speed=speed, heading_rate_rad_s=rate), said
+    height = cmd.body_height_m
+    if height is not None and abs(height) > BODY_HEIGHT_RANGE_M:
+        height = math.copysign(BODY_HEIGHT_RANGE_M, height)
+        said.append(f"body height {cmd.body_height_m:+g} -> {height:+g} m")
+    return replace(cmd, speed=speed, heading_rate_rad_s=rate, body_height_m=height), said
 
 
 def effective(
@@ -154,6 +164,7 @@ class ScriptedRoute:
         self._last = TeleopCommand(
             stamp_s=now_s, walk=step.walk, speed=step.speed,
             heading_rate_rad_s=step.heading_rate_rad_s, gait=step.gait,
+            body_height_m=step.body_height_m,
         )  # fmt: skip
         return self._last
 
@@ -163,3 +174,57 @@ def scripted_source(scenario) -> ScriptedRoute | None:
     if scenario.teleop.source != "scripted":
         return None
     return ScriptedRoute(scenario.teleop.route)
+
+
+KEYS = {
+    " ": "walk or stop",
+    "w": "faster (+0.25 x)",
+    "s": "slower (-0.25 x)",
+    "a": "turn left (+0.005 rad/s)",
+    "d": "turn right (-0.005 rad/s)",
+    "q": "straight",
+    "r": "body up (+0.01 m)",
+    "f": "body down (-0.01 m)",
+    "1": "tripod",
+    "2": "tetrapod",
+}
+
+
+class KeyboardTeleop:
+    """The terminal's keys (`daisy-run --teleop keyboard`): each key changes the command (KEYS);
+    the terminal reader calls `heartbeat` while it runs, which stamps the command fresh, so the
+    runtime holds the robot as soon as the reader stops (a closed terminal, a dead thread)."""
+
+    name = "keyboard"
+
+    def __init__(self):
+        self._cmd = TeleopCommand(stamp_s=-math.inf, walk=False)
+
+    def on_key(self, key: str, now_s: float) -> None:
+        c = self._cmd
+        if key == " ":
+            c = replace(c, walk=not c.walk)
+        elif key in ("w", "s"):
+            c = replace(c, speed=min(max(c.speed + (0.25 if key == "w" else -0.25), 0.0),
+                                     SPEED_MAX))  # fmt: skip
+        elif key in ("a", "d"):
+            step = 0.005 if key == "a" else -0.005
+            rate = min(max(c.heading_rate_rad_s + step, -HEADING_RATE_MAX), HEADING_RATE_MAX)
+            c = replace(c, heading_rate_rad_s=round(rate, 6))
+        elif key == "q":
+            c = replace(c, heading_rate_rad_s=0.0)
+        elif key in ("r", "f"):
+            h = (c.body_height_m or 0.0) + (0.01 if key == "r" else -0.01)
+            c = replace(c, body_height_m=round(min(max(h, -BODY_HEIGHT_RANGE_M),
+                                                   BODY_HEIGHT_RANGE_M), 6))  # fmt: skip
+        elif key in ("1", "2"):
+            c = replace(c, gait=TELEOP_GAITS[int(key) - 1])
+        else:
+            return
+        self._cmd = replace(c, stamp_s=now_s)
+
+    def heartbeat(self, now_s: float) -> None:
+        self._cmd = replace(self._cmd, stamp_s=now_s)
+
+    def latest(self, now_s: float) -> TeleopCommand | None:
+        return self._cmd if self._cmd.stamp_s > -math.inf else None

@@ -59,7 +59,8 @@ def test_layers_point_down_only():
             elif (
                 module.startswith("daisy_runtime.drivers")
                 and module != "daisy_runtime.drivers.interface"
-                and not (path.stem == "cli" and module == "daisy_runtime.drivers.robot")
+                and not (path.stem == "cli" and module in ("daisy_runtime.drivers.robot",
+                                                           "daisy_runtime.drivers.mobile_io"))
             ):
                 offenders.append(f"{path.name} imports the driver {module}")
             elif module.startswith("daisy_runtime.sim") and path.stem not in ("cli", "bench", "benchmarks", "experiment", "fuzz"):

@@ -141,3 +141,137 @@ def test_a_gait_switch_mid_walk_locks_to_the_new_gait_smoothly(gait):
     assert np.max(np.abs(err)) < 0.2, np.round(err, 2)
     assert not summary["fell"]
     assert summary["step_limited"] == 0 and summary["velocity_limited"] == 0
+
+
+class MobileIoDouble:
+    """hebi's MobileIO as the app would drive it: buttons 1-8, axes 1-8, layout calls kept."""
+
+    def __init__(self):
+        self.buttons = dict.fromkeys(range(1, 9), 0)
+        self.axes = dict.fromkeys(range(1, 9), 0.0)
+        self.calls = []
+        self.online = True
+
+    def update(self, timeout_ms=None):
+        return self.online
+
+    def get_button_state(self, i):
+        return bool(self.buttons[i])
+
+    def get_axis_state(self, i):
+        return self.axes[i]
+
+    def __getattr__(self, name):  # resetUI, set_button_mode, set_*_label, set_snap, ...
+        if name.startswith(("set_", "reset")):
+            return lambda *a, **k: self.calls.append((name, *a))
+        raise AttributeError(name)
+
+
+def test_mobile_io_sets_its_layout_and_maps_buttons_and_sliders():
+    from daisy_runtime.config import MobileIoConfig
+    from daisy_runtime.drivers.mobile_io import MobileIoTeleop
+
+    now = [1.0]
+    app = MobileIoDouble()
+    mobile = MobileIoTeleop(MobileIoConfig(), clock=lambda: now[0], device=app)
+    assert mobile.connect() is None
+    assert ("set_button_mode", 1, 1) in app.calls  # walk is a toggle
+    assert ("set_snap", 1, 0.0) in app.calls  # the turn stick springs back
+    labels = {c[1]: c[2] for c in app.calls if c[0] == "set_button_label"}
+    assert labels == {1: "walk", 3: "tripod", 4: "tetrapod", 8: "stop"}
+    assert mobile.latest(1.0) is None  # nothing from the app yet
+    app.buttons[1], app.axes[3], app.axes[1], app.buttons[4] = 1, 1.0, 1.0, 1
+    assert mobile.poll()
+    cmd = mobile.latest(1.0)
+    assert cmd.walk and cmd.speed == 1.5 and cmd.heading_rate_rad_s == pytest.approx(-0.015)
+    assert cmd.gait == "tetrapod" and cmd.stamp_s == 1.0
+    app.buttons[8] = 1  # stop
+    now[0] = 2.0
+    mobile.poll()
+    assert not mobile.latest(2.0).walk
+    app.online, now[0] = False, 3.0  # the phone went quiet: nothing new is stamped
+    assert not mobile.poll()
+    assert effective(mobile.latest(3.0), 3.0, 0.5)[1]  # expired: the runtime holds
+
+
+def test_mobile_io_not_found_is_a_clear_start_up_failure(monkeypatch):
+    import hebi
+
+    from daisy_runtime.config import MobileIoConfig
+    from daisy_runtime.drivers.mobile_io import MobileIoTeleop
+
+    monkeypatch.setattr(hebi.util, "create_mobile_io", lambda lookup, family, name: None)
+    mobile = MobileIoTeleop(MobileIoConfig(family="Daisy", name="phone", lookup_timeout_s=0.3),
+                            clock=lambda: 0.0)  # fmt: skip
+    assert "no Mobile IO 'Daisy/phone' found within 0.3 s" in mobile.connect()
+
+
+def test_keyboard_keys_and_heartbeat():
+    from daisy_runtime.teleop import KeyboardTeleop
+
+    keys = KeyboardTeleop()
+    assert keys.latest(0.0) is None
+    keys.heartbeat(1.0)
+    assert not keys.latest(1.0).walk  # it starts standing: space walks
+    for k in " wwa":
+        keys.on_key(k, 2.0)
+    cmd = keys.latest(2.0)
+    assert cmd.walk and cmd.speed == 1.5 and cmd.heading_rate_rad_s == pytest.approx(0.005)
+    keys.on_key("2", 2.1)
+    keys.on_key("q", 2.2)
+    assert keys.latest(2.2).gait == "tetrapod" and keys.latest(2.2).heading_rate_rad_s == 0.0
+    keys.on_key("z", 5.0)  # not a key: nothing changes, not even the stamp
+    assert effective(keys.latest(5.0), 5.0, 0.5)[1]  # no heartbeat since 2.2: hold
+
+
+def test_the_command_line_takes_a_teleop_source(tmp_path, capsys):
+    import json
+
+    from daisy_runtime.cli import main
+
+    code = main(["--sim", "--headless", "--config", str(CONFIGS / "flat.yaml"), "--teleop",
+                 "keyboard", "--duration", "1"])  # fmt: skip
+    assert code == 2 and "needs a terminal" in capsys.readouterr().err  # pytest's stdin
+    text = (CONFIGS / "flat.yaml").read_text().replace("robot: daisy.yaml",
+                                                     f"robot: {CONFIGS / 'daisy.yaml'}")  # fmt: skip
+    text += "\nteleop:\n  source: scripted\n  route:\n    - {at_s: 0, speed: 1.5}\n"
+    config = tmp_path / "route.yaml"
+    config.write_text(text)
+    summary = tmp_path / "s.json"
+    assert main(["--sim", "--headless", "--config", str(config), "--duration", "10",
+                 "--summary", str(summary)]) == 0  # fmt: skip
+    fast = json.loads(summary.read_text())["distance_m"]
+    assert main(["--sim", "--headless", "--config", str(config), "--duration", "10",
+                 "--teleop", "none", "--summary", str(summary)]) == 0  # fmt: skip
+    assert fast > 1.3 * json.loads(summary.read_text())["distance_m"]  # 1.5 x the speed
+
+
+def test_body_height_follows_the_command_at_its_rate():
+    """-4 cm from 6 s (ramped at 2 cm/s), back at 12 s: the body's height above the ground
+    follows within 1 cm once it got there, and nothing falls or is cut by the gate."""
+    route = [RouteStep(at_s=0), RouteStep(at_s=6, body_height_m=-0.04),
+             RouteStep(at_s=12, body_height_m=0.0)]  # fmt: skip
+    scenario = load_scenario(CONFIGS / "flat.yaml")
+    backend = make_sim(scenario, 0)
+    heights = []
+
+    def wrap(name, fn):
+        if name != "supervisor":
+            return fn
+
+        def sampled(t_s):
+            fn(t_s)
+            heights.append((t_s, backend.observer.body_pose()[0][2]))
+
+        return sampled
+
+    runtime = Runtime(scenario, backend.drivers, backend.observer, "open-loop", 0,
+                      progress=False, wrap_task=wrap, teleop=ScriptedRoute(route))  # fmt: skip
+    summary = runtime.run_stepped(17.0, backend.world.step_to)
+    h = np.array(heights)
+    z = lambda t0, t1: h[(h[:, 0] >= t0) & (h[:, 0] <= t1), 1].mean()  # noqa: E731
+    before, low, back = z(4, 6), z(9, 12), z(15, 17)
+    assert low - before == pytest.approx(-0.04, abs=0.01)
+    assert back - before == pytest.approx(0.0, abs=0.01)
+    assert not summary["fell"] and summary["step_limited"] == 0
+    assert summary["velocity_limited"] == 0
