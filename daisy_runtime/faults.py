@@ -185,6 +185,7 @@ class RunRecord:
     end_s: float  # when the run ended
     camera_present: bool = True
     teleop_expiry_s: float | None = None  # None: no teleop source in this run
+    teleop_first_s: float | None = None  # when the first teleop command was seen
 
 
 AFTER_S = 2.0  # a tolerated fault is walked through: no fall from its start to this after it
@@ -215,6 +216,12 @@ def evaluate(specs: list[FaultSpec], safety: Safety, run: RunRecord) -> list[dic
             handled, due = None, None
         elif not run.started or start >= run.end_s:
             handled = None  # it never happened
+        elif spec.kind == "teleop_loss" and (
+            run.teleop_first_s is None or start < run.teleop_first_s + CHECK_S
+        ):
+            handled = None  # no command had come yet: nothing to lose (it stood, holding)
+        elif spec.kind == "odometry_jump" and start < 2 * CHECK_S:
+            handled = None  # before the first pose checked: no jump to see
         elif due is None:
             fell = run.fell_at_s is not None and start <= run.fell_at_s <= end + AFTER_S
             if spec.kind == "shove" and seen is not None:

@@ -1,6 +1,7 @@
 """`daisy-fuzz --runs N`: random faults, terrains and configs, and nothing unsafe commanded.
 
-Each run draws, from its seed: a scenario (flat, box field or stairs), the controller, a few
+Each run draws, from its seed: a scenario (flat, box field or stairs), the controller, half the
+time a scripted operator (random speed, heading, gait, body height, a lost link), a few
 config perturbations within their documented ranges (gait frequency, stride, step height, the
 gate's step bound, sensor noise, latencies, start jitter), and a schedule of 1-3 faults of any
 kind at random times and durations; then steps the simulation for a short walk. Every command
@@ -120,10 +121,22 @@ def draw_run(seed: int, duration_s: float) -> dict:
         "sim.start_jitter_m": float(rng.uniform(0.0, 0.1)),
         "sim.start_jitter_yaw_deg": float(rng.uniform(0.0, 10.0)),
     }
+    route = []
+    if rng.random() < 0.5:  # an operator: random commands, some of them at their bounds
+        for at in sorted(rng.uniform(0, duration_s, rng.integers(1, 5))):
+            route.append({
+                "at_s": float(at), "walk": bool(rng.random() < 0.85),
+                "speed": float(rng.uniform(0, 1.5)),
+                "heading_rate_rad_s": float(rng.uniform(-0.015, 0.015)),
+                "gait": [None, "tripod", "tetrapod"][rng.integers(3)],
+                "body_height_m": float(rng.uniform(-0.05, 0.05)),
+                "silent": bool(rng.random() < 0.1),
+            })  # fmt: skip
     return {
         "seed": seed,
         "config": config,
         "controller": ["open-loop", "adaptive"][seed % 2],
+        "route": route,
         "faults": faults,
         "overrides": overrides,
         "duration_s": duration_s,
@@ -137,6 +150,8 @@ def _scenario(run: dict) -> Scenario:
         section, name = key.split(".")
         data[section][name] = value
     data["faults"] = run["faults"]
+    if run.get("route"):
+        data["teleop"] = {**data["teleop"], "source": "scripted", "route": run["route"]}
     return Scenario.model_validate(data)
 
 
@@ -148,19 +163,18 @@ def one_run(run: dict) -> dict:
     logging.getLogger("daisy_runtime").setLevel(logging.CRITICAL)  # faults are expected here
     from daisy_runtime.runtime import Runtime, StartupError
     from daisy_runtime.sim.launch import make_sim
+    from daisy_runtime.teleop import scripted_source
 
     scenario = _scenario(run)
     backend = make_sim(scenario, run["seed"])
     audit = CommandAudit(backend.drivers.actuators, scenario)
+    teleop = scripted_source(scenario)
+    if teleop is not None:
+        teleop = backend.world.faults.wrap_teleop(teleop, lambda: backend.world.time_s)
     runtime = Runtime(
-        scenario,
-        backend.drivers,
-        backend.observer,
-        run["controller"],
-        run["seed"],
-        progress=False,
-        wrap_task=backend.wrap_task,
-    )
+        scenario, backend.drivers, backend.observer, run["controller"], run["seed"],
+        progress=False, wrap_task=backend.wrap_task, teleop=teleop,
+    )  # fmt: skip
     outcome = {"seed": run["seed"]}
     try:
         summary = runtime.run_stepped(run["duration_s"], backend.world.step_to)

@@ -100,6 +100,7 @@ class Runtime:
         self.fell_at_s: float | None = None
         self._last_clamped = None
         self._heading = HeadingHold()
+        self.teleop_first_s: float | None = None
         self._aborted = False
         tasks = [TaskSpec("cpg", scenario.rates.base_rate_hz, self.gait.run)]
         if isinstance(drivers.odometry, LegOdometry):  # kinematic odometry: every base tick
@@ -194,6 +195,8 @@ class Runtime:
     def _teleop(self, t_s: float) -> None:
         """The operator's newest command into the gait; an expired one holds (teleop.py)."""
         cmd = self.teleop.latest(t_s)
+        if cmd is not None and self.teleop_first_s is None:
+            self.teleop_first_s = t_s
         eff, expired = effective(cmd, t_s, self.scenario.teleop.expiry_s)
         age = t_s - cmd.stamp_s if cmd is not None else float("inf")
         event = self.watchdogs.teleop(t_s, expired, age)
@@ -335,6 +338,7 @@ class Runtime:
             fell_at_s=self.fell_at_s, end_s=end_s,
             camera_present=self.drivers.depth_camera is not None,
             teleop_expiry_s=self.scenario.teleop.expiry_s if self.teleop else None,
+            teleop_first_s=self.teleop_first_s,
         )  # fmt: skip
         return evaluate(self.scenario.faults, self.scenario.safety, record)
 
