@@ -278,7 +278,7 @@ def leaf_paths(d, prefix=()):
 
 
 RESOLVED = load_scenario(CONFIGS / "stairs.yaml").model_dump(mode="json")
-NULLABLE_KEYS = {"serial", "gains_file", "estop_key", "fifo_priority"}  # null means "none" / "any" there
+NULLABLE_KEYS = {"serial", "gains_file", "estop_key", "fifo_priority", "directory"}  # null: "none" / "any"
 ROBOT_LEAVES = sorted(leaf_paths(RESOLVED["robot"]))
 SCENARIO_LEAVES = sorted(
     p for p in leaf_paths({k: v for k, v in RESOLVED.items() if k not in ("robot", "robot_file")})
