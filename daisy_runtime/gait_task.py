@@ -48,6 +48,7 @@ from daisy_runtime.locomotion import (
 from daisy_runtime.safety import imu_finite
 from daisy_runtime.statics import GRAVITY_MPS2, feed_forward
 from daisy_runtime.summary import RunSummary
+from daisy_runtime.teleop import BODY_HEIGHT_RATE_MPS, GAIT_RAMP_S, turn_strides
 from daisy_runtime.walk_tick import foothold_offsets, walk_tick
 
 log = logging.getLogger(__name__)
@@ -393,18 +394,18 @@ class GaitTask:
         """A teleop command (teleop.py) into the gait: hold or walk, speed through omega_0,
         heading through per-leg strides (taken at each leg's next lift-off), a gait change
         started at leg 1's touchdown and ramped over GAIT_RAMP_S."""
-        from daisy_runtime.teleop import BODY_HEIGHT_RATE_MPS, GAIT_RAMP_S, turn_strides
-
+        # the height ramps by at most its rate over the time since the last call (a task
+        # period; never more, so a long hold is not made up in one step)
+        dt = min(t_s - self._height_t, 0.1) if self._height_t is not None else 0.1
+        self._height_t = t_s
         self.holding = not cmd.walk or cmd.speed <= 0.0
         if self.holding:
             return
-        base = self.scenario.cpg.body_height_m
-        wanted = base + (cmd.body_height_m or 0.0)
-        if abs(wanted - self.body_height_m) > 1e-6:  # ramped: at most BODY_HEIGHT_RATE_MPS
-            step = BODY_HEIGHT_RATE_MPS * (t_s - self._height_t if self._height_t else 0.1)
-            self.set_body_height(self.body_height_m + float(np.clip(wanted - self.body_height_m,
-                                                                    -step, step)))  # fmt: skip
-        self._height_t = t_s
+        wanted = self.scenario.cpg.body_height_m + (cmd.body_height_m or 0.0)
+        if abs(wanted - self.body_height_m) > 1e-6:
+            step = BODY_HEIGHT_RATE_MPS * dt
+            change = float(np.clip(wanted - self.body_height_m, -step, step))
+            self.set_body_height(self.body_height_m + change)
         omega = self.scenario.cpg.omega0_rad_s * cmd.speed
         if omega != self.gains.omega0_rad_s:
             self._set_gains(replace(self.gains, omega0_rad_s=omega))
