@@ -45,7 +45,7 @@ from daisy_runtime.locomotion import (
     stance_foot_dz,
     tracks_in_use,
 )
-from daisy_runtime.safety import imu_finite
+from daisy_runtime.safety import all_finite, imu_finite
 from daisy_runtime.statics import GRAVITY_MPS2, feed_forward
 from daisy_runtime.summary import RunSummary
 from daisy_runtime.teleop import BODY_HEIGHT_RATE_MPS, GAIT_RAMP_S, turn_strides
@@ -112,6 +112,29 @@ def _stroke_reachable(u_back, stride, v, b, c_y, f, l2, l3, min_reach):  # pragm
     return ok
 
 
+_NO_PHASE = np.zeros(6)
+_ALL_DOWN = np.ones(6, dtype=bool)
+
+
+@njit(cache=True)
+def _stroke_now_kernel(phase, stance, landed_dx, active_dx, lift_dy, active_dy, stride_landed,
+                       stride_target, u_back, body_shift, track_y, base_y, side, b, c_y,
+                       f):  # fmt: skip  # pragma: no cover
+    """`GaitTask._stroke_now` compiled: per leg the offsets and stride blended from lift-off's
+    to the swing's own with (1 - cos psi) / 2 (grounded legs: their own), then Eq. 10-11."""
+    n = phase.shape[0]
+    out = np.empty((4, n))
+    for i in range(n):
+        w = 1.0 if stance[i] else 0.5 * (1.0 - np.cos(min(phase[i], np.pi)))
+        dx = landed_dx[i] + w * (active_dx[i] - landed_dx[i])
+        dy = lift_dy[i] + w * (active_dy[i] - lift_dy[i])
+        stride = stride_landed[i] + w * (stride_target[i] - stride_landed[i])
+        v = side[i] * (track_y[i] + dy - base_y[i])
+        c_x, a = stroke_parameters(u_back[i] - dx + body_shift, stride, v, f)
+        out[0, i], out[1, i], out[2, i], out[3, i] = a, b[i], c_x, c_y[i]
+    return out
+
+
 class GaitTask:
     """Owns the CPG state and the command path to the actuators."""
 
@@ -168,8 +191,6 @@ class GaitTask:
         self.active_dx = np.zeros(6)  # offsets of the foothold each leg stands on or swings to
         self.active_dy = np.zeros(6)
         self.lift_dy = np.zeros(6)  # dY of the track each leg lifted off from (stance: its own)
-        self._params_key: tuple | None = None
-        self._stroke = self.nominal_params.as_array()
         self.last_output = None
         self.last_feedback = None
         self.last_imu = None  # the IMU sample the last tick read (telemetry)
@@ -179,6 +200,7 @@ class GaitTask:
         self.stride_target = np.full(6, float(self.nominal.stride_m))
         self.stride_landed = self.stride_target.copy()
         self.holding = False
+        self._turning = False  # some leg stands on another stride than its next swing's
         self._gait_ramp: tuple | None = None  # (from lags, to lags, start s) of a gait change
         self.gait_name = scenario.cpg.gait
         self._stance_before_leg1 = True
@@ -270,15 +292,14 @@ class GaitTask:
         one. Eq. 11's stroke switched at lift-off instead (the reset of IV-C) moved the
         lifting foot by the whole reset within the CPG's tau: on the stairs, elbow commands of
         7.5 rad/s against the X-series' 2.2, which the command gate cut."""
-        w = self._swing_progress()
-        dx = self._landed_dx + w * (self.active_dx - self._landed_dx)
-        dy = self.lift_dy + w * (self.active_dy - self.lift_dy)
-        stride = self.stride_landed + w * (self.stride_target - self.stride_landed)
-        key = (dx.tobytes(), dy.tobytes(), stride.tobytes(), body_shift_m)
-        if key != self._params_key:
-            self._stroke = self._stroke_for(dx, dy, body_shift_m, stride)
-            self._params_key = key
-        return self._stroke
+        out = self.last_output
+        n, p, g = self.nominal, self.nominal_params, self.geom
+        return _stroke_now_kernel(
+            _NO_PHASE if out is None else out.phase, _ALL_DOWN if out is None else out.stance,
+            self._landed_dx, self.active_dx, self.lift_dy, self.active_dy, self.stride_landed,
+            self.stride_target, n.u_back_m, float(body_shift_m), n.track_y_m, g.base_xy_m[:, 1],
+            g.side, p.b, p.c_y, float(g.foot_forward_offset_m),
+        )  # fmt: skip
 
     def _stroke_for(self, dx_m: np.ndarray, dy_m: np.ndarray, body_shift_m: float,
                     stride_m: np.ndarray | None = None) -> np.ndarray:  # fmt: skip
@@ -290,14 +311,6 @@ class GaitTask:
             n.u_back_m - dx_m + body_shift_m, np.ascontiguousarray(stride, dtype=float),
             g.track_v(n.track_y_m + dy_m), p.b, p.c_y, g.foot_forward_offset_m,
         )  # fmt: skip
-
-    def _swing_progress(self) -> np.ndarray:
-        """(6,) how far each swing is, (1 - cos psi) / 2 in [0, 1]; 1 for grounded legs."""
-        out = self.last_output
-        if out is None:
-            return np.ones(6)
-        psi = np.minimum(out.phase, np.pi)
-        return np.where(out.stance, 1.0, 0.5 * (1.0 - np.cos(psi)))
 
     def landing_params(self) -> CpgParameters:
         """The parameters the swings land with: Eq. 10-11 for the offsets in force and the
@@ -353,9 +366,10 @@ class GaitTask:
         self.state = stepped_state(self.state, theta, p, self.dt)
         out = CpgOutput(*observed, substeps=n_sub)
         self._take_offsets(offsets)
-        touch = out.stance & ~self._stance
-        if touch.any():  # a landing leg stands on the stride its swing took
+        if self._turning:  # a landing leg stands on the stride its swing took
+            touch = out.stance & ~self._stance
             self.stride_landed = np.where(touch, self.stride_target, self.stride_landed)
+            self._turning = bool(np.any(self.stride_landed != self.stride_target))
         self._stance = out.stance
         self.last_output = out
         q, reachable, offset, held = command
@@ -414,6 +428,7 @@ class GaitTask:
         self.stride_target = np.asarray(turn_strides(
             float(self.nominal.stride_m), cmd.heading_rate_rad_s, omega, width,
             tuple(self.geom.side)), dtype=float)  # fmt: skip
+        self._turning = bool(np.any(self.stride_landed != self.stride_target))
         if cmd.gait is not None and cmd.gait != self.gait_name and self._gait_ramp is None:
             out = self.last_output
             if out is not None and out.stance[0] and not self._stance_before_leg1:
@@ -447,7 +462,6 @@ class GaitTask:
         self.nominal_params = nominal_parameters(robot, cpg)
         self.foot_dz = stance_foot_dz(robot, cpg) if cpg.level_stance else None
         self._walk_args = self._build_walk_args()
-        self._params_key = None  # the strokes' c_y changed
         self.body_height_m = float(height_m)
 
     def _set_gains(self, gains) -> None:
@@ -542,7 +556,7 @@ class GaitTask:
         last finite measurement, else the last command, else zero: the statics and IK need
         every joint. The driver's error fault stops the walk; this only keeps the tick safe."""
         q = fb.position_rad
-        if np.all(np.isfinite(q)):
+        if all_finite(q):
             self._last_finite_q = q
             return fb
         bad = ~np.isfinite(q)

@@ -23,6 +23,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+from numba import njit
 
 from daisy_runtime.config import Safety
 from daisy_runtime.drivers.interface import ImuSample, OdometrySample
@@ -149,10 +150,20 @@ class Watchdogs:
 
 
 def imu_finite(imu: ImuSample) -> bool:
-    """Every field of the sample finite (a NaN sample is never used)."""
-    return bool(np.all(np.isfinite(imu.orientation_wxyz))
-                and np.all(np.isfinite(imu.angular_velocity_rad_s))
-                and np.all(np.isfinite(imu.linear_acceleration_mps2)))  # fmt: skip
+    """Every field of the sample finite (a NaN sample is never used; compiled: the 50 Hz task
+    asks every tick)."""
+    return all_finite(imu.orientation_wxyz, imu.angular_velocity_rad_s,
+                      imu.linear_acceleration_mps2)  # fmt: skip
+
+
+@njit(cache=True)
+def all_finite(*arrays):  # pragma: no cover
+    """Every entry of every array finite."""
+    for a in arrays:
+        for x in a.flat:
+            if not np.isfinite(x):
+                return False
+    return True
 
 
 def _odometry_bad(t_s, odo: OdometrySample | None, c: Safety, started_s: float):
