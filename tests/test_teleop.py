@@ -275,3 +275,48 @@ def test_body_height_follows_the_command_at_its_rate():
     assert back - before == pytest.approx(0.0, abs=0.01)
     assert not summary["fell"] and summary["step_limited"] == 0
     assert summary["velocity_limited"] == 0
+
+
+def test_keyboard_teleop_in_a_terminal(tmp_path):
+    """daisy-run --sim --realtime --teleop keyboard on a pseudo-terminal: it stands until
+    space, walks (faster after w), and the e-stop key sits it down before the duration ends."""
+    import json
+    import os
+    import pty
+    import select
+    import sys
+    import time
+
+    summary = tmp_path / "kb.json"
+    pid, fd = pty.fork()
+    if pid == 0:  # the child: daisy-run in the terminal
+        os.environ["MUJOCO_GL"] = "egl"
+        os.execv(sys.executable, [sys.executable, "-m", "daisy_runtime.cli", "--sim",
+                                  "--realtime", "--duration", "60", "--teleop", "keyboard",
+                                  "--config", str(CONFIGS / "flat.yaml"), "--summary",
+                                  str(summary)])  # fmt: skip
+    out = b""
+
+    def pump(seconds):
+        nonlocal out
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            ready, _, _ = select.select([fd], [], [], 0.1)
+            if ready:
+                try:
+                    out += os.read(fd, 4096)
+                except OSError:
+                    return
+
+    try:
+        pump(8.0)
+        os.write(fd, b" w")  # walk, a little faster
+        pump(8.0)
+        os.write(fd, b"x")  # the e-stop key
+        pump(10.0)
+    finally:
+        _, status = os.waitpid(pid, 0)
+    assert os.WEXITSTATUS(status) == 0, out.decode(errors="ignore")[-2000:]
+    s = json.loads(summary.read_text())
+    assert s["distance_m"] > 0.1 and s["sim_time_s"] < 40.0  # walked, then stopped by the key
+    assert not s["fell"]
