@@ -1,7 +1,7 @@
 """Telemetry: what the runtime's tasks did, handed to a log writer that never blocks them.
 
-The tasks do not know about it. `Telemetry.wrap` wraps each task's function (the runtime's
-`wrap_task` hook) so that after the task ran, references to what it produced (the joint
+The tasks do not know about it. `Tap.wrap` wraps each task's function (as the runtime builds
+its tasks) so that after the task ran, references to what it produced (the joint
 command, the feedback it read, the CPG state, the predicted and corrected footholds, the map
 snapshot, the scheduler's statistics) go into a bounded queue: no copy, no encoding, no I/O in
 the task's thread. These objects are replaced, never changed in place, by their producers, so
@@ -17,7 +17,7 @@ Topics and rates (the runtime's task rates; `TOPICS`):
     /cpg                 50 Hz       phase, a, b, c_x, c_y, omega, stance per leg
     /imu                 50 Hz       orientation, angular velocity, specific force
     /odometry            10 Hz       pose, confidence
-    /tf                  10 Hz       odom -> body, body -> foot i (FrameTransforms)
+    /tf                  10 Hz       odom -> body, body -> foot i and camera (FrameTransforms)
     /footholds           10 Hz       predicted and corrected footholds, support polygon
     /map/elevation       map rate    the elevation map (Grid)
     /map/potential       map rate    the potential field P (Grid; adaptive only)
