@@ -181,12 +181,11 @@ class Runtime:
         self._watch_sensors(t_s)
         if self.gait.phase is Phase.WALK:
             self.summary.on_supervise(t_s)
-        if self.summary.fell and self.fell_at_s is None:
-            self.fell_at_s = t_s
         if self.observer.fallen() and self.gait.phase is Phase.WALK:
             self.summary.fell = True
-            self.fell_at_s = t_s if self.fell_at_s is None else self.fell_at_s
             self.request_stop("fall")
+        if self.summary.fell and self.fell_at_s is None:
+            self.fell_at_s = t_s
         if self.summary.time_to_goal_s is not None:
             self.request_stop("goal reached")
         if t_s >= self.duration_s:

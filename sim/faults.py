@@ -31,6 +31,11 @@ from daisy_runtime.config import FaultSpec
 from daisy_runtime.faults import param, window
 
 
+def _on(spec: FaultSpec, t_s: float) -> bool:
+    start, end = window(spec)
+    return start <= t_s < end
+
+
 class SimFaults:
     """The scheduled faults, asked by kind and time."""
 
@@ -42,17 +47,13 @@ class SimFaults:
         return bool(self.specs)
 
     def active(self, kind: str, t_s: float) -> FaultSpec | None:
-        """The fault of `kind` on at `t_s`, if any."""
-        for spec in self.specs:
-            if spec.kind == kind:
-                start, end = window(spec)
-                if start <= t_s < end:
-                    return spec
-        return None
+        """The first fault of `kind` on at `t_s`, if any."""
+        on = self.all_active(kind, t_s)
+        return on[0] if on else None
 
     def all_active(self, kind: str, t_s: float) -> list[FaultSpec]:
         """Every fault of `kind` on at `t_s` (they may overlap)."""
-        return [s for s in self.specs if s.kind == kind and window(s)[0] <= t_s < window(s)[1]]
+        return [s for s in self.specs if s.kind == kind and _on(s, t_s)]
 
     def wrap_task(self, clock: Callable[[], float]):
         """A Runtime `wrap_task` that skips every task while a cpu_stall is on (`clock`: the

@@ -9,7 +9,7 @@ import pytest
 
 from daisy_runtime.cli import main
 from daisy_runtime.config import FaultSpec, load_scenario
-from daisy_runtime.faults import REACTIONS, parse_fault_arg
+from daisy_runtime.faults import REACTIONS, parse_fault_arg, reaction_of
 from daisy_runtime.fuzz import CommandAudit
 from daisy_runtime.gait_task import Phase
 from daisy_runtime.runtime import Runtime, StartupError
@@ -73,7 +73,7 @@ def test_faults_that_end_the_walk_stop_it_in_time_and_sit_down(spec, sign):
     entry = the_fault(summary)
     assert entry["handled"] is True, entry
     assert entry["reacted_s"] - spec.start_s <= entry["deadline_s"]
-    assert entry["reaction"].startswith(REACTIONS[spec.kind].text[:20]) or spec.start_s > 0
+    assert entry["reaction"] == reaction_of(spec).text  # mid-run module loss: module_silent
     watchdog_signs = {e.watchdog for e in runtime.watchdogs.events if e.tripped}
     codes = {code for _, _, code in runtime.driver_faults}
     assert sign in watchdog_signs | codes

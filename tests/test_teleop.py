@@ -26,8 +26,8 @@ from .conftest import CONFIGS
 
 
 def drive(route, duration_s, faults=()):
-    """A stepped open-loop run on flat ground driven by `route`; the body's (t, x, y, yaw) at
-    10 Hz, the runtime and the command audit."""
+    """A stepped open-loop run on flat ground driven by `route`; the body's (t, x, y, yaw, z)
+    at 10 Hz, the runtime and the summary (every command audited: none unsafe)."""
     scenario = load_scenario(CONFIGS / "flat.yaml")
     scenario = scenario.model_copy(update={"faults": list(faults)})
     backend = make_sim(scenario, 0)
@@ -41,7 +41,7 @@ def drive(route, duration_s, faults=()):
         def sampled(t_s):
             fn(t_s)
             pos, quat = backend.observer.body_pose()
-            trace.append((t_s, pos[0], pos[1], yaw_of(quat)))
+            trace.append((t_s, pos[0], pos[1], yaw_of(quat), pos[2]))
 
         return sampled
 
@@ -251,25 +251,8 @@ def test_body_height_follows_the_command_at_its_rate():
     follows within 1 cm once it got there, and nothing falls or is cut by the gate."""
     route = [RouteStep(at_s=0), RouteStep(at_s=6, body_height_m=-0.04),
              RouteStep(at_s=12, body_height_m=0.0)]  # fmt: skip
-    scenario = load_scenario(CONFIGS / "flat.yaml")
-    backend = make_sim(scenario, 0)
-    heights = []
-
-    def wrap(name, fn):
-        if name != "supervisor":
-            return fn
-
-        def sampled(t_s):
-            fn(t_s)
-            heights.append((t_s, backend.observer.body_pose()[0][2]))
-
-        return sampled
-
-    runtime = Runtime(scenario, backend.drivers, backend.observer, "open-loop", 0,
-                      progress=False, wrap_task=wrap, teleop=ScriptedRoute(route))  # fmt: skip
-    summary = runtime.run_stepped(17.0, backend.world.step_to)
-    h = np.array(heights)
-    z = lambda t0, t1: h[(h[:, 0] >= t0) & (h[:, 0] <= t1), 1].mean()  # noqa: E731
+    h, _, summary = drive(route, 17.0)
+    z = lambda t0, t1: h[(h[:, 0] >= t0) & (h[:, 0] <= t1), 4].mean()  # noqa: E731
     before, low, back = z(4, 6), z(9, 12), z(15, 17)
     assert low - before == pytest.approx(-0.04, abs=0.01)
     assert back - before == pytest.approx(0.0, abs=0.01)
