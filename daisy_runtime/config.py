@@ -534,8 +534,7 @@ class RouteStep(Model):
     walk: bool = True
     speed: float = Field(default=1.0, ge=0, le=1.5)  # x the nominal speed
     heading_rate_rad_s: float = Field(default=0.0, ge=-0.015, le=0.015)  # > 0: left
-    # not wave: with the CPG's duty factor of 1/2 it lifts all three legs of a side at once
-    gait: Literal["tripod", "tetrapod"] | None = None
+    gait: Literal["tripod", "tetrapod", "wave"] | None = None
     body_height_m: float | None = Field(default=None, ge=-0.05, le=0.05)  # offset, m
     silent: bool = False  # from here the source says nothing new (a lost link)
 

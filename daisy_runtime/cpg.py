@@ -22,6 +22,21 @@ psi). Eq. 3 writes the raw arctan((theta2 - c_y) / (theta1 - c_x)); the normalis
 same on a circle and, on an ellipse, is the quantity that decides stance and swing, so legs with
 different a lock in step rather than at an a-dependent offset. psi in (0, pi) is swing (the
 oscillator is above the ground level c_y); psi in [pi, 2 pi) is stance.
+
+Duty factor. The paper's oscillator turns at one speed, so each leg stands for exactly half its
+cycle: right for the tripod, not for a tetrapod (4 legs down) or a wave (5 down). For a duty
+factor beta the oscillators couple through a *locking phase* phi instead of psi, the time through
+the cycle: phi = 2 (1 - beta) psi in swing, 2 pi (1 - beta) + 2 beta (psi - pi) in stance, so
+swing is the fraction 1 - beta of phi's turn. Eq. 3 becomes
+
+    dpsi_i/dt = w(psi_i) + lambda sum_j sin(phi_j - phi_i - Delta phi_ij),
+
+with the natural frequency w = omega_0 in swing (a swing lasts pi / omega_0 in every gait) and
+(1 - beta) / beta omega_0 in stance: uncoupled, phi then advances uniformly, and the coupling
+locks the phi differences to the gait's, pulling with the paper's lambda on the ellipse's phase
+(so the joints never move faster than the tripod's would for the same phase error). The speed
+changes only at psi = 0 and pi, where theta1 turns round (d theta1 / d psi = 0), so the joint
+velocities stay continuous. beta = 1/2 is the paper's CPG exactly (phi = psi, w = omega_0).
 """
 
 from __future__ import annotations
@@ -56,6 +71,11 @@ class CpgGains:
     # True: the state moves with its limit cycle when a, b, c_x, c_y change (phase and H kept);
     # False: the paper's literal Eq. 1 + 13, the forcing pulls the state onto the new cycle.
     comoving: bool = False
+    duty: float = 0.5  # beta, the fraction of the cycle in stance (module docstring)
+
+    def __post_init__(self):
+        if not 0.0 < self.duty < 1.0:
+            raise ValueError(f"CPG duty factor {self.duty}: expected 0 < duty < 1")
 
     @cached_property
     def kernel_args(self) -> tuple:
@@ -69,6 +89,7 @@ class CpgGains:
             float(self.coupling),
             np.cos(self.phase_matrix),  # the coupling's cos and sin of the phase matrix
             np.sin(self.phase_matrix),
+            float(self.duty),
         )
 
     def step_args(self, dt_s: float) -> tuple:
@@ -122,7 +143,7 @@ class CpgOutput:
     theta1: np.ndarray
     theta2: np.ndarray  # commanded: max(theta2, c_y), the ground clamp of Section V
     phase: np.ndarray  # psi in [0, 2 pi)
-    omega: np.ndarray  # Eq. 3 angular frequency, rad/s
+    omega: np.ndarray  # Eq. 3's rate along the ellipse, dpsi/dt, rad/s
     stance: np.ndarray  # bool
     swing_phase_remaining: np.ndarray  # pi - psi for swing legs, 0 in stance (Eq. 8's T_psi)
     hamiltonian: np.ndarray  # H_i, mu^2 on the limit cycle
@@ -142,6 +163,21 @@ def phase(theta: np.ndarray, params: CpgParameters) -> np.ndarray:
     x = (theta[:, 0] - params.c_x) / params.a
     y = (theta[:, 1] - params.c_y) / params.b
     return np.mod(np.arctan2(y, x), 2.0 * np.pi)
+
+
+def locking_phase(psi: np.ndarray, duty: float = 0.5) -> np.ndarray:
+    """The phase phi in [0, 2 pi) that Eq. 3 couples, for ellipse phases psi (rad) at a duty
+    factor (module docstring): the time through the cycle, swing its first 1 - duty."""
+    psi = np.mod(np.asarray(psi, dtype=float), 2.0 * np.pi)
+    swing = 2.0 * (1.0 - duty)
+    return np.where(psi < np.pi, swing * psi, swing * np.pi + 2.0 * duty * (psi - np.pi))
+
+
+def ellipse_phase(phi: np.ndarray, duty: float = 0.5) -> np.ndarray:
+    """The inverse of `locking_phase`: psi in [0, 2 pi) for locking phases phi (rad)."""
+    phi = np.mod(np.asarray(phi, dtype=float), 2.0 * np.pi)
+    swing = 2.0 * (1.0 - duty)
+    return np.where(phi < swing * np.pi, phi / swing, np.pi + (phi - swing * np.pi) / (2 * duty))
 
 
 def hamiltonian(theta: np.ndarray, params: CpgParameters) -> np.ndarray:
@@ -168,22 +204,50 @@ def _coupling_sum(c, s, cos_m, sin_m):  # pragma: no cover
 
 
 @njit(cache=True)
-def _derivative(x, p, omega0, alpha, beta, mu, lam, cos_m, sin_m, out):  # pragma: no cover
+def _locking_direction(x, y, duty):  # pragma: no cover
+    """(cos phi, sin phi, dphi/dpsi) at the normalised oscillator position (x, y) (module
+    docstring's duty factor); at duty 1/2, phi = psi and no trigonometry is needed."""
+    r = np.sqrt(max(x * x + y * y, 1e-24))
+    if duty == 0.5:
+        return x / r, y / r, 1.0
+    psi = np.arctan2(y, x) % (2.0 * np.pi)
+    if psi < np.pi:  # swing
+        slope = 2.0 * (1.0 - duty)
+        phi = slope * psi
+    else:
+        slope = 2.0 * duty
+        phi = 2.0 * np.pi * (1.0 - duty) + slope * (psi - np.pi)
+    return np.cos(phi), np.sin(phi), slope
+
+
+@njit(cache=True)
+def _phase_rates(e0, e1, omega0, lam, cos_m, sin_m, duty):  # pragma: no cover
+    """dpsi/dt (n,) at normalised positions e0, e1 (n,): Eq. 3 with the natural frequency of
+    the duty factor and the Kuramoto coupling of the locking phases (through cos_m, sin_m of
+    the phase matrix, see `_coupling_sum`)."""
+    n = e0.shape[0]
+    u0, u1, natural = np.empty(n), np.empty(n), np.empty(n)
+    for i in range(n):
+        u0[i], u1[i], slope = _locking_direction(e0[i], e1[i], duty)
+        # w = Omega / (dphi/dpsi), Omega = 2 (1 - duty) omega_0: omega_0 in swing
+        natural[i] = 2.0 * (1.0 - duty) * omega0 / slope
+    return natural + lam * _coupling_sum(u0, u1, cos_m, sin_m)
+
+
+@njit(cache=True)
+def _derivative(x, p, omega0, alpha, beta, mu, lam, cos_m, sin_m, duty, out):  # pragma: no cover
     """Eq. 1 in oscillator units into out (n, 2): x (n, 2) state, p (4, n) scaled a, b, c_x,
-    c_y; the rotation at Eq. 3's omega (Kuramoto coupling through cos_m, sin_m of the phase
-    matrix, see `_coupling_sum`), the forcing toward H = mu^2 (alpha along theta1, beta along
-    theta2)."""
+    c_y; the rotation at Eq. 3's rate (`_phase_rates`), the forcing toward H = mu^2 (alpha along
+    theta1, beta along theta2)."""
     n = x.shape[0]
-    e0, e1, u0, u1 = np.empty(n), np.empty(n), np.empty(n), np.empty(n)
+    e0, e1 = np.empty(n), np.empty(n)
     for i in range(n):
         e0[i] = (x[i, 0] - p[2, i]) / p[0, i]  # on the unit circle at the limit cycle
         e1[i] = (x[i, 1] - p[3, i]) / p[1, i]
-        r = np.sqrt(max(e0[i] * e0[i] + e1[i] * e1[i], 1e-24))
-        u0[i], u1[i] = e0[i] / r, e1[i] / r  # cos psi, sin psi
-    coupling = _coupling_sum(u0, u1, cos_m, sin_m)  # Eq. 3
+    rate = _phase_rates(e0, e1, omega0, lam, cos_m, sin_m, duty)  # Eq. 3
     for i in range(n):
         a, b = p[0, i], p[1, i]
-        rot = a * b * (omega0 + lam * coupling[i])  # (ab/2) omega * 2
+        rot = a * b * rate[i]  # (ab/2) omega * 2
         g0, g1 = e0[i] / a, e1[i] / b  # dH/dtheta / 2
         excess = 2.0 * (mu * mu - (e0[i] * e0[i] + e1[i] * e1[i]))
         out[i, 0] = -rot * g1 + alpha[i] * excess * g0
@@ -195,8 +259,8 @@ def _integrate(theta, p_rad, target_rad, k, n_sub, h, blend, comoving, gains):  
     """n_sub classical RK4 substeps of h (s) of Eq. 1, in oscillator units (radians times k),
     with the parameters following their targets exactly (dp/dt = (p_target - p) / tau,
     `blend` = 1 - exp(-h / tau)); returns the new (theta (n, 2), p (4, n)) in radians.
-    gains = (omega0, alpha, beta, mu, lambda, cos_m, sin_m)."""
-    omega0, alpha, beta, mu, lam, cos_m, sin_m = gains
+    gains = (omega0, alpha, beta, mu, lambda, cos_m, sin_m, duty)."""
+    omega0, alpha, beta, mu, lam, cos_m, sin_m, duty = gains
     n = theta.shape[0]
     x = theta * k
     p = p_rad * k
@@ -222,20 +286,20 @@ def _integrate(theta, p_rad, target_rad, k, n_sub, h, blend, comoving, gains):  
         else:
             p_next = p
             p_mid = p
-        _derivative(x, p, omega0, alpha, beta, mu, lam, cos_m, sin_m, k1)
+        _derivative(x, p, omega0, alpha, beta, mu, lam, cos_m, sin_m, duty, k1)
         xs[:] = x + 0.5 * h * k1
-        _derivative(xs, p_mid, omega0, alpha, beta, mu, lam, cos_m, sin_m, k2)
+        _derivative(xs, p_mid, omega0, alpha, beta, mu, lam, cos_m, sin_m, duty, k2)
         xs[:] = x + 0.5 * h * k2
-        _derivative(xs, p_mid, omega0, alpha, beta, mu, lam, cos_m, sin_m, k3)
+        _derivative(xs, p_mid, omega0, alpha, beta, mu, lam, cos_m, sin_m, duty, k3)
         xs[:] = x + h * k3
-        _derivative(xs, p_next, omega0, alpha, beta, mu, lam, cos_m, sin_m, k4)
+        _derivative(xs, p_next, omega0, alpha, beta, mu, lam, cos_m, sin_m, duty, k4)
         x += (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
         p = p_next
     return x / k, p / k
 
 
 @njit(cache=True)
-def _fastest_rate(theta, p_rad, k, omega0, alpha, beta, mu, lam):  # pragma: no cover
+def _fastest_rate(theta, p_rad, k, omega0, alpha, beta, mu, lam, duty):  # pragma: no cover
     """Upper estimate (1/s) of the largest eigenvalue of Eq. 1's Jacobian at theta (rad; the
     oscillators run at k times that).
 
@@ -250,9 +314,10 @@ def _fastest_rate(theta, p_rad, k, omega0, alpha, beta, mu, lam):  # pragma: no 
         h = ((x[i, 0] - p[2, i]) / a) ** 2 + ((x[i, 1] - p[3, i]) / b) ** 2
         f = max(alpha[i] * 2.0 / a**2, beta[i] * 2.0 / b**2) * (abs(mu * mu - h) + 2.0 * h)
         forcing = max(forcing, f)
-    # Rotation along the cycle is at |omega| <= omega_0 + lambda n; the Kuramoto term relaxes
-    # phase errors at up to lambda n.
-    return forcing + abs(omega0) + 2.0 * lam * n
+    # Rotation along the cycle is at |omega| <= w + lambda n (w: omega_0, in stance times
+    # (1 - duty) / duty); the Kuramoto term relaxes phase errors at up to lambda n.
+    natural = abs(omega0) * max(1.0, (1.0 - duty) / duty)
+    return forcing + natural + 2.0 * lam * n
 
 
 def step(
@@ -283,50 +348,51 @@ def _step(theta, p_rad, target_rad, k, dt, tau, max_substeps, comoving, gains): 
     """`step`'s numerics in one compiled call: the substep count from the stiffness, RK4 with
     exact parameter blending (`_integrate`), and the outputs of the new state (`_observe`,
     CpgOutput's fields in order)."""
-    omega0, alpha, beta, mu, lam, cos_m, sin_m = gains
-    rate = _fastest_rate(theta, p_rad, k, omega0, alpha, beta, mu, lam)
+    omega0, alpha, beta, mu, lam, cos_m, sin_m, duty = gains
+    rate = _fastest_rate(theta, p_rad, k, omega0, alpha, beta, mu, lam, duty)
     n_sub = min(max(int(np.ceil(dt * rate / _STEP_RATE_FRACTION)), 1), max_substeps)
     h = dt / n_sub
     blend = 1.0 - np.exp(-h / tau)  # exact over one substep
     x, p = _integrate(theta, p_rad, target_rad, k, n_sub, h, blend, comoving, gains)
-    return x, p, n_sub, _observe(x, p[0], p[1], p[2], p[3], omega0, lam, cos_m, sin_m)
+    return x, p, n_sub, _observe(x, p[0], p[1], p[2], p[3], omega0, lam, cos_m, sin_m, duty)
 
 
 def observe(state: CpgState, gains: CpgGains, substeps: int = 0) -> CpgOutput:
     """Outputs of a CPG state: clamped joint commands, phase, stance and remaining swing."""
     p = state.params
-    omega0, _, _, _, lam, cos_m, sin_m = gains.kernel_args
-    observed = _observe(state.theta, p.a, p.b, p.c_x, p.c_y, omega0, lam, cos_m, sin_m)
+    omega0, _, _, _, lam, cos_m, sin_m, duty = gains.kernel_args
+    observed = _observe(state.theta, p.a, p.b, p.c_x, p.c_y, omega0, lam, cos_m, sin_m, duty)
     return CpgOutput(*observed, substeps=substeps)
 
 
 @njit(cache=True)
-def _observe(theta, a, b, c_x, c_y, omega0, lam, cos_m, sin_m):  # pragma: no cover
+def _observe(theta, a, b, c_x, c_y, omega0, lam, cos_m, sin_m, duty):  # pragma: no cover
     """The outputs of a state, CpgOutput's fields but the substeps, each (n,): theta1,
-    theta2 clamped at c_y, psi in [0, 2 pi), Eq. 3's omega, stance (psi >= pi), the swing
-    phase remaining (pi - psi in swing, 0 in stance) and H."""
+    theta2 clamped at c_y, psi in [0, 2 pi), Eq. 3's rate dpsi/dt, stance (psi >= pi), the
+    swing phase remaining (pi - psi in swing, 0 in stance) and H."""
     n = theta.shape[0]
     theta1, theta2, psi, h = np.empty(n), np.empty(n), np.empty(n), np.empty(n)
     stance, remaining = np.empty(n, dtype=np.bool_), np.empty(n)
-    u0, u1 = np.empty(n), np.empty(n)
+    e0, e1 = np.empty(n), np.empty(n)
     for i in range(n):
         x = (theta[i, 0] - c_x[i]) / a[i]
         y = (theta[i, 1] - c_y[i]) / b[i]
+        e0[i], e1[i] = x, y
         h[i] = x * x + y * y
-        r = np.sqrt(max(h[i], 1e-24))
-        u0[i], u1[i] = x / r, y / r
         psi[i] = np.arctan2(y, x) % (2.0 * np.pi)
         theta1[i] = theta[i, 0]
         theta2[i] = max(theta[i, 1], c_y[i])  # ground contact clamp (Section V)
         stance[i] = psi[i] >= np.pi
         remaining[i] = 0.0 if stance[i] else np.pi - psi[i]
-    omega = omega0 + lam * _coupling_sum(u0, u1, cos_m, sin_m)
+    omega = _phase_rates(e0, e1, omega0, lam, cos_m, sin_m, duty)
     return theta1, theta2, psi, omega, stance, remaining, h
 
 
-def phase_error(psi: np.ndarray, phase_matrix: np.ndarray) -> np.ndarray:
-    """(n, n) wrapped error of the observed phase differences psi_j - psi_i against the gait."""
-    return wrap_angle(psi[None, :] - psi[:, None] - phase_matrix)
+def phase_error(psi: np.ndarray, phase_matrix: np.ndarray, duty: float = 0.5) -> np.ndarray:
+    """(n, n) wrapped error of the observed locking-phase differences phi_j - phi_i (from the
+    ellipse phases psi at the duty factor) against the gait's phase matrix."""
+    phi = locking_phase(psi, duty)
+    return wrap_angle(phi[None, :] - phi[:, None] - phase_matrix)
 
 
 def with_params(state: CpgState, params: CpgParameters) -> CpgState:

@@ -128,7 +128,7 @@ def draw_run(seed: int, duration_s: float) -> dict:
                 "at_s": float(at), "walk": bool(rng.random() < 0.85),
                 "speed": float(rng.uniform(0, 1.5)),
                 "heading_rate_rad_s": float(rng.uniform(-0.015, 0.015)),
-                "gait": [None, "tripod", "tetrapod"][rng.integers(3)],
+                "gait": [None, "tripod", "tetrapod", "wave"][rng.integers(4)],
                 "body_height_m": float(rng.uniform(-0.05, 0.05)),
                 "silent": bool(rng.random() < 0.1),
             })  # fmt: skip

@@ -27,7 +27,7 @@ from daisy_runtime.command_gate import CommandGate
 from daisy_runtime.config import Scenario, leg_geometry
 from daisy_runtime.cpg import CpgOutput, CpgParameters, initial_state, observe, step, stepped_state
 from daisy_runtime.drivers.interface import ActuatorCommand, ActuatorFeedback, DriverSet, ImuSample
-from daisy_runtime.gaits import lag_steps, phase_lags, phase_matrix_of
+from daisy_runtime.gaits import phase_matrix_of
 from daisy_runtime.kinematics import (
     actuator_from_paper,
     elbow_ik,
@@ -44,11 +44,12 @@ from daisy_runtime.locomotion import (
     nominal_stance,
     stance_foot_dz,
     tracks_in_use,
+    walking_speed,
 )
 from daisy_runtime.safety import all_finite, imu_finite
 from daisy_runtime.statics import GRAVITY_MPS2, feed_forward
 from daisy_runtime.summary import RunSummary
-from daisy_runtime.teleop import BODY_HEIGHT_RATE_MPS, GAIT_RAMP_S, turn_strides
+from daisy_runtime.teleop import BODY_HEIGHT_RATE_MPS, GaitRamp, turn_strides
 from daisy_runtime.walk_tick import foothold_offsets, walk_tick
 
 log = logging.getLogger(__name__)
@@ -154,8 +155,7 @@ class GaitTask:
         self.targets = GaitTargets()
         self.state = initial_state(self.nominal_params, initial_phases(cpg.gait))
         self.foot_dz = stance_foot_dz(robot, cpg) if cpg.level_stance else None
-        # Tripod, duty factor 1/2: each half period one tripod strokes s on the ground.
-        self.speed_mps = 2.0 * cpg.stride_m * cpg.omega0_rad_s / (2.0 * np.pi)
+        self.speed_mps = walking_speed(cpg.stride_m, cpg.omega0_rad_s, self.gains.duty)
         lim = robot.joint_limits
         self.gate = CommandGate(
             np.tile(lim.position_min_rad, 6),
@@ -201,9 +201,9 @@ class GaitTask:
         self.stride_landed = self.stride_target.copy()
         self.holding = False
         self._turning = False  # some leg stands on another stride than its next swing's
-        self._gait_ramp: tuple | None = None  # (from lags, to lags, start s) of a gait change
+        self._gait_ramp: GaitRamp | None = None  # a gait change under way
         self.gait_name = scenario.cpg.gait
-        self._stance_before_leg1 = True
+        self._stance_before = np.ones(6, dtype=bool)  # at the last teleop command
         self.body_height_m = float(cpg.body_height_m)
         self._height_t: float | None = None
         self._silent_logged = False
@@ -407,7 +407,7 @@ class GaitTask:
     def apply_teleop(self, cmd, t_s: float) -> None:
         """A teleop command (teleop.py) into the gait: hold or walk, speed through omega_0,
         heading through per-leg strides (taken at each leg's next lift-off), a gait change
-        started at leg 1's touchdown and ramped over GAIT_RAMP_S."""
+        started at the next touchdown and ramped along `GaitRamp`."""
         # the height ramps by at most its rate over the time since the last call (a task
         # period; never more, so a long hold is not made up in one step)
         dt = min(t_s - self._height_t, 0.1) if self._height_t is not None else 0.1
@@ -423,25 +423,23 @@ class GaitTask:
         omega = self.scenario.cpg.omega0_rad_s * cmd.speed
         if omega != self.gains.omega0_rad_s:
             self._set_gains(replace(self.gains, omega0_rad_s=omega))
-            self.speed_mps = 2.0 * float(self.nominal.stride_m) * omega / (2.0 * np.pi)
         width = float(np.mean(np.abs(self.nominal.track_y_m))) * 2.0
+        duty = self.gains.duty
         self.stride_target = np.asarray(turn_strides(
-            float(self.nominal.stride_m), cmd.heading_rate_rad_s, omega, width,
-            tuple(self.geom.side)), dtype=float)  # fmt: skip
+            float(self.nominal.stride_m), cmd.heading_rate_rad_s, omega * (1 - duty) / duty,
+            width, tuple(self.geom.side)), dtype=float)  # fmt: skip
         self._turning = bool(np.any(self.stride_landed != self.stride_target))
+        out = self.last_output
         if cmd.gait is not None and cmd.gait != self.gait_name and self._gait_ramp is None:
-            out = self.last_output
-            if out is not None and out.stance[0] and not self._stance_before_leg1:
-                self._gait_ramp = (phase_lags(self.gait_name), phase_lags(cmd.gait), t_s)
+            if out is not None and np.any(out.stance & ~self._stance_before):
+                self._gait_ramp = GaitRamp.between(self.gait_name, cmd.gait, t_s)
                 self.gait_name = cmd.gait
-        if out_ := self.last_output:
-            self._stance_before_leg1 = bool(out_.stance[0])
+        if out is not None:
+            self._stance_before = out.stance
         if self._gait_ramp is not None:
-            lags_from, lags_to, t0 = self._gait_ramp
-            k = min((t_s - t0) / GAIT_RAMP_S, 1.0)
-            lags = lags_from + k * lag_steps(lags_from, lags_to)
-            self._set_gains(replace(self.gains, phase_matrix=phase_matrix_of(lags)))
-            if k >= 1.0:
+            lags, duty, done = self._gait_ramp.at(t_s)
+            self._set_gains(replace(self.gains, phase_matrix=phase_matrix_of(lags), duty=duty))
+            if done:
                 self._gait_ramp = None
 
     def _build_walk_args(self) -> tuple:
@@ -465,8 +463,11 @@ class GaitTask:
         self.body_height_m = float(height_m)
 
     def _set_gains(self, gains) -> None:
+        """New CPG gains (teleop: speed, gait) and the body speed they walk at."""
         self.gains = gains
         self._cpg_args = gains.step_args(self.dt)
+        self.speed_mps = walking_speed(
+            float(self.nominal.stride_m), gains.omega0_rad_s, gains.duty)
 
     @property
     def last_command(self) -> ActuatorCommand | None:

@@ -14,8 +14,8 @@ from numba import njit
 
 from daisy_runtime.config import Cpg, leg_geometry
 from daisy_runtime.config import Robot as RobotConfig
-from daisy_runtime.cpg import CpgGains, CpgOutput, CpgParameters
-from daisy_runtime.gaits import phase_lags, phase_matrix
+from daisy_runtime.cpg import CpgGains, CpgOutput, CpgParameters, ellipse_phase
+from daisy_runtime.gaits import duty_factor, phase_lags, phase_matrix
 from daisy_runtime.kinematics import (
     LegGeometry,
     actuator_from_paper_kernel,
@@ -57,7 +57,15 @@ def cpg_gains(cfg: Cpg, n_legs: int = 6) -> CpgGains:
         parameter_tau_s=cfg.parameter_tau_s,
         scale=cfg.oscillator_scale,
         comoving=cfg.comoving_parameters,
+        duty=duty_factor(cfg.gait),
     )
+
+
+def walking_speed(stride_m: float, omega0_rad_s: float, duty: float) -> float:
+    """Body speed (m/s) of a gait: each foot strokes the stride s on the ground while its
+    oscillator turns pi in stance at (1 - duty) / duty omega_0 (cpg.py): at the tripod's 1/2,
+    v = 2 s omega_0 / 2 pi."""
+    return stride_m * omega0_rad_s * (1.0 - duty) / (duty * np.pi)
 
 
 def nominal_stance(geom: LegGeometry, cfg: Cpg) -> StanceGeometry:
@@ -113,10 +121,12 @@ def nominal_parameters(robot: RobotConfig, cfg: Cpg) -> CpgParameters:
 def initial_phases(gait: str, first_swing_leg: int = 0) -> np.ndarray:
     """Phases (6,) rad that put the gait in step, with `first_swing_leg`'s group about to lift.
 
-    psi = 0 is the start of swing; the leg groups follow the gait's lags behind it.
+    psi = 0 is the start of swing; the leg groups follow the gait's lags behind it, in the
+    locking phase of the gait's duty factor (cpg.py).
     """
     lags = phase_lags(gait)
-    return np.mod(-2.0 * np.pi * (lags - lags[first_swing_leg]), 2.0 * np.pi)
+    phi = np.mod(-2.0 * np.pi * (lags - lags[first_swing_leg]), 2.0 * np.pi)
+    return ellipse_phase(phi, duty_factor(gait))
 
 
 def level_ground_offset(

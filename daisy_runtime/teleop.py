@@ -15,9 +15,12 @@ What a command does (`GaitTask.apply_teleop`):
   stride at its next lift-off, so a grounded foot never slides; a heading loop on the IMU's yaw
   (`HeadingHold`) makes up what the model misses and holds the heading when walking straight;
   foothold corrections (dX, dY) shift strokes on top of it as before;
-- gait (tripod, tetrapod; not wave, see TELEOP_GAITS) ramps the Kuramoto phase matrix (Eq. 4)
-  to the new gait's over GAIT_RAMP_S, starting when leg 1 touches down: the phases walk over
-  smoothly instead of being yanked;
+- gait (tripod, tetrapod, wave) ramps the Kuramoto phase matrix (Eq. 4) and the duty factor
+  (cpg.py: 1/2, 2/3, 5/6) to the new gait's along `gaits.transition` (through patterns that
+  keep the support; `GaitRamp`), starting at the next touchdown: the phases walk over smoothly
+  instead of being yanked. A swing takes the same time in every
+  gait, so the slower gaits walk slower: a tetrapod at 1/2 and a wave at 1/5 of the tripod's
+  speed at the same omega_0;
 - body height (within BODY_HEIGHT_RANGE_M of cpg.body_height_m, ramped at
   BODY_HEIGHT_RATE_MPS): the ground level c_y and the level-stance foot height of Eq. 15's
   stance at that height;
@@ -27,14 +30,15 @@ What a command does (`GaitTask.apply_teleop`):
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass, replace
 from typing import Protocol
 
-# The gaits a command may switch to. Not wave: with the CPG's fixed duty factor of 1/2 three
-# legs swing at once, and in the wave's order they are all three legs of one side (the body
-# tipped past the tilt limit in sim, tests/test_teleop.py).
-TELEOP_GAITS = ("tripod", "tetrapod")
+from daisy_runtime.gaits import lag_steps, transition
+
+# The gaits a command may switch to (gaits.py: lags and duty factors).
+TELEOP_GAITS = ("tripod", "tetrapod", "wave")
 
 SPEED_MAX = 1.5  # x the nominal speed (omega_0 x 1.5: the joints' speed limits still hold)
 # rad/s: about what the strides give at nominal speed (STRIDE_SPLIT_MAX; measured 0.0125 on flat
@@ -42,8 +46,43 @@ SPEED_MAX = 1.5  # x the nominal speed (omega_0 x 1.5: the joints' speed limits 
 HEADING_RATE_MAX = 0.015
 STRIDE_SPLIT_MAX = 0.5  # the two sides' strides differ by at most this x the stride
 GAIT_RAMP_S = 4.0  # a gait change moves the phase lags over this long
+# and the duty factor over this long per 1/6: a duty change moves the locking phases of legs at
+# different psi by up to 2 pi x the change (cpg.py), and the coupling that catches up speeds
+# the swings (tripod -> wave over 4 s in all: swings at up to 3x omega_0, an elbow past its
+# speed limit)
+GAIT_RAMP_PER_SIXTH_S = 4.0
 BODY_HEIGHT_RANGE_M = 0.05  # the body within +-this of the configured cpg.body_height_m
 BODY_HEIGHT_RATE_MPS = 0.02  # and moving at most this fast
+
+
+@dataclass(frozen=True)
+class GaitRamp:
+    """A gait change under way: `gaits.transition`'s waypoints from `start_s` on, each segment
+    GAIT_RAMP_S (lags) or GAIT_RAMP_PER_SIXTH_S per 1/6 of duty factor long."""
+
+    points: tuple  # ((lags (6,), duty), ...), the start first
+    start_s: float
+
+    @classmethod
+    def between(cls, gait_from: str, gait_to: str, start_s: float) -> GaitRamp:
+        return cls(tuple(transition(gait_from, gait_to)), start_s)
+
+    @staticmethod
+    def segment_s(p, q) -> float:
+        if abs(q[1] - p[1]) > 1e-9:
+            return GAIT_RAMP_PER_SIXTH_S * abs(q[1] - p[1]) * 6.0
+        return GAIT_RAMP_S
+
+    def at(self, t_s: float) -> tuple:
+        """(lags (6,), duty, done) at time t_s."""
+        elapsed = t_s - self.start_s
+        for p, q in itertools.pairwise(self.points):
+            length = self.segment_s(p, q)
+            if elapsed < length:
+                k = max(elapsed, 0.0) / length
+                return p[0] + k * lag_steps(p[0], q[0]), p[1] + k * (q[1] - p[1]), False
+            elapsed -= length
+        return self.points[-1][0], self.points[-1][1], True
 
 
 @dataclass(frozen=True)
@@ -187,6 +226,7 @@ KEYS = {
     "f": "body down (-0.01 m)",
     "1": "tripod",
     "2": "tetrapod",
+    "3": "wave",
 }
 
 
@@ -217,7 +257,7 @@ class KeyboardTeleop:
             h = (c.body_height_m or 0.0) + (0.01 if key == "r" else -0.01)
             c = replace(c, body_height_m=round(min(max(h, -BODY_HEIGHT_RANGE_M),
                                                    BODY_HEIGHT_RANGE_M), 6))  # fmt: skip
-        elif key in ("1", "2"):
+        elif key in ("1", "2", "3"):
             c = replace(c, gait=TELEOP_GAITS[int(key) - 1])
         else:
             return

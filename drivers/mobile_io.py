@@ -2,7 +2,7 @@
 
 The app is found by family and name (`teleop.mobile_io`), its layout set from code at connect:
 
-    B1 walk (toggle)    B3 tripod    B4 tetrapod    B8 stop (momentary: walk off)
+    B1 walk (toggle)    B3 tripod    B4 tetrapod    B5 wave    B8 stop (momentary: walk off)
     A1 turn (joystick x, snaps to 0; right is a right turn)    A3 speed (slider, 0 .. 1.5 x)
     A4 body height (slider, -0.05 .. +0.05 m around the configured height)
 
@@ -25,7 +25,8 @@ from daisy_runtime.teleop import (
     TeleopCommand,
 )
 
-B_WALK, B_TRIPOD, B_TETRAPOD, B_STOP = 1, 3, 4, 8
+B_WALK, B_STOP = 1, 8
+GAIT_BUTTONS = {3: "tripod", 4: "tetrapod", 5: "wave"}
 A_TURN, A_SPEED, A_HEIGHT = 1, 3, 4
 BUTTON_TOGGLE = 1
 
@@ -62,8 +63,7 @@ class MobileIoTeleop:
         d = self.device
         d.resetUI()
         d.set_button_mode(B_WALK, BUTTON_TOGGLE)
-        for button, label in ((B_WALK, "walk"), (B_TRIPOD, "tripod"), (B_TETRAPOD, "tetrapod"),
-                              (B_STOP, "stop")):  # fmt: skip
+        for button, label in {B_WALK: "walk", **GAIT_BUTTONS, B_STOP: "stop"}.items():
             d.set_button_label(button, label)
         d.set_axis_label(A_TURN, "turn")
         d.set_axis_label(A_SPEED, "speed")
@@ -87,10 +87,10 @@ class MobileIoTeleop:
         d = self.device
         if not d.update(timeout_ms=timeout_ms):
             return False
-        if d.get_button_state(B_TRIPOD):
-            self._gait = "tripod"
-        elif d.get_button_state(B_TETRAPOD):
-            self._gait = "tetrapod"
+        for button, gait in GAIT_BUTTONS.items():
+            if d.get_button_state(button):
+                self._gait = gait
+                break
         walk = d.get_button_state(B_WALK) and not d.get_button_state(B_STOP)
         speed = (d.get_axis_state(A_SPEED) + 1.0) / 2.0 * SPEED_MAX
         turn = -d.get_axis_state(A_TURN) * HEADING_RATE_MAX  # stick right: turn right

@@ -11,13 +11,15 @@ from daisy_runtime.cpg import (
     CpgGains,
     CpgParameters,
     CpgState,
+    ellipse_phase,
     initial_state,
+    locking_phase,
     observe,
     phase_error,
     step,
     with_params,
 )
-from daisy_runtime.gaits import GAIT_LAGS, phase_matrix
+from daisy_runtime.gaits import GAIT_LAGS, duty_factor, phase_matrix
 from daisy_runtime.kinematics import forward_kinematics
 from daisy_runtime.locomotion import (
     cpg_gains,
@@ -30,6 +32,7 @@ DT = 0.02  # the 50 Hz base tick
 
 
 def table1_gains(gait: str = "tripod") -> CpgGains:
+    """Table I's gains for a gait (its phase matrix and duty factor)."""
     return CpgGains(
         omega0_rad_s=1.0,
         alpha=np.full(6, 0.3),
@@ -38,6 +41,7 @@ def table1_gains(gait: str = "tripod") -> CpgGains:
         coupling=3.0,
         phase_matrix=phase_matrix(gait),
         parameter_tau_s=0.1,
+        duty=duty_factor(gait),
     )
 
 
@@ -91,7 +95,40 @@ def test_every_gait_locks_to_its_phase_matrix(gait):
     state = initial_state(params, rng.uniform(0, 2 * np.pi, 6))
     gains = table1_gains(gait)
     _, out = run(state, params, gains, 10.0)
-    assert np.abs(phase_error(out.phase, gains.phase_matrix)).max() < 0.05
+    assert np.abs(phase_error(out.phase, gains.phase_matrix, gains.duty)).max() < 0.05
+
+
+@pytest.mark.parametrize("gait, down", [("tripod", 3), ("tetrapod", 4), ("wave", 5)])
+def test_each_gait_stands_on_its_duty_factor(gait, down):
+    """Locked, a tripod has 3 feet down, a tetrapod 4 and a wave 5 at (nearly) every tick, and
+    each leg stands for its duty factor of the period; swings last pi / omega_0 in every gait."""
+    gains = table1_gains(gait)
+    params = daisy_params()
+    state = initial_state(params, np.random.default_rng(4).uniform(0, 2 * np.pi, 6))
+    state, _ = run(state, params, gains, 20.0)
+    stance = []
+    for _ in range(int(round(2 * 2 * np.pi / (2 * (1 - gains.duty)) / DT))):  # two periods
+        state, out = step(state, params, gains, DT)
+        stance.append(out.stance.copy())
+    stance = np.array(stance)
+    counts = stance.sum(axis=1)
+    assert np.mean(counts == down) > 0.95, np.bincount(counts)
+    assert np.all((counts >= down - 1) & (counts <= down + 1))  # a tick's overlap at most
+    np.testing.assert_allclose(stance.mean(axis=0), gains.duty, atol=0.03)
+    # a swing: the run of False between two stances, in ticks
+    lift = np.flatnonzero(stance[:-1, 0] & ~stance[1:, 0])[0]
+    land = lift + 1 + np.flatnonzero(stance[lift + 1 :, 0])[0]
+    assert abs((land - lift) * DT - np.pi / gains.omega0_rad_s) < 2 * DT
+
+
+def test_locking_phase_is_psi_at_half_duty_and_inverts():
+    psi = np.linspace(0.0, 2 * np.pi, 50, endpoint=False)
+    np.testing.assert_allclose(locking_phase(psi, 0.5), psi)
+    for duty in (2 / 3, 5 / 6):
+        phi = locking_phase(psi, duty)
+        assert np.all(np.diff(phi) > 0)  # monotone over the cycle
+        np.testing.assert_allclose(phi[psi < np.pi].max() / (2 * np.pi), 1 - duty, atol=0.03)
+        np.testing.assert_allclose(ellipse_phase(phi, duty), psi, atol=1e-12)
 
 
 def test_without_coupling_the_legs_do_not_lock():
@@ -239,9 +276,13 @@ def eq1_rate(x, p, gains):
     a, b, cx, cy = p
     nx, ny = (x[:, 0] - cx) / a, (x[:, 1] - cy) / b
     h = nx**2 + ny**2
-    psi = np.arctan2(ny, nx)
-    omega = gains.omega0_rad_s + gains.coupling * np.sin(
-        psi[None, :] - psi[:, None] - gains.phase_matrix
+    psi = np.mod(np.arctan2(ny, nx), 2 * np.pi)
+    duty = gains.duty  # the locking phase of cpg.py's docstring, written out
+    phi = np.where(psi < np.pi, 2 * (1 - duty) * psi,
+                   2 * np.pi * (1 - duty) + 2 * duty * (psi - np.pi))  # fmt: skip
+    slope = np.where(psi < np.pi, 2 * (1 - duty), 2 * duty)
+    omega = 2 * (1 - duty) * gains.omega0_rad_s / slope + gains.coupling * np.sin(
+        phi[None, :] - phi[:, None] - gains.phase_matrix
     ).sum(axis=1)
     excess = 2.0 * (gains.mu**2 - h)
     return np.stack(
@@ -251,13 +292,13 @@ def eq1_rate(x, p, gains):
     )  # fmt: skip
 
 
-@pytest.mark.parametrize("comoving", [False, True])
-def test_compiled_rk4_equals_eq1_integrated_plainly(comoving):
+@pytest.mark.parametrize("comoving, gait", [(False, "tripod"), (True, "tripod"), (False, "wave")])
+def test_compiled_rk4_equals_eq1_integrated_plainly(comoving, gait):
     """One tick toward moved targets from a random state, against RK4 of the plain Eq. 1 with
     the same substeps and the parameters following their targets exactly."""
     from dataclasses import replace
 
-    gains = replace(table1_gains(), comoving=comoving)
+    gains = replace(table1_gains(gait), comoving=comoving)
     rng = np.random.default_rng(5)
     params = daisy_params()
     state = CpgState(theta=rng.normal(0.0, 0.3, (6, 2)), params=params)

@@ -25,11 +25,15 @@ from daisy_runtime.teleop import (
 from .conftest import CONFIGS
 
 
-def drive(route, duration_s, faults=()):
+def drive(route, duration_s, faults=(), gait=None):
     """A stepped open-loop run on flat ground driven by `route`; the body's (t, x, y, yaw, z)
-    at 10 Hz, the runtime and the summary (every command audited: none unsafe)."""
+    and the number of feet touching the ground at 10 Hz, the runtime and the summary (every
+    command audited: none unsafe)."""
     scenario = load_scenario(CONFIGS / "flat.yaml")
     scenario = scenario.model_copy(update={"faults": list(faults)})
+    if gait is not None:
+        scenario = scenario.model_copy(
+            update={"cpg": scenario.cpg.model_copy(update={"gait": gait})})
     backend = make_sim(scenario, 0)
     audit = CommandAudit(backend.drivers.actuators, scenario)
     trace = []
@@ -41,7 +45,8 @@ def drive(route, duration_s, faults=()):
         def sampled(t_s):
             fn(t_s)
             pos, quat = backend.observer.body_pose()
-            trace.append((t_s, pos[0], pos[1], yaw_of(quat), pos[2]))
+            feet = int(backend.world._in_contact.sum())
+            trace.append((t_s, pos[0], pos[1], yaw_of(quat), pos[2], feet))
 
         return sampled
 
@@ -100,7 +105,7 @@ def test_only_the_newest_fresh_command_counts():
     assert effective(None, 1.0, 0.5) == (HOLD, False)  # nothing yet: stand
     fast, said = clamped(TeleopCommand(stamp_s=0.0, speed=3.0, heading_rate_rad_s=-1.0))
     assert fast.speed == 1.5 and fast.heading_rate_rad_s == -0.015 and len(said) == 2
-    for bad in ("gallop", "wave"):  # wave: three legs of one side in the air at once
+    for bad in ("gallop", "Wave"):
         with pytest.raises(ValueError, match=f"teleop gait '{bad}'"):
             TeleopCommand(stamp_s=0.0, gait=bad)
     route = ScriptedRoute([RouteStep(at_s=0, speed=0.5), RouteStep(at_s=5, silent=True)])
@@ -127,18 +132,26 @@ def test_speed_scales_the_cpg_frequency():
     assert fast_d > 1.5 * slow_d  # 1.5 against 0.75 of the nominal speed
 
 
-@pytest.mark.parametrize("gait", ["tetrapod"])
-def test_a_gait_switch_mid_walk_locks_to_the_new_gait_smoothly(gait):
-    """tripod -> `gait` at 8 s: the lags ramp from leg 1's next touchdown; by the end the
-    oscillators hold the new gait's phase differences, with no fall and nothing for the command
-    gate to cut."""
-    from daisy_runtime.gaits import phase_matrix, wrap_angle
+@pytest.mark.parametrize("start, gait", [("tripod", "tetrapod"), ("tripod", "wave"),
+                                         ("wave", "tripod")])  # fmt: skip
+def test_a_gait_switch_mid_walk_locks_to_the_new_gait_smoothly(start, gait):
+    """`start` -> `gait` at 8 s: the lags and the duty factor ramp from the next touchdown; by
+    the end the oscillators hold the new gait's phase differences and the robot stands on the
+    new gait's number of feet (3 tripod, 4 tetrapod, 5 wave), with no fall and nothing for the
+    command gate to cut."""
+    from daisy_runtime.cpg import phase_error
+    from daisy_runtime.gaits import duty_factor, phase_matrix
 
-    trace, runtime, summary = drive([RouteStep(at_s=0), RouteStep(at_s=8, gait=gait)], 30.0)
-    assert runtime.gait.gait_name == gait and runtime.gait._gait_ramp is None
-    psi = runtime.gait.last_output.phase
-    err = wrap_angle((psi[None, :] - psi[:, None]) - phase_matrix(gait))
+    trace, runtime, summary = drive([RouteStep(at_s=0), RouteStep(at_s=8, gait=gait)], 30.0,
+                                    gait=start)  # fmt: skip
+    gait_task = runtime.gait
+    assert gait_task.gait_name == gait and gait_task._gait_ramp is None
+    assert gait_task.gains.duty == duty_factor(gait)
+    err = phase_error(gait_task.last_output.phase, phase_matrix(gait), duty_factor(gait))
     assert np.max(np.abs(err)) < 0.2, np.round(err, 2)
+    feet = trace[trace[:, 0] > 22.0, 5]
+    down = {"tripod": 3, "tetrapod": 4, "wave": 5}[gait]
+    assert np.mean(feet >= down) > 0.9 and feet.min() >= down - 1, np.bincount(feet.astype(int))
     assert not summary["fell"]
     assert summary["step_limited"] == 0 and summary["velocity_limited"] == 0
 
@@ -178,13 +191,19 @@ def test_mobile_io_sets_its_layout_and_maps_buttons_and_sliders():
     assert ("set_button_mode", 1, 1) in app.calls  # walk is a toggle
     assert ("set_snap", 1, 0.0) in app.calls  # the turn stick springs back
     labels = {c[1]: c[2] for c in app.calls if c[0] == "set_button_label"}
-    assert labels == {1: "walk", 3: "tripod", 4: "tetrapod", 8: "stop"}
+    assert labels == {1: "walk", 3: "tripod", 4: "tetrapod", 5: "wave", 8: "stop"}
     assert mobile.latest(1.0) is None  # nothing from the app yet
     app.buttons[1], app.axes[3], app.axes[1], app.buttons[4] = 1, 1.0, 1.0, 1
     assert mobile.poll()
     cmd = mobile.latest(1.0)
     assert cmd.walk and cmd.speed == 1.5 and cmd.heading_rate_rad_s == pytest.approx(-0.015)
     assert cmd.gait == "tetrapod" and cmd.stamp_s == 1.0
+    app.buttons[4], app.buttons[5] = 0, 1  # a gait button is momentary: the choice stays
+    mobile.poll()
+    assert mobile.latest(1.0).gait == "wave"
+    app.buttons[5] = 0
+    mobile.poll()
+    assert mobile.latest(1.0).gait == "wave"
     app.buttons[8] = 1  # stop
     now[0] = 2.0
     mobile.poll()
@@ -217,6 +236,8 @@ def test_keyboard_keys_and_heartbeat():
         keys.on_key(k, 2.0)
     cmd = keys.latest(2.0)
     assert cmd.walk and cmd.speed == 1.5 and cmd.heading_rate_rad_s == pytest.approx(0.005)
+    keys.on_key("3", 2.05)
+    assert keys.latest(2.05).gait == "wave"
     keys.on_key("2", 2.1)
     keys.on_key("q", 2.2)
     assert keys.latest(2.2).gait == "tetrapod" and keys.latest(2.2).heading_rate_rad_s == 0.0
