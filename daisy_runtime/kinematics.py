@@ -231,9 +231,16 @@ def leg_plane_ik(geom: LegGeometry, rho: np.ndarray, dz: np.ndarray) -> tuple[np
 
 
 @njit(cache=True)
+def knee_cos(rho, dz, l2, l3):  # pragma: no cover
+    """cos of the knee's bend (1: a straight leg) for the foot at reach rho, height dz from the
+    joint-2 axis (m); above 1: out of reach."""
+    return (rho * rho + dz * dz - l2 * l2 - l3 * l3) / (2.0 * l2 * l3)
+
+
+@njit(cache=True)
 def plane_ik(rho, dz, l2, l3):  # pragma: no cover
     """`leg_plane_ik` for one leg (compiled, scalars): (theta2, theta3)."""
-    cos_bend = (rho * rho + dz * dz - l2 * l2 - l3 * l3) / (2.0 * l2 * l3)
+    cos_bend = knee_cos(rho, dz, l2, l3)
     bend = np.arccos(min(max(cos_bend, -1.0), 1.0))  # theta2 - phi
     theta2 = np.arctan2(dz, rho) + np.arctan2(l3 * np.sin(bend), l2 + l3 * np.cos(bend))
     return theta2, np.pi - bend

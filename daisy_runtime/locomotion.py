@@ -20,6 +20,7 @@ from daisy_runtime.kinematics import (
     LegGeometry,
     actuator_from_paper_kernel,
     elbow_theta3,
+    knee_cos,
     level_stance_c_y,
     plane_ik,
     stance_back_end,
@@ -42,7 +43,9 @@ class JointCommand:
 
     theta: np.ndarray  # (6, 3) paper joint angles, rad
     q: np.ndarray  # (6, 3) HEBI module angles, rad (row = leg, column = joint)
-    reachable: np.ndarray  # (6,) False where the elbow IK had to take the nearest angle
+    # (6,) False where the elbow IK had to take the nearest angle, or the level foot was out of
+    # the leg's reach (the planar IK took the straight leg)
+    reachable: np.ndarray
 
 
 def cpg_gains(cfg: Cpg, n_legs: int = 6) -> CpgGains:
@@ -164,9 +167,18 @@ def _level_many(theta1, c_x, v, f, foot_dz, l2, l3):  # pragma: no cover
 @njit(cache=True)
 def level_offset(theta1, c_x, v, f, foot_dz, l2, l3):  # pragma: no cover
     """`level_ground_offset` for one leg (compiled, scalars; v the track's outward distance)."""
-    now = plane_ik((v - f * np.sin(theta1)) / np.cos(theta1), foot_dz, l2, l3)[0]
+    return level_offset_within(theta1, c_x, v, f, foot_dz, l2, l3)[0]
+
+
+@njit(cache=True)
+def level_offset_within(theta1, c_x, v, f, foot_dz, l2, l3):  # pragma: no cover
+    """(`level_offset`, whether the level foot at theta1 is within the leg's reach: beyond it
+    the planar IK takes the straight leg and the foot would land short of the ground)."""
+    rho = (v - f * np.sin(theta1)) / np.cos(theta1)
+    now = plane_ik(rho, foot_dz, l2, l3)[0]
     centre = plane_ik((v - f * np.sin(c_x)) / np.cos(c_x), foot_dz, l2, l3)[0]
-    return now - centre
+    return now - centre, knee_cos(rho, foot_dz, l2, l3) <= 1.0
+
 
 
 def stance_foot_dz(robot: RobotConfig, cfg: Cpg) -> float:
@@ -210,8 +222,11 @@ def joint_command_kernel(theta1, theta2, c_x, track_y, level, foot_dz, gamma, ba
     for i in range(n):
         v = side[i] * (track_y[i] - base_y[i])
         t2 = theta2[i]
+        within = True
         if level:
-            t2 += level_offset(theta1[i], c_x[i], v, f, foot_dz, l2, l3)
+            offset, within = level_offset_within(theta1[i], c_x[i], v, f, foot_dz, l2, l3)
+            t2 += offset
         t3, reachable[i] = elbow_theta3(theta1[i], t2, v, f, l2, l3)
+        reachable[i] &= within
         theta[i, 0], theta[i, 1], theta[i, 2] = theta1[i], t2, t3
     return theta, actuator_from_paper_kernel(theta, gamma, side), reachable

@@ -118,6 +118,45 @@ def test_stroke_reachability_refuses_folded_legs(gait):
     assert not gait.stroke_reachable(np.zeros(6), inward).all()
 
 
+def test_stroke_reachability_refuses_a_straight_leg_at_touchdown(gait):
+    """A front stroke moved forward until the level foot at its front end needs the knee bent
+    less than MIN_KNEE_BEND_RAD is refused, though the elbow IK alone could still follow it;
+    the commands along such a stroke flag the foot out of reach instead of silently taking a
+    straight leg."""
+    from daisy_runtime.cpg import observe
+    from daisy_runtime.gait_task import MIN_KNEE_BEND_RAD
+    from daisy_runtime.kinematics import knee_cos, stroke_parameters
+    from daisy_runtime.locomotion import joint_command
+
+    g, n = gait.geom, gait.nominal
+    v = g.track_v(n.track_y_m)
+    f, l2, l3 = g.foot_forward_offset_m, g.upper_link_m, g.lower_link_m
+
+    def front_end_bend(dx):
+        c_x, a = stroke_parameters(n.u_back_m[0] - dx, n.stride_m, v[0], f)
+        t1 = c_x - a  # the front leg's forward end (theta1 < 0 forward)
+        rho = (v[0] - f * np.sin(t1)) / np.cos(t1)
+        return np.arccos(min(knee_cos(rho, gait.stance_dz_m, l2, l3), 1.0)), t1
+
+    dxs = np.linspace(0.0, 0.2, 201)
+    bends = np.array([front_end_bend(dx)[0] for dx in dxs])
+    assert bends[0] > np.radians(30)  # the nominal stance is well bent
+    too_far = dxs[np.argmax(bends < MIN_KNEE_BEND_RAD)]
+    ok = dxs[np.argmax(bends < MIN_KNEE_BEND_RAD) - 1]
+    only = np.arange(6) == 0
+    assert gait.stroke_reachable(np.where(only, ok, 0.0), np.zeros(6)).all()
+    assert not gait.stroke_reachable(np.where(only, too_far, 0.0), np.zeros(6))[0]
+    # past the reach: the level-stance command says so
+    straight = dxs[np.argmax(bends <= 1e-6)]
+    _, t1 = front_end_bend(straight + 0.01)
+    out = observe(gait.state, gait.gains)
+    theta1 = out.theta1.copy()
+    theta1[0] = t1
+    cmd = joint_command(g, replace(out, theta1=theta1, theta2=gait.state.params.c_y.copy()),
+                        n.track_y_m, gait.state.params.c_x, gait.foot_dz)  # fmt: skip
+    assert not cmd.reachable[0] and cmd.reachable[1:].all()
+
+
 @pytest.mark.parametrize("slope_deg", [0.0, 17.0, -10.0])
 def test_ground_pitch_follows_the_mapped_slope(slope_deg):
     m = ElevationMap(MapSpec())
