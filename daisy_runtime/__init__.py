@@ -5,4 +5,43 @@ entry points (cli). Drivers are installed as `daisy_runtime.drivers`, the simula
 `daisy_runtime.sim`.
 """
 
+import hashlib
+import os
+import shutil
+import sys
+import time
+from pathlib import Path
+
 __version__ = "0.1.0"
+
+
+def _numba_cache_dir() -> None:
+    """Key numba's on-disk cache by this package's sources.
+
+    numba invalidates a cached kernel when its own file changes, not when a kernel it calls
+    from another file does: after an edit of locomotion.py, walk_tick.py's cached tick kept
+    running the old joint command. A cache directory per hash of the sources cannot go stale.
+    An explicit NUMBA_CACHE_DIR is left alone. Caches of versions unused for a week are
+    removed when a new one starts.
+    """
+    if "NUMBA_CACHE_DIR" in os.environ:
+        return
+    digest = hashlib.sha1()
+    for path in sorted(Path(__file__).parent.glob("*.py")):
+        digest.update(path.name.encode())
+        digest.update(path.read_bytes())
+    base = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
+    cache = base / "daisy-runtime" / f"numba-{digest.hexdigest()[:16]}"
+    os.environ["NUMBA_CACHE_DIR"] = str(cache)
+    if not cache.exists():  # a new version: drop the caches of versions unused for a week
+        for old in cache.parent.glob("numba-*"):
+            try:
+                if time.time() - old.stat().st_mtime > 7 * 86400:
+                    shutil.rmtree(old, ignore_errors=True)
+            except OSError:
+                pass
+    if "numba" in sys.modules:  # imported first: its config has read the environment already
+        sys.modules["numba"].config.CACHE_DIR = str(cache)
+
+
+_numba_cache_dir()

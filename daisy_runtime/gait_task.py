@@ -32,7 +32,6 @@ from daisy_runtime.kinematics import (
     actuator_from_paper,
     elbow_ik,
     elbow_theta3,
-    knee_cos,
     level_stance_c_y,
     stroke_parameters,
     stroke_stack,
@@ -97,24 +96,12 @@ def smoothstep(x: float) -> float:
     return x * x * (3.0 - 2.0 * x)
 
 
-# The knee must stay bent by this much at a stroke's ends, the grounded foot at the stance
-# height: toward a straight leg the joint speeds for a foot speed grow as 1 / sin(bend) (the
-# nominal stance is bent about 40 deg), and past it the foot cannot reach the ground at all.
-# Without the margin, corrections that reached far forward on the box field had the level
-# stance's IK straighten the leg at touchdown: shoulder and elbow past their speed limits (the
-# gate cut them) and a hard landing (the run's peak body acceleration).
-MIN_KNEE_BEND_RAD = np.radians(20.0)
-_COS_MIN_BEND = float(np.cos(MIN_KNEE_BEND_RAD))
-
-
 @njit(cache=True)
-def _stroke_reachable(u_back, stride, v, b, c_y, f, l2, l3, min_reach, foot_dz,
-                      cos_min_bend):  # fmt: skip  # pragma: no cover
+def _stroke_reachable(u_back, stride, v, b, c_y, f, l2, l3, min_reach):  # pragma: no cover
     # stride (n,) m
     """`GaitTask.stroke_reachable` compiled (the foothold task asks it for every step): the
     stroke's (c_x, a) (Eq. 10-11), the elbow IK at both ends on the ground and at the apex,
-    the grounded foot's reach at both ends: no closer than min_reach, and at the stance height
-    foot_dz with the knee bent by at least the bend whose cos is cos_min_bend."""
+    the grounded foot's reach at both ends."""
     n = u_back.shape[0]
     ok = np.ones(n, dtype=np.bool_)
     for i in range(n):
@@ -122,8 +109,7 @@ def _stroke_reachable(u_back, stride, v, b, c_y, f, l2, l3, min_reach, foot_dz,
         for t1, t2 in ((c_x - a, c_y[i]), (c_x + a, c_y[i]), (c_x, c_y[i] + b[i])):
             ok[i] &= elbow_theta3(t1, t2, v[i], f, l2, l3)[1]
         for t1 in (c_x - a, c_x + a):
-            rho = (v[i] - f * np.sin(t1)) / np.cos(t1)
-            ok[i] &= rho >= min_reach and knee_cos(rho, foot_dz, l2, l3) <= cos_min_bend
+            ok[i] &= (v[i] - f * np.sin(t1)) / np.cos(t1) >= min_reach
     return ok
 
 
@@ -168,8 +154,7 @@ class GaitTask:
         self.nominal_params = nominal_parameters(robot, cpg)
         self.targets = GaitTargets()
         self.state = initial_state(self.nominal_params, initial_phases(cpg.gait))
-        self.stance_dz_m = stance_foot_dz(robot, cpg)  # grounded foot below the joint-2 axis
-        self.foot_dz = self.stance_dz_m if cpg.level_stance else None
+        self.foot_dz = stance_foot_dz(robot, cpg) if cpg.level_stance else None
         self.speed_mps = walking_speed(cpg.stride_m, cpg.omega0_rad_s, self.gains.duty)
         lim = robot.joint_limits
         self.gate = CommandGate(
@@ -347,16 +332,13 @@ class GaitTask:
     def stroke_reachable(self, dx_m: np.ndarray, dy_m: np.ndarray) -> np.ndarray:
         """(6,) whether each leg could follow the stroke with these foothold offsets: both ends
         on the ground and the swing's apex (theta2 = c_y + b at the stroke's centre) within the
-        elbow IK's reach, the grounded foot no closer to its joint-1 axis than min_reach_m (a
-        folded leg under load buckles) and, at the stance height, the knee bent by at least
-        MIN_KNEE_BEND_RAD (a straight leg: joint speeds without bound, a foot short of the
-        ground)."""
+        elbow IK's reach, and the grounded foot no closer to its joint-1 axis than min_reach_m (a
+        folded leg under load buckles)."""
         n, p, g = self.nominal, self.nominal_params, self.geom
         return _stroke_reachable(
             n.u_back_m - dx_m + self.targets.body_shift_m, self.stride_target,
             g.track_v(n.track_y_m + dy_m), p.b, p.c_y + self.c_y_offset,
             g.foot_forward_offset_m, g.upper_link_m, g.lower_link_m, self.min_reach_m,
-            self.stance_dz_m, _COS_MIN_BEND,
         )  # fmt: skip
 
     def _walk_kernel(self, targets: GaitTargets, imu, q_measured: np.ndarray, ramp: float):
@@ -476,8 +458,7 @@ class GaitTask:
         cpg = self.scenario.cpg.model_copy(update={"body_height_m": float(height_m)})
         robot = self.scenario.robot
         self.nominal_params = nominal_parameters(robot, cpg)
-        self.stance_dz_m = stance_foot_dz(robot, cpg)
-        self.foot_dz = self.stance_dz_m if cpg.level_stance else None
+        self.foot_dz = stance_foot_dz(robot, cpg) if cpg.level_stance else None
         self._walk_args = self._build_walk_args()
         self.body_height_m = float(height_m)
 
@@ -625,8 +606,8 @@ class GaitTask:
         s.step_limited, s.velocity_limited = c.step_limited, c.velocity_limited
 
     def _unreachable(self, t_s: float, reachable: np.ndarray) -> None:
-        """The IK took the nearest angle (`JointCommand.reachable`): counted, and logged once per
-        leg and run."""
+        """The IK took the nearest angle, or the level stance's the least knee bend
+        (`JointCommand.reachable`): counted, and logged once per leg and run."""
         self.summary.ik_unreachable += 1
         for leg in np.flatnonzero(~reachable & ~self._ik_logged):
             log.warning(

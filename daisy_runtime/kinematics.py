@@ -230,6 +230,14 @@ def leg_plane_ik(geom: LegGeometry, rho: np.ndarray, dz: np.ndarray) -> tuple[np
     return theta2.reshape(rho.shape), theta3.reshape(rho.shape)
 
 
+# The level stance's IK keeps the knee bent by at least this much: toward a straight leg the
+# joint speeds for a foot speed grow as 1 / sin(bend) (the nominal stance is bent about
+# 40 deg), so a stroke end near full reach made the shoulder and elbow jump past their speed
+# limits at touchdown (box field: 20 velocity cuts per run and the run's peak acceleration).
+MIN_KNEE_BEND_RAD = float(np.radians(20.0))
+COS_MIN_KNEE_BEND = float(np.cos(MIN_KNEE_BEND_RAD))
+
+
 @njit(cache=True)
 def knee_cos(rho, dz, l2, l3):  # pragma: no cover
     """cos of the knee's bend (1: a straight leg) for the foot at reach rho, height dz from the

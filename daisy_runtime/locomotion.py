@@ -17,10 +17,10 @@ from daisy_runtime.config import Robot as RobotConfig
 from daisy_runtime.cpg import CpgGains, CpgOutput, CpgParameters, ellipse_phase
 from daisy_runtime.gaits import duty_factor, phase_lags, phase_matrix
 from daisy_runtime.kinematics import (
+    COS_MIN_KNEE_BEND,
     LegGeometry,
     actuator_from_paper_kernel,
     elbow_theta3,
-    knee_cos,
     level_stance_c_y,
     plane_ik,
     stance_back_end,
@@ -43,8 +43,8 @@ class JointCommand:
 
     theta: np.ndarray  # (6, 3) paper joint angles, rad
     q: np.ndarray  # (6, 3) HEBI module angles, rad (row = leg, column = joint)
-    # (6,) False where the elbow IK had to take the nearest angle, or the level foot was out of
-    # the leg's reach (the planar IK took the straight leg)
+    # (6,) False where the elbow IK had to take the nearest angle, or the level stance's IK the
+    # least knee bend (`level_offset_within`)
     reachable: np.ndarray
 
 
@@ -172,12 +172,16 @@ def level_offset(theta1, c_x, v, f, foot_dz, l2, l3):  # pragma: no cover
 
 @njit(cache=True)
 def level_offset_within(theta1, c_x, v, f, foot_dz, l2, l3):  # pragma: no cover
-    """(`level_offset`, whether the level foot at theta1 is within the leg's reach: beyond it
-    the planar IK takes the straight leg and the foot would land short of the ground)."""
+    """(`level_offset`, whether the level foot at theta1 is within the reach of a knee bent by
+    MIN_KNEE_BEND_RAD). Beyond it the offset is the one at that reach: the foot stays a little
+    above level there instead of the shoulder and elbow racing toward a straight leg."""
     rho = (v - f * np.sin(theta1)) / np.cos(theta1)
-    now = plane_ik(rho, foot_dz, l2, l3)[0]
-    centre = plane_ik((v - f * np.sin(c_x)) / np.cos(c_x), foot_dz, l2, l3)[0]
-    return now - centre, knee_cos(rho, foot_dz, l2, l3) <= 1.0
+    # the reach at the least bend, at this height: rho^2 + dz^2 = l2^2 + l3^2 + 2 l2 l3 cos
+    far = np.sqrt(max(l2 * l2 + l3 * l3 + 2.0 * l2 * l3 * COS_MIN_KNEE_BEND - foot_dz * foot_dz,
+                      0.0))  # fmt: skip
+    now = plane_ik(min(rho, far), foot_dz, l2, l3)[0]
+    centre = plane_ik(min((v - f * np.sin(c_x)) / np.cos(c_x), far), foot_dz, l2, l3)[0]
+    return now - centre, rho <= far
 
 
 

@@ -118,43 +118,38 @@ def test_stroke_reachability_refuses_folded_legs(gait):
     assert not gait.stroke_reachable(np.zeros(6), inward).all()
 
 
-def test_stroke_reachability_refuses_a_straight_leg_at_touchdown(gait):
-    """A front stroke moved forward until the level foot at its front end needs the knee bent
-    less than MIN_KNEE_BEND_RAD is refused, though the elbow IK alone could still follow it;
-    the commands along such a stroke flag the foot out of reach instead of silently taking a
-    straight leg."""
+def test_the_level_stance_never_straightens_the_leg(gait):
+    """A foot swept toward full reach at the stance height: the level stance's shoulder offset
+    follows the planar IK until the knee is bent MIN_KNEE_BEND_RAD, then holds there (the joints'
+    speeds stay bounded: toward a straight leg they grow as 1 / sin(bend)), and the commands
+    beyond say the foot is out of reach instead of clamping silently."""
     from daisy_runtime.cpg import observe
-    from daisy_runtime.gait_task import MIN_KNEE_BEND_RAD
-    from daisy_runtime.kinematics import knee_cos, stroke_parameters
+    from daisy_runtime.kinematics import MIN_KNEE_BEND_RAD, knee_cos
     from daisy_runtime.locomotion import joint_command
 
-    g, n = gait.geom, gait.nominal
-    v = g.track_v(n.track_y_m)
-    f, l2, l3 = g.foot_forward_offset_m, g.upper_link_m, g.lower_link_m
-
-    def front_end_bend(dx):
-        c_x, a = stroke_parameters(n.u_back_m[0] - dx, n.stride_m, v[0], f)
-        t1 = c_x - a  # the front leg's forward end (theta1 < 0 forward)
-        rho = (v[0] - f * np.sin(t1)) / np.cos(t1)
-        return np.arccos(min(knee_cos(rho, gait.stance_dz_m, l2, l3), 1.0)), t1
-
-    dxs = np.linspace(0.0, 0.2, 201)
-    bends = np.array([front_end_bend(dx)[0] for dx in dxs])
-    assert bends[0] > np.radians(30)  # the nominal stance is well bent
-    too_far = dxs[np.argmax(bends < MIN_KNEE_BEND_RAD)]
-    ok = dxs[np.argmax(bends < MIN_KNEE_BEND_RAD) - 1]
-    only = np.arange(6) == 0
-    assert gait.stroke_reachable(np.where(only, ok, 0.0), np.zeros(6)).all()
-    assert not gait.stroke_reachable(np.where(only, too_far, 0.0), np.zeros(6))[0]
-    # past the reach: the level-stance command says so
-    straight = dxs[np.argmax(bends <= 1e-6)]
-    _, t1 = front_end_bend(straight + 0.01)
+    g, p = gait.geom, gait.state.params
     out = observe(gait.state, gait.gains)
-    theta1 = out.theta1.copy()
-    theta1[0] = t1
-    cmd = joint_command(g, replace(out, theta1=theta1, theta2=gait.state.params.c_y.copy()),
-                        n.track_y_m, gait.state.params.c_x, gait.foot_dz)  # fmt: skip
-    assert not cmd.reachable[0] and cmd.reachable[1:].all()
+    v = g.track_v(gait.nominal.track_y_m)[0]
+    f, l2, l3 = g.foot_forward_offset_m, g.upper_link_m, g.lower_link_m
+    sweep = np.linspace(p.c_x[0], -1.35, 400)  # leg 1 reaching forward (theta1 < 0)
+    shoulder, reach, bend = [], [], []
+    for t1 in sweep:
+        theta1 = out.theta1.copy()
+        theta1[0] = t1
+        cmd = joint_command(g, replace(out, theta1=theta1, theta2=p.c_y.copy()),
+                            gait.nominal.track_y_m, p.c_x, gait.foot_dz)  # fmt: skip
+        shoulder.append(cmd.theta[0, 1])
+        reach.append(cmd.reachable[0])
+        rho = (v - f * np.sin(t1)) / np.cos(t1)
+        bend.append(np.arccos(min(knee_cos(rho, gait.foot_dz, l2, l3), 1.0)))
+        assert cmd.reachable[1:].all()
+    shoulder, reach, bend = np.array(shoulder), np.array(reach), np.array(bend)
+    assert bend[0] > np.radians(30) and bend[-1] == 0.0  # from the stance to past full reach
+    np.testing.assert_array_equal(reach, bend >= MIN_KNEE_BEND_RAD - 1e-9)
+    slope = np.abs(np.diff(shoulder) / np.diff(sweep))
+    before = slope[bend[1:] > np.radians(30)].max()
+    assert slope.max() < 3.0 * before  # bounded; the straight-leg IK's slope diverges
+    assert np.ptp(shoulder[~reach]) < 1e-9  # held at the least bend
 
 
 @pytest.mark.parametrize("slope_deg", [0.0, 17.0, -10.0])
