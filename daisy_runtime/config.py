@@ -382,6 +382,11 @@ class Controller(Model):
     # the local-optimum fallback: a descent stalled on a foothold closer than this to a
     # dangerous cell (m, the foot radius and the touchdown's scatter) searches the bounds once
     safe_clearance_m: float = Field(default=0.06, ge=0, le=0.5)
+    # Eq. 9 repels footholds from the dangerous cells (Eq. 7's mu_i): a predicted foothold at
+    # least this far from every dangerous cell (m) is already safe and takes no descent step,
+    # so the wide tails of the Gaussians do not drag safe footholds to their bounds. 0: every
+    # foothold descends (the paper's literal Eq. 9).
+    descent_clearance_m: float = Field(default=0.0, ge=0, le=0.5)
     body_margin_m: float = Field(default=0.08, ge=0, le=0.3)  # Eq. 14: CoM inside by this
     body_shift_max_m: float = Field(default=0.10, ge=0, le=0.5)
     body_shift_rate_mps: float = Field(default=0.05, gt=0, le=1)

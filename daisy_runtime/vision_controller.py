@@ -6,9 +6,11 @@
   only) and publish both as one immutable snapshot.
 - `foothold_task` (`foothold_rate_hz`, 10 Hz): from the gait task's latest CPG state, predict
   each swing leg's touchdown (Eq. 8), take one correction step down the potential (Eq. 9) per
-  swing leg, bounded, and, once the corrections have converged, shift the body over the support
-  polygon of the predicted footholds (Eq. 14); hand the result to the gait task as a new
-  `GaitTargets` (a reference swap: the 50 Hz task never waits).
+  swing leg whose predicted foothold lies near a dangerous cell (within `descent_clearance_m`,
+  when set; a clear foothold is left where it is), bounded, and, once the corrections have
+  converged, shift the body over the support polygon of the predicted footholds (Eq. 14);
+  hand the result to the gait task as a new `GaitTargets` (a reference swap: the 50 Hz task
+  never waits).
 
 The open-loop baseline runs the same map task (as in the paper) but not the foothold task.
 """
@@ -381,6 +383,9 @@ class VisionController:
         early = out.phase < ctrl.correct_until_swing * np.pi
         active = swing & early & np.all(np.isfinite(pred.foothold_xy_m), axis=1)
         field = self.perception.field
+        if ctrl.descent_clearance_m > 0:  # Eq. 9 only for footholds near a dangerous cell
+            xy = pred.foothold_xy_m
+            active &= field.clearance(xy[:, 0], xy[:, 1]) < ctrl.descent_clearance_m
         _, gx, gy = field.sample(pred.foothold_xy_m[:, 0], pred.foothold_xy_m[:, 1])
         grad = np.where(active[:, None], np.stack([gx, gy], axis=1), 0.0)
         yaw = yaw_of(odo.orientation_wxyz)
