@@ -2,7 +2,7 @@
 # treads of 35 to 52 cm, then the top platform. Average slopes about 17 deg over the first three
 # steps and 26 deg over the last two (these treads give 17.0 and 24.6 deg as rise over tread:
 # 26 deg would need treads below the paper's 35 cm minimum). Cells where the map's gradient
-# exceeds 0.03 are dangerous.
+# exceeds the paper's 0.03 (metres of height per cell, see `danger_threshold`) are dangerous.
 robot: daisy.yaml
 
 scenario:
@@ -26,12 +26,26 @@ cpg:
 
 controller:
   field: gradient        # potential field from the map's gradient (Eq. 6-7)
-  danger_threshold: 0.03
+  # Eq. 6's threshold as a slope (m/m). The paper's 0.03 is a height change per map cell: its
+  # gradient map is taken over the grid's indices (the released implementation calls
+  # np.gradient on the elevation matrix without a spacing), so at 0.05 m cells it is a slope
+  # of 0.03 / 0.05 = 0.6. Read as 0.03 m/m (1.5 mm per cell) it sits far below the map's noise
+  # (sigma 8-15 mm per cell on the treads here: central differences scatter by ~0.1-0.2) and
+  # marked about a quarter of the flat tread cells as dangerous, a plateau of P with no descent
+  # direction; 0.6 marks the risers and the cells beside them (a 14.5 cm riser gives 1.45).
+  danger_threshold: 0.6
   eta_m2: 0.05           # Eq. 7 (Table I)
-  # No local-optimum fallback here: on a noisy depth map the gradient threshold marks scattered
-  # tread cells, so few footholds have 6 cm of clearance and the fallback would replace the
-  # paper's descent on about half the swings (measured: 5 of seeds 1-10 reach the top with it,
-  # 8 without).
+  # Eq. 9 moves a foothold only while it is within this distance (m) of a dangerous cell: the
+  # foot radius and the touchdown's scatter (the default safe_clearance_m). With Eq. 7's wide
+  # Gaussians (sigma 0.19 m at a riser) the descent otherwise drags every foothold on a tread
+  # to the 0.12 m bound, and feet that far off their nominal stroke tip the body: measured on
+  # seeds 101-120 and 201-220, success 62.5 % with the threshold above alone, 97.5 % with it
+  # and this rule (0.03 and no rule: 77.5 %).
+  descent_clearance_m: 0.06
+  # No local-optimum fallback here. Measured with the threshold read as 0.03 m/m, which marked
+  # scattered tread cells: few footholds had 6 cm of clearance and the fallback replaced the
+  # paper's descent on about half the swings (5 of seeds 1-10 reached the top with it, 8
+  # without); not measured again with the threshold above.
   safe_clearance_m: 0.0
   attitude:
     # Level, not parallel to the stairs (`map_slope`): a body pitched with the slope carries its

@@ -6,6 +6,8 @@ grid and gives each a magnitude g (a dimensionless slope):
 * ``gradient`` (stairs): Eq. 6, g = |grad h| by central differences in metres (one-sided next
   to unknown cells and at the border, as `np.gradient`); dangerous where g > threshold. A sharp
   riser of height r gives g = r / (2 res) on the cells either side (14.5 cm, 5 cm: 1.45).
+  The threshold is a slope too: the paper's 0.03 is metres per cell (its gradient map is taken
+  over grid indices), 0.6 at 5 cm cells (configs/stairs.yaml).
 * ``height`` (obstacles): dangerous where h - ground > threshold (metres); g = (h - ground) / res.
   The ground is `ground_m` if given, else the 20th percentile of the known heights: right on
   flat ground with obstacles on less than ~80 % of it, wrong on stairs (pass `ground_m` there).

@@ -152,6 +152,35 @@ def test_gradient_field_marks_step_edges_not_treads():
     assert np.allclose(g[:, edges], RISER / (2 * RES))  # central differences: 1.45
 
 
+def test_stairs_threshold_marks_noisy_risers_not_noisy_treads():
+    """Eq. 6's threshold in configs/stairs.yaml is the paper's 0.03 m per cell as a slope: on a
+    stairs map with the simulated map's noise (sigma 8-15 mm a cell) it marks every riser and
+    next to none of the treads; the same 0.03 read as a slope marks a good part of the treads
+    (the plateau of P that gave the descent nothing to follow)."""
+    from daisy_runtime.config import load_scenario
+
+    from .conftest import CONFIGS
+
+    ctrl = load_scenario(CONFIGS / "stairs.yaml").controller
+    assert ctrl.field == "gradient"
+    assert ctrl.danger_threshold == pytest.approx(0.03 / RES)
+    rng = np.random.default_rng(7)
+    h = np.zeros((N, N))
+    risers = (10, 20, 30, 40, 50)  # five 10-cell (0.5 m) treads
+    for k, start in enumerate(risers):
+        h[:, start:] = RISER * (k + 1)
+    h += rng.normal(0.0, 1.0, h.shape) * rng.uniform(0.008, 0.015, h.shape)
+    near = np.zeros(N, bool)
+    for start in risers:
+        near[start - 1 : start + 1] = True  # the two cells either side of each riser
+    tread = np.broadcast_to(~near, (N, N))
+    g = danger_map(h, RES, FieldSpec(kind="gradient", threshold=ctrl.danger_threshold))
+    assert np.all(g[:, near] > 0)
+    assert np.mean(g[tread] > 0) < 0.01
+    literal = danger_map(h, RES, FieldSpec(kind="gradient", threshold=0.03))
+    assert np.mean(literal[tread] > 0) > 0.5
+
+
 def test_slope_is_np_gradient_and_uses_known_neighbours_only():
     rng = np.random.default_rng(1)
     h = rng.normal(0.0, 0.05, (12, 9))
