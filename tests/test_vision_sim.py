@@ -46,10 +46,10 @@ def test_the_map_matches_the_terrain_where_it_has_seen_it(obstacle_run):
     spread = np.abs(err - offset)
     assert np.median(spread) < 0.01 and np.mean(spread < 0.03) > 0.9
     assert np.all(snap.variance_m2[known] > 0) and np.all(np.isinf(snap.variance_m2[~known]))
-    # robot-centric: the map's centre follows the body (within a cell, the odometry's drift and
-    # the half second since the last 2 Hz update)
+    # robot-centric: the map's centre follows the body as odometry has it (the map's frame),
+    # within half a cell and the half second since the last 2 Hz update
     centre = snap.origin_xy_m + 0.5 * scenario.map.size_m
-    body = backend.world.body_pose()[0][:2]
+    body = backend.drivers.odometry.read().position_m[:2]
     assert np.all(np.abs(centre - body) <= 2 * scenario.map.resolution_m)
 
 
@@ -121,3 +121,58 @@ def test_cloud_to_world_is_deprojection_self_filter_and_transform(obstacle_run):
                          reach)  # fmt: skip
     assert len(expect) < len(body), "the moved segment hides some points"
     np.testing.assert_allclose(got, expect, atol=1e-9)
+
+
+def test_on_stairs_only_footholds_near_an_edge_descend():
+    """configs/stairs.yaml's controller, in simulation: the gradient field (Eq. 6-7) marks the
+    step edges, not the treads' noise, and Eq. 9 moves a swing foothold only while its
+    prediction is within descent_clearance_m of a dangerous cell; clear footholds keep their
+    offsets (the descent used to drag them across the treads to the bounds)."""
+    scenario = load_scenario(CONFIGS / "stairs.yaml")
+    need = scenario.controller.descent_clearance_m
+    assert need > 0
+    backend = make_sim(scenario, 3)
+    ticks: list[tuple] = []
+
+    def wrap(name, fn):
+        if name != "foothold":
+            return fn
+
+        def recorded(t_s):
+            vision = runtime.vision
+            # the controller's swing ids before the tick: a leg whose swing began since then
+            # has its offsets reset to 0 (Section IV-C), not stepped
+            before, swing = vision._dx.copy(), vision._swing_id.copy()
+            before_y = vision._dy.copy()
+            fn(t_s)
+            if vision.prediction is None or vision.perception is None:
+                return
+            xy = vision.prediction.foothold_xy_m
+            clear = vision.perception.field.clearance(xy[:, 0], xy[:, 1])
+            same = (vision.gait.swing_id == swing) & np.all(np.isfinite(xy), axis=1)
+            moved = np.hypot(vision._dx - before, vision._dy - before_y)
+            ticks.append((same, clear, moved))
+
+        return recorded
+
+    runtime = Runtime(scenario, backend.drivers, backend.observer, "adaptive", 3,
+                      progress=False, wrap_task=wrap)  # fmt: skip
+    runtime.start()
+    runtime.scheduler.run_stepped(
+        int(30 * scenario.rates.base_rate_hz), advance=backend.world.step_to
+    )
+    runtime.shutdown()
+    same, clear, moved = (np.array(a) for a in zip(*ticks, strict=True))
+    clear_legs, near_legs = same & (clear >= need), same & (clear < need)
+    assert clear_legs.sum() > 100 and near_legs.sum() > 20
+    assert np.all(moved[clear_legs] == 0.0)
+    assert np.any(moved[near_legs] > 0.0)
+    # the field's dangerous cells are the edges: within two cells of a riser's x
+    field, snap = runtime.vision.perception.field, runtime.vision.perception.snapshot
+    x, _ = snap.cell_centres()
+    edges = np.array(sorted({round(b.center_xy[0] - b.size_xyz[0] / 2, 6)
+                             for b in backend.terrain.boxes}))  # fmt: skip
+    to_edge = np.abs(x[..., None] - edges).min(axis=-1)
+    danger = (field.danger > 0) & snap.known()
+    assert danger.sum() > 50
+    assert np.mean(to_edge[danger] <= 2 * scenario.map.resolution_m) > 0.9
