@@ -27,6 +27,11 @@ controller:
   # spreads each box cell's Gaussian over 0.18 m and drives corrections into their bounds;
   # 0.02 (sigma 0.11 m) keeps them where the boxes are.
   eta_m2: 0.02
+  # Eq. 9 moves a foothold only while it is within this distance (m) of a box cell (the foot
+  # radius and the touchdown's scatter, as safe_clearance_m): the Gaussians' tails otherwise
+  # move clear footholds too, for no fewer failed footholds and higher impact peaks (measured,
+  # seeds 101-120 and 201-220: peak 11.3 m/s^2 without, 9.7 with; open loop 9.7).
+  descent_clearance_m: 0.06
 
 sim:
   # The robot is put down as an operator would: within 5 cm and 3 degrees of the mark, drawn
