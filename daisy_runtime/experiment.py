@@ -439,11 +439,8 @@ def report(experiment: str, aggregates: dict, trials: int, seeds: str, elapsed_s
             lines.append(
                 "- Success rate: the paper has the adaptive controller at 100 % and the open "
                 "loop at 60 % on the 26 deg part; here the adaptive one reaches the top less "
-                "often. Traced (seeds 7 and 35, 2026-12-15): a front foot lands on the nosing "
-                "of the third step, the correction not having moved it off; the stance push "
-                "on the raised foot lifts the body's front, and the attitude correction (1 "
-                "rad/s, at most 12 deg of c_y) does not level it before the 35 deg tilt "
-                "watchdog stops the walk or the robot tips back."
+                "often (why each trial failed is counted above; the trial's body path and "
+                "footholds are in the plots)."
             )
     return "\n".join(lines) + "\n"
 
