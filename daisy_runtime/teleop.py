@@ -18,9 +18,8 @@ What a command does (`GaitTask.apply_teleop`):
 - gait (tripod, tetrapod, wave) ramps the Kuramoto phase matrix (Eq. 4) and the duty factor
   (cpg.py: 1/2, 2/3, 5/6) to the new gait's along `gaits.transition` (through patterns that
   keep the support; `GaitRamp`), starting at the next touchdown: the phases walk over smoothly
-  instead of being yanked. A swing takes the same time in every
-  gait, so the slower gaits walk slower: a tetrapod at 1/2 and a wave at 1/5 of the tripod's
-  speed at the same omega_0;
+  instead of being yanked. A swing takes the same time in every gait, so the slower gaits walk
+  slower: a tetrapod at 1/2 and a wave at 1/5 of the tripod's speed at the same omega_0;
 - body height (within BODY_HEIGHT_RANGE_M of cpg.body_height_m, ramped at
   BODY_HEIGHT_RATE_MPS): the ground level c_y and the level-stance foot height of Eq. 15's
   stance at that height;
