@@ -127,7 +127,7 @@ def run_trial(task: dict) -> dict:
 
     # a trial's warnings and watchdog trips are results: its summary counts and lists them
     logging.getLogger("daisy_runtime").setLevel(logging.CRITICAL)
-    from daisy_runtime.runtime import Runtime
+    from daisy_runtime.runtime import Runtime, after_task
     from daisy_runtime.sim.launch import make_sim
 
     scenario = load_scenario(task["config"])
@@ -137,16 +137,9 @@ def run_trial(task: dict) -> dict:
     path: list[tuple[float, float, float]] = []
     holder: list = []
 
-    def wrap(name, fn):
-        if name != "supervisor":
-            return fn
-
-        def sampled(t_s):
-            fn(t_s)
-            pos, _ = backend.observer.body_pose()
-            path.append((round(t_s, 3), round(float(pos[0]), 4), round(float(pos[1]), 4)))
-
-        return sampled
+    def sample(t_s):
+        pos, _ = backend.observer.body_pose()
+        path.append((round(t_s, 3), round(float(pos[0]), 4), round(float(pos[1]), 4)))
 
     runtime = Runtime(
         scenario,
@@ -155,7 +148,7 @@ def run_trial(task: dict) -> dict:
         task["controller"],
         task["seed"],
         progress=False,
-        wrap_task=wrap,
+        wrap_task=after_task("supervisor", sample),
     )
     holder.append(runtime)
     summary = runtime.run_stepped(task["duration_s"], backend.world.step_to)

@@ -58,6 +58,23 @@ class StartupError(RuntimeError):
     """A driver refused to configure or activate; the message lists its faults."""
 
 
+def after_task(name: str, hook: Callable[[float], None]):
+    """A Runtime `wrap_task` that calls hook(t_s) after each run of the task `name` (a trace
+    sampled at that task's rate); the other tasks run as they are."""
+
+    def wrap(task: str, fn: Callable[[float], None]) -> Callable[[float], None]:
+        if task != name:
+            return fn
+
+        def run(t_s: float) -> None:
+            fn(t_s)
+            hook(t_s)
+
+        return run
+
+    return wrap
+
+
 class Runtime:
     def __init__(
         self,

@@ -10,7 +10,7 @@ import pytest
 
 from daisy_runtime.config import FaultSpec, RouteStep, load_scenario
 from daisy_runtime.fuzz import CommandAudit
-from daisy_runtime.runtime import Runtime
+from daisy_runtime.runtime import Runtime, after_task
 from daisy_runtime.sim.launch import make_sim
 from daisy_runtime.summary import yaw_of
 from daisy_runtime.teleop import (
@@ -38,21 +38,15 @@ def drive(route, duration_s, faults=(), gait=None):
     audit = CommandAudit(backend.drivers.actuators, scenario)
     trace = []
 
-    def wrap(name, fn):
-        if name != "supervisor":
-            return fn
-
-        def sampled(t_s):
-            fn(t_s)
-            pos, quat = backend.observer.body_pose()
-            feet = int(backend.world._in_contact.sum())
-            trace.append((t_s, pos[0], pos[1], yaw_of(quat), pos[2], feet))
-
-        return sampled
+    def sample(t_s):
+        pos, quat = backend.observer.body_pose()
+        feet = int(backend.world._in_contact.sum())
+        trace.append((t_s, pos[0], pos[1], yaw_of(quat), pos[2], feet))
 
     source = backend.world.faults.wrap_teleop(ScriptedRoute(route), lambda: backend.world.time_s)
     runtime = Runtime(scenario, backend.drivers, backend.observer, "open-loop", 0,
-                      progress=False, wrap_task=wrap, teleop=source)  # fmt: skip
+                      progress=False, wrap_task=after_task("supervisor", sample),
+                      teleop=source)  # fmt: skip
     summary = runtime.run_stepped(duration_s, backend.world.step_to)
     assert audit.counts.unsafe == 0
     t = np.array(trace)
