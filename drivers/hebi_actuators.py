@@ -38,9 +38,9 @@ from pathlib import Path
 
 import numpy as np
 
-from daisy_runtime.command_stream import CommandStream
 from daisy_runtime.config import Hebi as HebiConfig
 from daisy_runtime.config import Safety
+from daisy_runtime.core.command_stream import CommandStream
 from daisy_runtime.drivers import hebi_conventions as conv
 from daisy_runtime.drivers.interface import (
     LED_STATES,

@@ -22,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-from daisy_runtime.body_attitude import (
+from daisy_runtime.core.body_attitude import (
     YawIntegrator,
     accel_to_body,
     base_module_to_body,

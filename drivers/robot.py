@@ -27,7 +27,7 @@ from daisy_runtime.drivers.hebi_actuators import HebiActuators
 from daisy_runtime.drivers.hebi_imu import HebiBaseImu
 from daisy_runtime.drivers.interface import DriverSet, Odometry
 from daisy_runtime.drivers.realsense import D435iDepthCamera, D435iImu, T265Odometry
-from daisy_runtime.leg_odometry import LegOdometry
+from daisy_runtime.perception.leg_odometry import LegOdometry
 
 
 class RobotObserver:

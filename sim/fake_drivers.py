@@ -19,7 +19,8 @@ import math
 
 import numpy as np
 
-from daisy_runtime.command_stream import CommandStream
+from daisy_runtime.apps.faults import param as fault_param
+from daisy_runtime.core.command_stream import CommandStream
 from daisy_runtime.drivers.interface import (
     ActuatorCommand,
     ActuatorFeedback,
@@ -34,7 +35,6 @@ from daisy_runtime.drivers.interface import (
     Odometry,
     OdometrySample,
 )
-from daisy_runtime.faults import param as fault_param
 from daisy_runtime.sim.module_health import CRITICAL_C
 from daisy_runtime.sim.world import SimWorld
 
@@ -132,7 +132,7 @@ class SimActuators(Actuators):
 
     def _send(self, command: ActuatorCommand) -> bool:
         """Into the world as the modules receive it: at the feedback rate, interpolated
-        between the 50 Hz commands (daisy_runtime/command_stream.py, the HEBI driver's)."""
+        between the 50 Hz commands (daisy_runtime/core/command_stream.py, the HEBI driver's)."""
         w = self.world
         if w.faults and w.faults.active("lifetime_locked", w.fault_clock()) is not None:
             return True  # another program holds the modules: they ignore us

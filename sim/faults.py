@@ -2,7 +2,7 @@
 
 The scenario's `faults:` list (and `daisy-run --sim --fault KIND@T[:DURATION]`) schedules them;
 `SimFaults` answers "is this fault on now" for the fake drivers and the world, which then
-behave as the broken hardware would (daisy_runtime/faults.py has the runtime's reactions):
+behave as the broken hardware would (daisy_runtime/apps/faults.py has the runtime's reactions):
 
     feedback_loss     the actuators' feedback stops arriving (the last message stays the newest)
     module_missing    one module does not answer the lookup: configure() fails
@@ -27,8 +27,8 @@ from collections.abc import Callable
 
 import numpy as np
 
+from daisy_runtime.apps.faults import param, window
 from daisy_runtime.config import FaultSpec
-from daisy_runtime.faults import param, window
 
 
 def _on(spec: FaultSpec, t_s: float) -> bool:

@@ -13,7 +13,7 @@ import numpy as np
 
 from daisy_runtime.config import Scenario, leg_geometry
 from daisy_runtime.drivers.interface import DriverSet
-from daisy_runtime.leg_odometry import LegOdometry
+from daisy_runtime.perception.leg_odometry import LegOdometry
 from daisy_runtime.sim.depth_camera import DepthCameraSpec, RayCastDepth
 from daisy_runtime.sim.fake_drivers import sim_drivers
 from daisy_runtime.sim.model import BASE_BODY, CAMERA

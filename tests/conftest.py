@@ -12,7 +12,7 @@ from pathlib import Path  # noqa: E402
 import pytest
 
 from daisy_runtime.config import Scenario, leg_geometry, load_robot, load_scenario
-from daisy_runtime.kinematics import LegGeometry
+from daisy_runtime.core.kinematics import LegGeometry
 
 REPO = Path(__file__).resolve().parent.parent
 CONFIGS = REPO / "configs"

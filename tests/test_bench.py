@@ -9,9 +9,9 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from daisy_runtime import benchmarks
-from daisy_runtime.bench import main
-from daisy_runtime.potential_field import FieldSpec, brute_force_potential
+from daisy_runtime.apps import benchmarks
+from daisy_runtime.apps.bench import main
+from daisy_runtime.planning.potential_field import FieldSpec, brute_force_potential
 
 
 def test_quick_bench_writes_every_figure(tmp_path, capsys):

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from daisy_runtime.body_attitude import (
+from daisy_runtime.core.body_attitude import (
     YawIntegrator,
     accel_to_body,
     base_module_to_body,

@@ -9,7 +9,7 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from daisy_runtime.command_gate import CommandGate
+from daisy_runtime.core.command_gate import CommandGate
 
 NAMES = [f"J{i}" for i in range(18)]
 

@@ -11,7 +11,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from pydantic import ValidationError
 
-from daisy_runtime.cli import main
+from daisy_runtime.apps.cli import main
 from daisy_runtime.config import ConfigError, load_config, load_scenario
 
 from .conftest import CONFIGS

@@ -7,7 +7,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from daisy_runtime.cpg import (
+from daisy_runtime.core.cpg import (
     CpgGains,
     CpgParameters,
     CpgState,
@@ -19,9 +19,9 @@ from daisy_runtime.cpg import (
     step,
     with_params,
 )
-from daisy_runtime.gaits import GAIT_LAGS, duty_factor, phase_matrix
-from daisy_runtime.kinematics import forward_kinematics
-from daisy_runtime.locomotion import (
+from daisy_runtime.core.gaits import GAIT_LAGS, duty_factor, phase_matrix
+from daisy_runtime.core.kinematics import forward_kinematics
+from daisy_runtime.core.locomotion import (
     cpg_gains,
     initial_phases,
     joint_command,
@@ -260,7 +260,7 @@ def test_stance_feet_track_d_i_and_move_parallel_to_x(stairs, geom):
 
 @pytest.mark.parametrize("gait", sorted(GAIT_LAGS))
 def test_trig_free_coupling_equals_eq3(gait):
-    from daisy_runtime.cpg import _coupling_sum
+    from daisy_runtime.core.cpg import _coupling_sum
 
     gains = table1_gains(gait)
     psi = np.random.default_rng(3).uniform(0, 2 * np.pi, 6)
@@ -330,8 +330,8 @@ def test_compiled_rk4_equals_eq1_integrated_plainly(comoving, gait):
 def test_compiled_joint_command_is_the_ik_and_mapping_it_names(stairs, geom, level):
     """joint_command (compiled) against its parts: level_ground_offset, elbow_ik (Eq. 5 / 12)
     and actuator_from_paper, at random phases and tracks."""
-    from daisy_runtime.kinematics import actuator_from_paper, elbow_ik
-    from daisy_runtime.locomotion import level_ground_offset, stance_foot_dz
+    from daisy_runtime.core.kinematics import actuator_from_paper, elbow_ik
+    from daisy_runtime.core.locomotion import level_ground_offset, stance_foot_dz
 
     gains = cpg_gains(stairs.cpg)
     params = nominal_parameters(stairs.robot, stairs.cpg)
@@ -353,15 +353,15 @@ def test_compiled_joint_command_is_the_ik_and_mapping_it_names(stairs, geom, lev
 def test_walk_command_is_the_functions_it_composes(stairs, geom):
     """walk_tick.walk_command against track_at, joint_command, attitude_step, load_share and
     statics.feed_forward called one by one."""
-    from daisy_runtime.attitude import AttitudeGains, attitude_step, roll_pitch
-    from daisy_runtime.kinematics import (
+    from daisy_runtime.core.attitude import AttitudeGains, attitude_step, roll_pitch
+    from daisy_runtime.core.kinematics import (
         actuator_from_paper,
         forward_kinematics,
         horizontal_reach,
     )
-    from daisy_runtime.locomotion import stance_foot_dz
-    from daisy_runtime.statics import feed_forward
-    from daisy_runtime.walk_tick import walk_command
+    from daisy_runtime.core.locomotion import stance_foot_dz
+    from daisy_runtime.core.statics import feed_forward
+    from daisy_runtime.core.walk_tick import walk_command
 
     rng = np.random.default_rng(9)
     gains = cpg_gains(stairs.cpg)

@@ -1,11 +1,11 @@
-"""The robot-centric elevation map (daisy_runtime.elevation_map): fusion, gate, moves, queries."""
+"""The robot-centric elevation map (daisy_runtime.perception.elevation_map): fusion, gate, moves, queries."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from daisy_runtime.elevation_map import ElevationMap, MapSnapshot, MapSpec
+from daisy_runtime.perception.elevation_map import ElevationMap, MapSnapshot, MapSpec
 
 SPEC = MapSpec()
 RES = SPEC.resolution_m

@@ -6,7 +6,7 @@ import json
 
 import pytest
 
-from daisy_runtime import experiment
+from daisy_runtime.apps import experiment
 
 
 def _trial(controller, seed, success, failed, stages, acc_peak, goal=None, cut=0):

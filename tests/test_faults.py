@@ -7,13 +7,13 @@ import json
 
 import pytest
 
-from daisy_runtime.cli import main
+from daisy_runtime.apps.cli import main
+from daisy_runtime.apps.faults import REACTIONS, parse_fault_arg, reaction_of
+from daisy_runtime.apps.fuzz import CommandAudit
 from daisy_runtime.config import FaultSpec, load_scenario
-from daisy_runtime.faults import REACTIONS, parse_fault_arg, reaction_of
-from daisy_runtime.fuzz import CommandAudit
-from daisy_runtime.gait_task import Phase
-from daisy_runtime.runtime import Runtime, StartupError
-from daisy_runtime.safety import RECOVER_S
+from daisy_runtime.runtime.gait_task import Phase
+from daisy_runtime.runtime.runtime import Runtime, StartupError
+from daisy_runtime.runtime.safety import RECOVER_S
 from daisy_runtime.sim.launch import make_sim
 
 from .conftest import CONFIGS
@@ -343,7 +343,7 @@ def test_after_an_mstop_the_walk_command_given_anew_stands_it_up_and_it_walks():
     turned off at 20 s and on at 30 s: only that stands the robot up again, from its rest
     pose, and it walks on from the gait's first pose."""
     from daisy_runtime.config import RouteStep
-    from daisy_runtime.teleop import ScriptedRoute
+    from daisy_runtime.runtime.teleop import ScriptedRoute
 
     scenario = load_scenario(CONFIGS / "flat.yaml").model_copy(update={"faults": [
         fault("mstop", start=12.0, duration=1.0)]})  # fmt: skip

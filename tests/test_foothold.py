@@ -5,8 +5,15 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from daisy_runtime.attitude import AttitudeGains, attitude_step, roll_pitch
-from daisy_runtime.foothold import (
+from daisy_runtime.core.attitude import AttitudeGains, attitude_step, roll_pitch
+from daisy_runtime.core.kinematics import elbow_ik, forward_kinematics
+from daisy_runtime.core.locomotion import (
+    cpg_gains,
+    level_ground_offset,
+    nominal_parameters,
+    stance_foot_dz,
+)
+from daisy_runtime.planning.foothold import (
     CorrectionLimits,
     body_shift_needed,
     correction_step,
@@ -14,14 +21,7 @@ from daisy_runtime.foothold import (
     predict_footholds,
     tiled_legs,
 )
-from daisy_runtime.kinematics import elbow_ik, forward_kinematics
-from daisy_runtime.locomotion import (
-    cpg_gains,
-    level_ground_offset,
-    nominal_parameters,
-    stance_foot_dz,
-)
-from daisy_runtime.potential_field import FieldSpec, build_field
+from daisy_runtime.planning.potential_field import FieldSpec, build_field
 
 SAMPLES = 16
 
@@ -243,7 +243,7 @@ def test_triangle_edges_are_the_hull_equations():
     """The tripod's fast path gives ConvexHull's half-planes (any order, either winding)."""
     from scipy.spatial import ConvexHull
 
-    from daisy_runtime.foothold import _triangle_edges, body_shift_needed
+    from daisy_runtime.planning.foothold import _triangle_edges, body_shift_needed
 
     rng = np.random.default_rng(8)
     for _ in range(50):
@@ -263,11 +263,11 @@ def test_triangle_edges_are_the_hull_equations():
 def test_compiled_stroke_reachable_is_the_ik_of_the_stroke(stairs):
     """GaitTask.stroke_reachable (compiled) against its definition in numpy: the stroke's
     stance parameters, elbow IK at both ends and the apex, the grounded reach at both ends."""
-    from daisy_runtime.gait_task import GaitTask
-    from daisy_runtime.kinematics import elbow_ik
-    from daisy_runtime.locomotion import StanceGeometry, stance_cpg_parameters
+    from daisy_runtime.core.kinematics import elbow_ik
+    from daisy_runtime.core.locomotion import StanceGeometry, stance_cpg_parameters
+    from daisy_runtime.runtime.gait_task import GaitTask
+    from daisy_runtime.runtime.summary import RunSummary
     from daisy_runtime.sim.launch import make_sim
-    from daisy_runtime.summary import RunSummary
 
     backend = make_sim(stairs, 0, depth_camera=False)
     gait = GaitTask(stairs, backend.drivers, RunSummary("s", "adaptive", 0, backend.observer),

@@ -8,10 +8,10 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from daisy_runtime.elevation_map import ElevationMap, MapSpec
-from daisy_runtime.gait_task import GaitTargets, GaitTask
-from daisy_runtime.kinematics import elbow_ik, forward_kinematics
-from daisy_runtime.vision_controller import ground_pitch
+from daisy_runtime.core.kinematics import elbow_ik, forward_kinematics
+from daisy_runtime.perception.elevation_map import ElevationMap, MapSpec
+from daisy_runtime.planning.vision_controller import ground_pitch
+from daisy_runtime.runtime.gait_task import GaitTargets, GaitTask
 
 
 @pytest.fixture
@@ -87,7 +87,7 @@ def test_a_swing_goes_from_the_stroke_it_lifted_off_to_the_corrected_one(gait):
     (the lifting foot is not moved), Eq. 11's corrected stroke at touchdown, and in between
     moves with the theta1 sweep's (1 - cos psi) / 2. Grounded legs keep what they landed with;
     foothold prediction plays the landing stroke."""
-    from daisy_runtime.cpg import CpgOutput
+    from daisy_runtime.core.cpg import CpgOutput
 
     gait._landed_dx = np.array([-0.1, 0.0, 0.0, 0.0, 0.0, 0.0])
     gait.active_dx = np.array([0.05, 0.0, 0.0, 0.0, 0.0, 0.0])  # leg 1 in the air
@@ -123,9 +123,9 @@ def test_the_level_stance_never_straightens_the_leg(gait):
     follows the planar IK until the knee is bent MIN_KNEE_BEND_RAD, then holds there (the joints'
     speeds stay bounded: toward a straight leg they grow as 1 / sin(bend)), and the commands
     beyond say the foot is out of reach instead of clamping silently."""
-    from daisy_runtime.cpg import observe
-    from daisy_runtime.kinematics import MIN_KNEE_BEND_RAD, knee_cos
-    from daisy_runtime.locomotion import joint_command
+    from daisy_runtime.core.cpg import observe
+    from daisy_runtime.core.kinematics import MIN_KNEE_BEND_RAD, knee_cos
+    from daisy_runtime.core.locomotion import joint_command
 
     g, p = gait.geom, gait.state.params
     out = observe(gait.state, gait.gains)

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from scipy.spatial import ConvexHull
 
-from daisy_runtime.gaits import (
+from daisy_runtime.core.gaits import (
     GAIT_LAGS,
     duty_factor,
     lag_steps,

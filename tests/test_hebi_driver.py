@@ -18,7 +18,7 @@ from daisy_runtime.drivers.hebi_actuators import (
 )
 from daisy_runtime.drivers.hebi_imu import HebiBaseImu
 from daisy_runtime.drivers.interface import ActuatorCommand
-from daisy_runtime.safety import tilt_deg
+from daisy_runtime.runtime.safety import tilt_deg
 from daisy_runtime.sim.hebi_group import SimGroup, simulated_network
 from daisy_runtime.sim.launch import make_world
 from daisy_runtime.sim.servo import ServoGains

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from hebi import robot_model
 
-from daisy_runtime.kinematics import (
+from daisy_runtime.core.kinematics import (
     actuator_from_paper,
     actuator_jacobian,
     elbow_ik,
@@ -92,7 +92,7 @@ def test_body_frame_conventions(stance_pose_fixture):
 
 @pytest.fixture
 def stance_pose_fixture(stairs, geom):
-    from daisy_runtime.locomotion import nominal_parameters
+    from daisy_runtime.core.locomotion import nominal_parameters
 
     p = nominal_parameters(stairs.robot, stairs.cpg)
     track = np.asarray(stairs.cpg.track_y_m)
@@ -159,7 +159,7 @@ def test_track_point_inverse(geom):
     rng = np.random.default_rng(5)
     theta1 = rng.uniform(-0.8, 0.8, 6)
     rho = rng.uniform(0.15, 0.6, 6)
-    from daisy_runtime.kinematics import foot_track_uv
+    from daisy_runtime.core.kinematics import foot_track_uv
 
     u, v = foot_track_uv(geom, theta1, rho)
     np.testing.assert_allclose(theta1_for_track_point(geom, u, v), theta1, atol=1e-12)

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from daisy_runtime.config import load_scenario
-from daisy_runtime.leg_odometry import LegOdometry, leg_odometry_step
-from daisy_runtime.runtime import Runtime
+from daisy_runtime.perception.leg_odometry import LegOdometry, leg_odometry_step
+from daisy_runtime.runtime.runtime import Runtime
 
 from .conftest import CONFIGS
 

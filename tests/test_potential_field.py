@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from daisy_runtime.potential_field import (
+from daisy_runtime.planning.potential_field import (
     DANGER_FIELDS,
     FieldSpec,
     PotentialField,

@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from daisy_runtime.replay import read
+from daisy_runtime.telemetry.replay import read
 
 from .conftest import CONFIGS, REPO
 
@@ -28,7 +28,7 @@ def rehearse(tmp_path: Path, *args: str, timeout: float = 150.0, config: str = S
     summary, log = tmp_path / "s.json", tmp_path / "run.mcap"
     env = {**os.environ, "XDG_STATE_HOME": str(tmp_path / "state"), "MUJOCO_GL": "egl"}
     proc = subprocess.run(
-        [sys.executable, "-m", "daisy_runtime.cli", "--config", config, "--rehearse",
+        [sys.executable, "-m", "daisy_runtime.apps.cli", "--config", config, "--rehearse",
          "--summary", str(summary), "--log", str(log), *args],
         capture_output=True, text=True, timeout=timeout, cwd=REPO, env=env,
     )  # fmt: skip
@@ -162,13 +162,13 @@ def test_one_leg_moves_and_the_others_get_no_position(tmp_path):
 @pytest.mark.parametrize("args", [["--sim", "--hebilog", "x.hebilog"],
                                   ["--rehearse", "--hebilog", "x.hebilog"]])  # fmt: skip
 def test_hebilog_needs_the_robot(args):
-    proc = subprocess.run([sys.executable, "-m", "daisy_runtime.cli", *args],
+    proc = subprocess.run([sys.executable, "-m", "daisy_runtime.apps.cli", *args],
                           capture_output=True, text=True, timeout=60, cwd=REPO)  # fmt: skip
     assert proc.returncode == 2 and "--hebilog" in proc.stderr
 
 
 def test_hebilog_paths_are_checked(tmp_path):
-    from daisy_runtime.cli import hebilog_problem
+    from daisy_runtime.apps.cli import hebilog_problem
 
     assert hebilog_problem(tmp_path / "new" / "run.hebilog") is None
     assert hebilog_problem(tmp_path / "run") is None  # HEBI adds .hebilog
@@ -178,7 +178,7 @@ def test_hebilog_paths_are_checked(tmp_path):
 
 
 def test_faults_are_refused_on_the_robot():
-    proc = subprocess.run([sys.executable, "-m", "daisy_runtime.cli", "--config", STAIRS,
+    proc = subprocess.run([sys.executable, "-m", "daisy_runtime.apps.cli", "--config", STAIRS,
                            "--fault", "mstop@1"], capture_output=True, text=True, timeout=60,
                           cwd=REPO)  # fmt: skip
     assert proc.returncode == 2 and "--rehearse" in proc.stderr

@@ -8,7 +8,7 @@ import subprocess
 import sys
 import zipfile
 
-from daisy_runtime.cli import main
+from daisy_runtime.apps.cli import main
 
 from .conftest import REPO
 

@@ -11,14 +11,14 @@ import time
 
 import pytest
 
-from daisy_runtime.cli import stop_controls
+from daisy_runtime.apps.cli import stop_controls
 from daisy_runtime.drivers.hebi_actuators import HebiActuators
 from daisy_runtime.drivers.hebi_imu import HebiBaseImu
 from daisy_runtime.drivers.realsense import D435iDepthCamera, D435iImu, T265Odometry
 from daisy_runtime.drivers.robot import make_robot
-from daisy_runtime.gait_task import Phase
-from daisy_runtime.leg_odometry import LegOdometry
-from daisy_runtime.runtime import Runtime
+from daisy_runtime.perception.leg_odometry import LegOdometry
+from daisy_runtime.runtime.gait_task import Phase
+from daisy_runtime.runtime.runtime import Runtime
 
 from .conftest import CONFIGS, REPO
 
@@ -26,7 +26,7 @@ from .conftest import CONFIGS, REPO
 def test_no_robot_exits_non_zero_within_15_s_naming_the_family_and_missing_modules():
     t0 = time.monotonic()
     proc = subprocess.run(
-        [sys.executable, "-m", "daisy_runtime.cli", "--config", str(CONFIGS / "stairs.yaml")],
+        [sys.executable, "-m", "daisy_runtime.apps.cli", "--config", str(CONFIGS / "stairs.yaml")],
         capture_output=True, text=True, timeout=30, cwd=REPO,
     )  # fmt: skip
     elapsed = time.monotonic() - t0
@@ -83,7 +83,7 @@ def test_first_signal_sits_down_the_second_stops_at_once(flat, sig):
 def test_check_config_names_a_sensor_the_installed_sdk_cannot_drive(monkeypatch, capsys,
                                                                      tmp_path):  # fmt: skip
     import daisy_runtime.drivers.realsense as realsense
-    from daisy_runtime.cli import main
+    from daisy_runtime.apps.cli import main
 
     robot = (CONFIGS / "daisy.yaml").read_text()
     monkeypatch.setattr(realsense, "installed_sdk_version", lambda: "2.55.1")

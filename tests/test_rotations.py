@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from daisy_runtime.rotations import quat_to_matrix
+from daisy_runtime.core.rotations import quat_to_matrix
 
 
 def test_quat_to_matrix_is_scipy_s_rotation():

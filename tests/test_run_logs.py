@@ -1,4 +1,4 @@
-"""Run log placement, the disk quota and the sidecars (daisy_runtime.run_logs)."""
+"""Run log placement, the disk quota and the sidecars (daisy_runtime.telemetry.run_logs)."""
 
 from __future__ import annotations
 
@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 
-from daisy_runtime.run_logs import (
+from daisy_runtime.telemetry.run_logs import (
     config_hash,
     default_log_directory,
     enforce_quota,
@@ -104,7 +104,7 @@ def test_quota_removes_oldest_runs_with_sidecars_never_keep_nor_foreign_files(tm
         for name in ("notes.mcap", "daisy-notes.txt", "daisy-sim-flat-0.summary.json")
     ]
     # run logs: 100 + 211 + 200 + 100 = 611 bytes; without the sidecars only `old` would go
-    with caplog.at_level(logging.WARNING, logger="daisy_runtime.run_logs"):
+    with caplog.at_level(logging.WARNING, logger="daisy_runtime.telemetry.run_logs"):
         removed = enforce_quota(tmp_path, 350, keep=keep)
     assert removed == [old, *sidecar_paths(old), mid, *sidecar_paths(mid)]
     assert not any(p.exists() for p in removed)
@@ -126,7 +126,7 @@ def test_quota_breaks_mtime_ties_by_name(tmp_path):
 def test_quota_stops_when_only_keep_remains_and_says_so_once(tmp_path, caplog):
     keep = make_run(tmp_path, "daisy-robot-flat-2.mcap", 500, mtime=2000, sidecar_size=10)
     old = make_run(tmp_path, "daisy-robot-flat-1.mcap", 100, mtime=1000)
-    with caplog.at_level(logging.WARNING, logger="daisy_runtime.run_logs"):
+    with caplog.at_level(logging.WARNING, logger="daisy_runtime.telemetry.run_logs"):
         removed = enforce_quota(tmp_path, 100, keep=keep)
     assert removed == [old]
     assert keep.exists() and all(p.exists() for p in sidecar_paths(keep))
@@ -138,7 +138,7 @@ def test_quota_already_met_removes_nothing(tmp_path, caplog):
         make_run(tmp_path, f"daisy-sim-flat-{i}.mcap", 100, mtime=1000 + i, sidecar_size=10)
         for i in range(3)
     ]
-    with caplog.at_level(logging.WARNING, logger="daisy_runtime.run_logs"):
+    with caplog.at_level(logging.WARNING, logger="daisy_runtime.telemetry.run_logs"):
         assert enforce_quota(tmp_path, 360, keep=None) == []  # exactly at the quota
     assert all(p.exists() for run in runs for p in (run, *sidecar_paths(run)))
     assert not caplog.records

@@ -8,9 +8,9 @@ import pytest
 
 from daisy_runtime.config import Safety
 from daisy_runtime.drivers.interface import ImuSample, OdometrySample
-from daisy_runtime.gait_task import Phase
-from daisy_runtime.runtime import Runtime
-from daisy_runtime.safety import RECOVER_S, Watchdogs, tilt_deg
+from daisy_runtime.runtime.gait_task import Phase
+from daisy_runtime.runtime.runtime import Runtime
+from daisy_runtime.runtime.safety import RECOVER_S, Watchdogs, tilt_deg
 
 
 def odo(t, position=(0.0, 0.0, 0.3), confidence=1.0):

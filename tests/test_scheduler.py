@@ -10,7 +10,7 @@ import time
 import numpy as np
 import pytest
 
-from daisy_runtime.scheduler import Scheduler, TaskSpec, TaskStats
+from daisy_runtime.runtime.scheduler import Scheduler, TaskSpec, TaskStats
 
 
 class VirtualClock:
@@ -341,7 +341,7 @@ def test_realtime_spin_polls_the_last_stretch_before_each_deadline():
 
 
 def test_recorder_grows_then_keeps_the_newest_samples(monkeypatch):
-    from daisy_runtime import scheduler as sch
+    from daisy_runtime.runtime import scheduler as sch
 
     monkeypatch.setattr(sch, "_RING", 4096)
     rec = sch._Recorder()

@@ -8,10 +8,10 @@ import math
 import numpy as np
 import pytest
 
-from daisy_runtime.cli import main
+from daisy_runtime.apps.cli import main
 from daisy_runtime.config import load_scenario
 from daisy_runtime.drivers.interface import ActuatorCommand, LifecycleState
-from daisy_runtime.runtime import Runtime
+from daisy_runtime.runtime.runtime import Runtime
 from daisy_runtime.sim.launch import make_sim, run_realtime
 
 from .conftest import CONFIGS
@@ -156,7 +156,7 @@ def test_imu_at_rest_reads_gravity_and_odometry_drifts_with_distance(flat60):
     walked.world.step_to(walked.world.time_s + 0.5)
     imu = walked.drivers.imu.read()
     assert np.linalg.norm(imu.linear_acceleration_mps2) == pytest.approx(9.81, abs=0.3)
-    from daisy_runtime.summary import body_acceleration
+    from daisy_runtime.runtime.summary import body_acceleration
 
     assert body_acceleration(imu) < 0.3  # gravity removed through the orientation
     odo = walked.drivers.odometry.read()
@@ -215,7 +215,7 @@ def test_depth_frames_see_the_ground_at_the_camera_rate():
     valid_rows = (frame.depth_m > 0).mean(axis=1)
     assert valid_rows[:5].max() == 0.0 and valid_rows[-20:].mean() > 0.5
     pos, quat = backend.world.body_pose()
-    from daisy_runtime.rotations import quat_to_matrix
+    from daisy_runtime.core.rotations import quat_to_matrix
 
     body = pts @ frame.body_from_camera[:3, :3].T + frame.body_from_camera[:3, 3]
     world = body @ quat_to_matrix(quat).T + pos
@@ -265,7 +265,7 @@ def test_body_acceleration_rotates_the_specific_force_to_the_world():
     from scipy.spatial.transform import Rotation
 
     from daisy_runtime.drivers.interface import ImuSample
-    from daisy_runtime.summary import GRAVITY, body_acceleration
+    from daisy_runtime.runtime.summary import GRAVITY, body_acceleration
 
     rng = np.random.default_rng(4)
     for _ in range(20):

@@ -5,8 +5,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from daisy_runtime.kinematics import actuator_from_paper, forward_kinematics, paper_from_actuator
-from daisy_runtime.statics import GRAVITY_MPS2, feed_forward_efforts, support_forces
+from daisy_runtime.core.kinematics import (
+    actuator_from_paper,
+    forward_kinematics,
+    paper_from_actuator,
+)
+from daisy_runtime.core.statics import GRAVITY_MPS2, feed_forward_efforts, support_forces
 
 
 def test_support_forces_balance_weight_and_moments():

@@ -17,10 +17,10 @@ import pytest
 from mcap.reader import make_reader
 from mcap_protobuf.decoder import DecoderFactory
 
-from daisy_runtime import replay
-from daisy_runtime.cli import main
+from daisy_runtime.apps.cli import main
 from daisy_runtime.config import load_scenario
-from daisy_runtime.telemetry import Telemetry
+from daisy_runtime.telemetry import replay
+from daisy_runtime.telemetry.telemetry import Telemetry
 
 from .conftest import CONFIGS
 
@@ -108,7 +108,7 @@ def test_a_log_survives_kill_9_to_within_a_second(tmp_path):
     path = tmp_path / "killed.mcap"
     env = dict(os.environ, MUJOCO_GL="egl")
     proc = subprocess.Popen(
-        [sys.executable, "-m", "daisy_runtime.cli", "--sim", "--realtime", "--duration", "60",
+        [sys.executable, "-m", "daisy_runtime.apps.cli", "--sim", "--realtime", "--duration", "60",
          "--config", str(CONFIGS / "flat.yaml"), "--log", str(path)],
         stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env,
     )  # fmt: skip
@@ -176,7 +176,7 @@ def test_a_full_queue_drops_and_counts_and_never_stalls_the_producer():
 
 
 def test_the_live_view_serves_on_localhost_only_by_default():
-    from daisy_runtime.telemetry_mcap import FoxgloveSink
+    from daisy_runtime.telemetry.telemetry_mcap import FoxgloveSink
 
     scenario = load_scenario(CONFIGS / "flat.yaml")
     sink = FoxgloveSink(scenario, "open-loop", 0, live=True, live_port=0)
@@ -213,7 +213,7 @@ def test_logs_are_never_overwritten(tmp_path, capsys):
 def test_the_config_directory_gives_timestamped_logs(tmp_path):
     import argparse
 
-    from daisy_runtime.cli import log_path
+    from daisy_runtime.apps.cli import log_path
 
     scenario = load_scenario(CONFIGS / "flat.yaml")
     scenario = scenario.model_copy(update={"telemetry": scenario.telemetry.model_copy(
@@ -236,9 +236,9 @@ def test_the_viewer_draws_predicted_and_corrected_footholds():
     predicted red and corrected green, on the mapped ground."""
     import mujoco
 
-    from daisy_runtime.elevation_map import ElevationMap, MapSpec
+    from daisy_runtime.perception.elevation_map import ElevationMap, MapSpec
+    from daisy_runtime.planning.vision_controller import Perception
     from daisy_runtime.sim.launch import FOOTHOLD_RADIUS_M, draw_footholds
-    from daisy_runtime.vision_controller import Perception
 
     snap = ElevationMap(MapSpec()).snapshot(0.0)
     snap = type(snap)(snap.origin_xy_m, snap.resolution_m, np.full_like(snap.height_m, 0.1),
@@ -261,7 +261,7 @@ def test_the_viewer_draws_predicted_and_corrected_footholds():
 
 
 def test_the_foxglove_layout_shows_only_channels_the_runtime_logs():
-    from daisy_runtime.telemetry import TOPICS
+    from daisy_runtime.telemetry.telemetry import TOPICS
 
     from .conftest import REPO
 

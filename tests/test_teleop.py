@@ -8,12 +8,11 @@ import math
 import numpy as np
 import pytest
 
+from daisy_runtime.apps.fuzz import CommandAudit
 from daisy_runtime.config import FaultSpec, RouteStep, load_scenario
-from daisy_runtime.fuzz import CommandAudit
-from daisy_runtime.runtime import Runtime, after_task
-from daisy_runtime.sim.launch import make_sim
-from daisy_runtime.summary import yaw_of
-from daisy_runtime.teleop import (
+from daisy_runtime.runtime.runtime import Runtime, after_task
+from daisy_runtime.runtime.summary import yaw_of
+from daisy_runtime.runtime.teleop import (
     HOLD,
     ScriptedRoute,
     TeleopCommand,
@@ -21,6 +20,7 @@ from daisy_runtime.teleop import (
     effective,
     turn_strides,
 )
+from daisy_runtime.sim.launch import make_sim
 
 from .conftest import CONFIGS
 
@@ -137,8 +137,8 @@ def test_a_gait_switch_mid_walk_locks_to_the_new_gait_smoothly(start, gait):
     the end the oscillators hold the new gait's phase differences and the robot stands on the
     new gait's number of feet (3 tripod, 4 tetrapod, 5 wave), with no fall and nothing for the
     command gate to cut."""
-    from daisy_runtime.cpg import phase_error
-    from daisy_runtime.gaits import duty_factor, phase_matrix
+    from daisy_runtime.core.cpg import phase_error
+    from daisy_runtime.core.gaits import duty_factor, phase_matrix
 
     trace, runtime, summary = drive([RouteStep(at_s=0), RouteStep(at_s=8 + S, gait=gait)],
                                     30.0 + S, gait=start)  # fmt: skip
@@ -225,7 +225,7 @@ def test_mobile_io_not_found_is_a_clear_start_up_failure(monkeypatch):
 
 
 def test_keyboard_keys_and_heartbeat():
-    from daisy_runtime.teleop import KeyboardTeleop
+    from daisy_runtime.runtime.teleop import KeyboardTeleop
 
     keys = KeyboardTeleop()
     assert keys.latest(0.0) is None
@@ -247,7 +247,7 @@ def test_keyboard_keys_and_heartbeat():
 def test_the_command_line_takes_a_teleop_source(tmp_path, capsys):
     import json
 
-    from daisy_runtime.cli import main
+    from daisy_runtime.apps.cli import main
 
     code = main(["--sim", "--headless", "--config", str(CONFIGS / "flat.yaml"), "--teleop",
                  "keyboard", "--duration", "1"])  # fmt: skip
@@ -294,7 +294,7 @@ def test_keyboard_teleop_in_a_terminal(tmp_path):
     pid, fd = pty.fork()
     if pid == 0:  # the child: daisy-run in the terminal
         os.environ["MUJOCO_GL"] = "egl"
-        os.execv(sys.executable, [sys.executable, "-m", "daisy_runtime.cli", "--sim",
+        os.execv(sys.executable, [sys.executable, "-m", "daisy_runtime.apps.cli", "--sim",
                                   "--realtime", "--duration", "60", "--teleop", "keyboard",
                                   "--config", str(CONFIGS / "flat.yaml"), "--summary",
                                   str(summary)])  # fmt: skip

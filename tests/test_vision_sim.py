@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from daisy_runtime.config import load_scenario
-from daisy_runtime.runtime import Runtime
+from daisy_runtime.runtime.runtime import Runtime
 from daisy_runtime.sim.launch import make_sim
 
 from .conftest import CONFIGS
@@ -91,8 +91,12 @@ def test_open_loop_builds_the_map_but_never_corrects():
 def test_cloud_to_world_is_deprojection_self_filter_and_transform(obstacle_run):
     """The compiled point pipeline against numpy written out: DepthFrame.points, the body
     transform, points near the legs' segments dropped, the odometry transform."""
-    from daisy_runtime.rotations import quat_to_matrix
-    from daisy_runtime.vision_controller import SELF_FILTER_M, cloud_to_world, leg_segments_body
+    from daisy_runtime.core.rotations import quat_to_matrix
+    from daisy_runtime.planning.vision_controller import (
+        SELF_FILTER_M,
+        cloud_to_world,
+        leg_segments_body,
+    )
 
     scenario, backend, runtime = obstacle_run
     frame = None

@@ -10,13 +10,13 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from daisy_runtime.benchmarks import NoOdometry, ReplayedActuators, ReplayedImu
-from daisy_runtime.command_gate import CommandGate
-from daisy_runtime.cpg import step
+from daisy_runtime.apps.benchmarks import NoOdometry, ReplayedActuators, ReplayedImu
+from daisy_runtime.core.command_gate import CommandGate
+from daisy_runtime.core.cpg import step
+from daisy_runtime.core.walk_tick import walk_command
 from daisy_runtime.drivers.interface import ActuatorFeedback, DriverSet, ImuSample
-from daisy_runtime.gait_task import LOAD_BAND_RAD, GaitTargets, GaitTask, Phase
-from daisy_runtime.safety import Watchdogs
-from daisy_runtime.walk_tick import walk_command
+from daisy_runtime.runtime.gait_task import LOAD_BAND_RAD, GaitTargets, GaitTask, Phase
+from daisy_runtime.runtime.safety import Watchdogs
 
 
 class _Summary:

@@ -14,7 +14,7 @@ import argparse
 from pathlib import Path
 
 from daisy_runtime.config import load_scenario
-from daisy_runtime.runtime import Runtime
+from daisy_runtime.runtime.runtime import Runtime
 from daisy_runtime.sim.launch import make_sim
 
 CONFIGS = Path(__file__).resolve().parent.parent / "configs"

@@ -2,7 +2,7 @@
 
     python tools/plot_fig3.py --out fig3.png [--switch-at 20]
 
-Runs the CPG of daisy_runtime.cpg in the authors' oscillator units (scale 1, Table I gains),
+Runs the CPG of daisy_runtime.core.cpg in the authors' oscillator units (scale 1, Table I gains),
 prints how long the state takes to reach the new cycle (|H - mu^2| < 0.05 for good) and writes a
 PNG of the trajectory over both limit cycles. Needs the `plot` extra (matplotlib).
 """
@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from daisy_runtime.limit_cycle import plot, simulate
+from daisy_runtime.core.limit_cycle import plot, simulate
 
 
 def main(argv: list[str] | None = None) -> int:

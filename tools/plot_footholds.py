@@ -25,8 +25,8 @@ import numpy as np
 os.environ.setdefault("MUJOCO_GL", "egl")
 
 from daisy_runtime.config import ConfigError, load_scenario  # noqa: E402
-from daisy_runtime.runtime import CONTROLLERS, Runtime, StartupError  # noqa: E402
-from daisy_runtime.summary import yaw_of  # noqa: E402
+from daisy_runtime.runtime.runtime import CONTROLLERS, Runtime, StartupError  # noqa: E402
+from daisy_runtime.runtime.summary import yaw_of  # noqa: E402
 
 REPO = Path(__file__).resolve().parent.parent
 FAR_M = 1.5  # a predicted foothold this far from the body is beyond any leg's reach

@@ -23,11 +23,11 @@ from pathlib import Path
 
 import yaml
 
+from daisy_runtime.apps.dry_run import dry_run, format_report, report_ok
+from daisy_runtime.apps.faults import parse_fault_arg
 from daisy_runtime.config import ConfigError, Robot, Scenario, load_config, load_scenario
-from daisy_runtime.dry_run import dry_run, format_report, report_ok
-from daisy_runtime.faults import parse_fault_arg
-from daisy_runtime.runtime import Runtime, StartupError
-from daisy_runtime.teleop import KEYS, KeyboardTeleop, ScriptedRoute
+from daisy_runtime.runtime.runtime import Runtime, StartupError
+from daisy_runtime.runtime.teleop import KEYS, KeyboardTeleop, ScriptedRoute
 
 EXIT_OK = 0
 EXIT_CHECK_FAILED = 1
@@ -455,7 +455,7 @@ def run_monitor(args: argparse.Namespace, scenario: Scenario) -> int:
     from dataclasses import asdict
 
     from daisy_runtime.drivers.robot import make_robot
-    from daisy_runtime.monitor import monitor
+    from daisy_runtime.runtime.monitor import monitor
 
     mode = "rehearsal" if args.rehearse else "robot"
     log_file = robot_log_path(args, scenario, mode)
@@ -534,7 +534,7 @@ def robot_log_path(args: argparse.Namespace, scenario: Scenario, mode: str):
     """The robot's and the rehearsal's telemetry log: --log, else a new file per run in
     telemetry.directory (default: the user's state directory, never the checkout), the oldest
     runs removed beyond telemetry.quota_mb; or the exit status when --log exists."""
-    from daisy_runtime.run_logs import default_log_directory, enforce_quota, new_run_log
+    from daisy_runtime.telemetry.run_logs import default_log_directory, enforce_quota, new_run_log
 
     if args.log is not None:
         if args.log.exists():
@@ -555,7 +555,7 @@ def _write_summary(args: argparse.Namespace, summary: dict, scenario: Scenario,
     if args.summary is not None:
         args.summary.write_text(json.dumps(summary, indent=2) + "\n")
     if log_file is not None and log_file.exists():
-        from daisy_runtime.run_logs import write_sidecars
+        from daisy_runtime.telemetry.run_logs import write_sidecars
 
         write_sidecars(log_file, summary, resolved_yaml(scenario))
 
@@ -638,8 +638,8 @@ def make_telemetry(args: argparse.Namespace, scenario: Scenario, seed: int,
         print(f"daisy-run: --log {path}: the file exists (logs are never overwritten)",
               file=sys.stderr)  # fmt: skip
         return EXIT_BAD_CONFIG
-    from daisy_runtime.telemetry import Telemetry
-    from daisy_runtime.telemetry_mcap import LIVE_HOST, FoxgloveSink
+    from daisy_runtime.telemetry.telemetry import Telemetry
+    from daisy_runtime.telemetry.telemetry_mcap import LIVE_HOST, FoxgloveSink
 
     cfg = scenario.telemetry
     try:

@@ -34,7 +34,7 @@ import math
 from dataclasses import dataclass, replace
 from typing import Protocol
 
-from daisy_runtime.gaits import lag_steps, transition
+from daisy_runtime.core.gaits import lag_steps, transition
 
 # The gaits a command may switch to (gaits.py: lags and duty factors).
 TELEOP_GAITS = ("tripod", "tetrapod", "wave")

@@ -22,13 +22,19 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 from numba import njit
 
-from daisy_runtime.attitude import AttitudeGains
-from daisy_runtime.command_gate import CommandGate
 from daisy_runtime.config import Scenario, leg_geometry
-from daisy_runtime.cpg import CpgOutput, CpgParameters, initial_state, observe, step, stepped_state
-from daisy_runtime.drivers.interface import ActuatorCommand, ActuatorFeedback, DriverSet, ImuSample
-from daisy_runtime.gaits import phase_matrix_of
-from daisy_runtime.kinematics import (
+from daisy_runtime.core.attitude import AttitudeGains
+from daisy_runtime.core.command_gate import CommandGate
+from daisy_runtime.core.cpg import (
+    CpgOutput,
+    CpgParameters,
+    initial_state,
+    observe,
+    step,
+    stepped_state,
+)
+from daisy_runtime.core.gaits import phase_matrix_of
+from daisy_runtime.core.kinematics import (
     actuator_from_paper,
     elbow_ik,
     elbow_theta3,
@@ -37,7 +43,7 @@ from daisy_runtime.kinematics import (
     stroke_parameters,
     stroke_stack,
 )
-from daisy_runtime.locomotion import (
+from daisy_runtime.core.locomotion import (
     cpg_gains,
     initial_phases,
     joint_command,
@@ -47,7 +53,7 @@ from daisy_runtime.locomotion import (
     tracks_in_use,
     walking_speed,
 )
-from daisy_runtime.posture import (
+from daisy_runtime.core.posture import (
     RESYNC_HOLD_S,
     kit_sit_down,
     kit_stand_up,
@@ -55,11 +61,12 @@ from daisy_runtime.posture import (
     legs_loaded,
     ramp_to,
 )
-from daisy_runtime.safety import all_finite, imu_finite
-from daisy_runtime.statics import GRAVITY_MPS2, feed_forward
-from daisy_runtime.summary import RunSummary
-from daisy_runtime.teleop import BODY_HEIGHT_RATE_MPS, GaitRamp, turn_strides
-from daisy_runtime.walk_tick import foothold_offsets, walk_tick
+from daisy_runtime.core.statics import GRAVITY_MPS2, feed_forward
+from daisy_runtime.core.walk_tick import foothold_offsets, walk_tick
+from daisy_runtime.drivers.interface import ActuatorCommand, ActuatorFeedback, DriverSet, ImuSample
+from daisy_runtime.runtime.safety import all_finite, imu_finite
+from daisy_runtime.runtime.summary import RunSummary
+from daisy_runtime.runtime.teleop import BODY_HEIGHT_RATE_MPS, GaitRamp, turn_strides
 
 log = logging.getLogger(__name__)
 

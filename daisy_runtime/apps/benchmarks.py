@@ -38,11 +38,11 @@ import numpy as np
 
 from daisy_runtime.config import Scenario, load_scenario
 from daisy_runtime.drivers.interface import ActuatorCommand, Actuators, DriverSet, Imu, Odometry
-from daisy_runtime.gait_task import GaitTask
-from daisy_runtime.potential_field import FieldSpec, build_field, danger_map
-from daisy_runtime.runtime import SWITCH_INTERVAL_S, Runtime, blas_threads_limited
-from daisy_runtime.safety import Watchdogs
-from daisy_runtime.summary import RunSummary
+from daisy_runtime.planning.potential_field import FieldSpec, build_field, danger_map
+from daisy_runtime.runtime.gait_task import GaitTask
+from daisy_runtime.runtime.runtime import SWITCH_INTERVAL_S, Runtime, blas_threads_limited
+from daisy_runtime.runtime.safety import Watchdogs
+from daisy_runtime.runtime.summary import RunSummary
 
 # key -> (statistic compared, target, "max" (figure must be at most) or "min")
 TARGETS = {
@@ -270,8 +270,8 @@ def bench_telemetry(config: Path, duration_s: float, seed: int = 1) -> dict:
     kept up (drops), and the run's real-time factor with the writer thread working."""
     import tempfile
 
-    from daisy_runtime.telemetry import Telemetry
-    from daisy_runtime.telemetry_mcap import FoxgloveSink
+    from daisy_runtime.telemetry.telemetry import Telemetry
+    from daisy_runtime.telemetry.telemetry_mcap import FoxgloveSink
 
     launch = _sim()
     scenario = load_scenario(config)
@@ -468,7 +468,7 @@ def bench_scheduler(config: Path, duration_s: float, fifo_priority: int | None, 
 
 def bench_rss(config: Path, duration_s: float) -> dict:
     """Peak RSS (MB) of `daisy-run --sim --headless` for `duration_s` in a child process."""
-    code = "import sys; from daisy_runtime.cli import main; sys.exit(main(sys.argv[1:]))"
+    code = "import sys; from daisy_runtime.apps.cli import main; sys.exit(main(sys.argv[1:]))"
     cmd = [sys.executable, "-c", code, "--sim", "--headless", "--config", str(config),
            "--controller", "adaptive", "--seed", "1", "--duration", str(duration_s)]  # fmt: skip
     env = {**os.environ, "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}

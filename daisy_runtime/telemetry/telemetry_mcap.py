@@ -54,9 +54,9 @@ from scipy.spatial import ConvexHull, QhullError
 from scipy.spatial.transform import Rotation
 
 from daisy_runtime.config import Scenario, leg_geometry
-from daisy_runtime.rotations import quat_to_matrix
-from daisy_runtime.telemetry import DEPTH_POINT_STRIDE, CpgTick, FootholdTick
-from daisy_runtime.vision_controller import leg_segments_body
+from daisy_runtime.core.rotations import quat_to_matrix
+from daisy_runtime.planning.vision_controller import leg_segments_body
+from daisy_runtime.telemetry.telemetry import DEPTH_POINT_STRIDE, CpgTick, FootholdTick
 
 LIVE_HOST = "127.0.0.1"
 LIVE_PORT = 8765

@@ -19,12 +19,12 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from daisy_runtime.attitude import attitude_step_kernel, roll_pitch_of
-from daisy_runtime.command_gate import gate_positions, gate_velocities
-from daisy_runtime.cpg import _step
-from daisy_runtime.kinematics import foot_points_kernel, leg_reach
-from daisy_runtime.locomotion import joint_command_kernel, tracks_in_use
-from daisy_runtime.statics import feed_forward_kernel, load_share
+from daisy_runtime.core.attitude import attitude_step_kernel, roll_pitch_of
+from daisy_runtime.core.command_gate import gate_positions, gate_velocities
+from daisy_runtime.core.cpg import _step
+from daisy_runtime.core.kinematics import foot_points_kernel, leg_reach
+from daisy_runtime.core.locomotion import joint_command_kernel, tracks_in_use
+from daisy_runtime.core.statics import feed_forward_kernel, load_share
 
 
 @njit(cache=True)

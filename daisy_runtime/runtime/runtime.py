@@ -23,21 +23,21 @@ from dataclasses import asdict, replace
 
 from threadpoolctl import threadpool_limits
 
+from daisy_runtime.apps.faults import RunRecord, evaluate
 from daisy_runtime.config import Scenario
 from daisy_runtime.drivers.interface import (
     DriverSet,
     FaultSeverity,
     StartupCheck,
 )
-from daisy_runtime.faults import RunRecord, evaluate
-from daisy_runtime.gait_task import GaitTask, Phase
-from daisy_runtime.leg_odometry import LegOdometry
-from daisy_runtime.safety import Watchdogs
-from daisy_runtime.scheduler import Scheduler, TaskSpec
-from daisy_runtime.summary import Observer, RunSummary, yaw_of
-from daisy_runtime.telemetry import Tap, Telemetry
-from daisy_runtime.teleop import HeadingHold, TeleopSource, clamped, effective
-from daisy_runtime.vision_controller import VisionController
+from daisy_runtime.perception.leg_odometry import LegOdometry
+from daisy_runtime.planning.vision_controller import VisionController
+from daisy_runtime.runtime.gait_task import GaitTask, Phase
+from daisy_runtime.runtime.safety import Watchdogs
+from daisy_runtime.runtime.scheduler import Scheduler, TaskSpec
+from daisy_runtime.runtime.summary import Observer, RunSummary, yaw_of
+from daisy_runtime.runtime.teleop import HeadingHold, TeleopSource, clamped, effective
+from daisy_runtime.telemetry.telemetry import Tap, Telemetry
 
 log = logging.getLogger(__name__)
 

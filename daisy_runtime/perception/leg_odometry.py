@@ -21,6 +21,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from daisy_runtime.core.kinematics import LegGeometry, forward_kinematics, paper_from_actuator
+from daisy_runtime.core.rotations import quat_to_matrix
 from daisy_runtime.drivers.interface import (
     Actuators,
     FaultSeverity,
@@ -28,8 +30,6 @@ from daisy_runtime.drivers.interface import (
     Odometry,
     OdometrySample,
 )
-from daisy_runtime.kinematics import LegGeometry, forward_kinematics, paper_from_actuator
-from daisy_runtime.rotations import quat_to_matrix
 
 DRIFT_PER_M = 0.02  # position uncertainty (1 sigma) per metre walked
 SETTLE_TICKS = 10  # base ticks in stance before a foot is trusted to stand still

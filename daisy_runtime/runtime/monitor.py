@@ -17,9 +17,9 @@ from typing import TextIO
 import numpy as np
 
 from daisy_runtime.config import Scenario, leg_geometry
+from daisy_runtime.core.kinematics import forward_kinematics, paper_from_actuator
 from daisy_runtime.drivers.interface import Actuators, Imu, ModuleStatus
-from daisy_runtime.kinematics import forward_kinematics, paper_from_actuator
-from daisy_runtime.safety import tilt_deg
+from daisy_runtime.runtime.safety import tilt_deg
 
 RATE_HZ = 10.0
 

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from daisy_runtime.cpg import CpgGains, CpgParameters, CpgState, step, with_params
+from daisy_runtime.core.cpg import CpgGains, CpgParameters, CpgState, step, with_params
 
 DT_S = 0.02
 FIRST = {"a": 2.0, "b": 6.0, "c_x": 0.0}

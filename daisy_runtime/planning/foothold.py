@@ -20,9 +20,9 @@ import numpy as np
 from numba import njit
 from scipy.spatial import ConvexHull, QhullError
 
-from daisy_runtime.cpg import CpgParameters
-from daisy_runtime.kinematics import LegGeometry, elbow_theta3, foot_point
-from daisy_runtime.locomotion import level_offset, swing_track
+from daisy_runtime.core.cpg import CpgParameters
+from daisy_runtime.core.kinematics import LegGeometry, elbow_theta3, foot_point
+from daisy_runtime.core.locomotion import level_offset, swing_track
 
 
 @dataclass(frozen=True)

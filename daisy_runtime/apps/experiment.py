@@ -33,7 +33,7 @@ from pathlib import Path
 
 import numpy as np
 
-from daisy_runtime.cli import DEFAULT_CONFIG
+from daisy_runtime.apps.cli import DEFAULT_CONFIG
 from daisy_runtime.config import ConfigError, Scenario, load_scenario
 
 CONTROLLERS = ("open-loop", "adaptive")
@@ -127,7 +127,7 @@ def run_trial(task: dict) -> dict:
 
     # a trial's warnings and watchdog trips are results: its summary counts and lists them
     logging.getLogger("daisy_runtime").setLevel(logging.CRITICAL)
-    from daisy_runtime.runtime import Runtime, after_task
+    from daisy_runtime.runtime.runtime import Runtime, after_task
     from daisy_runtime.sim.launch import make_sim
 
     scenario = load_scenario(task["config"])
@@ -662,7 +662,7 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _limit_cycle(out: Path) -> int:
-    from daisy_runtime.limit_cycle import plot, simulate
+    from daisy_runtime.core.limit_cycle import plot, simulate
 
     try:
         import matplotlib

@@ -14,9 +14,9 @@ from numba import njit
 
 from daisy_runtime.config import Cpg, leg_geometry
 from daisy_runtime.config import Robot as RobotConfig
-from daisy_runtime.cpg import CpgGains, CpgOutput, CpgParameters, ellipse_phase
-from daisy_runtime.gaits import duty_factor, phase_lags, phase_matrix
-from daisy_runtime.kinematics import (
+from daisy_runtime.core.cpg import CpgGains, CpgOutput, CpgParameters, ellipse_phase
+from daisy_runtime.core.gaits import duty_factor, phase_lags, phase_matrix
+from daisy_runtime.core.kinematics import (
     COS_MIN_KNEE_BEND,
     LegGeometry,
     actuator_from_paper_kernel,

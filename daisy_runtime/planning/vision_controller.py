@@ -24,10 +24,12 @@ import numpy as np
 from numba import njit
 
 from daisy_runtime.config import Scenario, leg_geometry
-from daisy_runtime.cpg import observe
+from daisy_runtime.core.cpg import observe
+from daisy_runtime.core.kinematics import forward_kinematics, paper_from_actuator
+from daisy_runtime.core.rotations import quat_to_matrix
 from daisy_runtime.drivers.interface import DepthFrame, DriverSet, OdometrySample
-from daisy_runtime.elevation_map import ElevationMap, MapSnapshot, MapSpec
-from daisy_runtime.foothold import (
+from daisy_runtime.perception.elevation_map import ElevationMap, MapSnapshot, MapSpec
+from daisy_runtime.planning.foothold import (
     CorrectionLimits,
     Prediction,
     body_shift_needed,
@@ -36,11 +38,9 @@ from daisy_runtime.foothold import (
     predict_footholds,
     tiled_legs,
 )
-from daisy_runtime.gait_task import GaitTask
-from daisy_runtime.kinematics import forward_kinematics, paper_from_actuator
-from daisy_runtime.potential_field import FieldSpec, PotentialField, build_field
-from daisy_runtime.rotations import quat_to_matrix
-from daisy_runtime.summary import yaw_of
+from daisy_runtime.planning.potential_field import FieldSpec, PotentialField, build_field
+from daisy_runtime.runtime.gait_task import GaitTask
+from daisy_runtime.runtime.summary import yaw_of
 
 log = logging.getLogger(__name__)
 

@@ -31,8 +31,8 @@ from pydantic import (
     model_validator,
 )
 
-from daisy_runtime.gaits import GAIT_LAGS
-from daisy_runtime.kinematics import (
+from daisy_runtime.core.gaits import GAIT_LAGS
+from daisy_runtime.core.kinematics import (
     LegGeometry,
     actuator_from_paper,
     elbow_ik,
@@ -417,7 +417,7 @@ class Controller(Model):
     @field_validator("field")
     @classmethod
     def _registered(cls, name: str) -> str:
-        from daisy_runtime.potential_field import DANGER_FIELDS
+        from daisy_runtime.planning.potential_field import DANGER_FIELDS
 
         if name not in DANGER_FIELDS:
             raise ValueError(f"unknown field {name!r}; registered fields: {sorted(DANGER_FIELDS)}")
@@ -619,7 +619,7 @@ FAULT_KINDS = (
 
 
 class FaultSpec(Model):
-    """One injected fault (simulation only; daisy_runtime/faults.py has the reactions)."""
+    """One injected fault (simulation only; daisy_runtime/apps/faults.py has the reactions)."""
 
     kind: Literal[FAULT_KINDS]  # type: ignore[valid-type]
     start_s: float = Field(ge=0, le=1e6)  # run time it begins

@@ -9,14 +9,14 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from daisy_runtime.kinematics import (
+from daisy_runtime.core.kinematics import (
     LegGeometry,
     fk_jacobian_kernel,
     foot_jacobian,
     leg_reach,
     paper_from_actuator_kernel,
 )
-from daisy_runtime.rotations import quat_matrix
+from daisy_runtime.core.rotations import quat_matrix
 
 GRAVITY_MPS2 = 9.81
 

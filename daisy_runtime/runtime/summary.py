@@ -13,8 +13,8 @@ from typing import Protocol
 
 import numpy as np
 
+from daisy_runtime.core.rotations import quat_to_matrix
 from daisy_runtime.drivers.interface import ImuSample
-from daisy_runtime.rotations import quat_to_matrix
 
 GRAVITY = np.array([0.0, 0.0, -9.81])
 

@@ -21,7 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from daisy_runtime.kinematics import (
+from daisy_runtime.core.kinematics import (
     LegGeometry,
     actuator_from_paper,
     forward_kinematics,

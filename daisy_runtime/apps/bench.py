@@ -3,7 +3,7 @@
     daisy-bench [--json PATH] [--quick]
     daisy-bench sim [--config FILE] [--duration S] [--repeat N] [--no-camera] [--json PATH]
 
-The first form runs the suite of `daisy_runtime/benchmarks.py` (the 50 Hz tick, the foothold
+The first form runs the suite of `daisy_runtime/apps/benchmarks.py` (the 50 Hz tick, the foothold
 step, the field build against the paper's method, the map update, the stepped sim's speed, the
 real-time scheduler's lateness, peak memory); `--quick` shortens the runs (for tests and a
 first look), the figures to quote come from a full run.
@@ -26,9 +26,9 @@ import sys
 import time
 from pathlib import Path
 
-from daisy_runtime.cli import DEFAULT_CONFIG
+from daisy_runtime.apps.cli import DEFAULT_CONFIG
 from daisy_runtime.config import ConfigError, load_scenario
-from daisy_runtime.runtime import Runtime
+from daisy_runtime.runtime.runtime import Runtime
 
 
 class _Timed:
@@ -102,7 +102,7 @@ FIFO_PRIORITY = 80
 
 def suite(quick: bool, progress=print) -> dict:
     """Every figure of daisy-bench; `progress(text)` hears what runs."""
-    from daisy_runtime import benchmarks as b
+    from daisy_runtime.apps import benchmarks as b
 
     machine = {"cpus": os.cpu_count(), "python": sys.version.split()[0]}
     out: dict = {"quick": quick, "machine": machine}
@@ -127,7 +127,7 @@ def suite(quick: bool, progress=print) -> dict:
 
 
 def print_table(figures: dict, out=None) -> None:
-    from daisy_runtime.benchmarks import TARGETS, verdict
+    from daisy_runtime.apps.benchmarks import TARGETS, verdict
 
     out = sys.stdout if out is None else out
     print(f"{'figure':24s} {'p50':>10s} {'p99':>10s} {'max':>10s}   target", file=out)

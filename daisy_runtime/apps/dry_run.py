@@ -12,8 +12,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from daisy_runtime.config import Scenario, leg_geometry
-from daisy_runtime.cpg import CpgState, initial_state, phase_error, step
-from daisy_runtime.locomotion import cpg_gains, initial_phases, joint_command, nominal_parameters
+from daisy_runtime.core.cpg import CpgState, initial_state, phase_error, step
+from daisy_runtime.core.locomotion import (
+    cpg_gains,
+    initial_phases,
+    joint_command,
+    nominal_parameters,
+)
 
 
 @dataclass(frozen=True)

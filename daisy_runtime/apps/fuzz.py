@@ -28,7 +28,7 @@ from multiprocessing import get_context
 
 import numpy as np
 
-from daisy_runtime.cli import DEFAULT_CONFIG
+from daisy_runtime.apps.cli import DEFAULT_CONFIG
 from daisy_runtime.config import FAULT_KINDS, Scenario, load_scenario
 from daisy_runtime.drivers.interface import ActuatorCommand, Actuators
 
@@ -175,9 +175,9 @@ def one_run(run: dict) -> dict:
     import logging
 
     logging.getLogger("daisy_runtime").setLevel(logging.CRITICAL)  # faults are expected here
-    from daisy_runtime.runtime import Runtime, StartupError
+    from daisy_runtime.runtime.runtime import Runtime, StartupError
+    from daisy_runtime.runtime.teleop import scripted_source
     from daisy_runtime.sim.launch import make_sim
-    from daisy_runtime.teleop import scripted_source
 
     scenario = _scenario(run)
     backend = make_sim(scenario, run["seed"])

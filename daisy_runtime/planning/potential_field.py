@@ -36,7 +36,7 @@ import numpy as np
 from numba import njit
 from scipy.ndimage import distance_transform_edt
 
-from daisy_runtime.elevation_map import bilinear_at
+from daisy_runtime.perception.elevation_map import bilinear_at
 
 DangerField = Callable[[np.ndarray, float, "FieldSpec", "float | None"], np.ndarray]
 DANGER_FIELDS: dict[str, DangerField] = {}

@@ -47,7 +47,7 @@ from functools import cached_property
 import numpy as np
 from numba import njit
 
-from daisy_runtime.gaits import wrap_angle
+from daisy_runtime.core.gaits import wrap_angle
 
 # RK4's stability limit on the negative real axis is |h lambda| < 2.79; a step of half the
 # fastest time scale keeps it stable with a wide margin and the phase error per tick far below
