@@ -28,9 +28,18 @@ import abc
 import enum
 from dataclasses import dataclass, field
 
-import numpy as np
-
-N_JOINTS = 18
+from daisy_runtime.messages import (  # noqa: F401 (the interface's samples)
+    N_JOINTS,
+    ActuatorCommand,
+    ActuatorFeedback,
+    CameraIntrinsics,
+    DepthFrame,
+    Fault,
+    FaultSeverity,
+    ImuSample,
+    ModuleStatus,
+    OdometrySample,
+)
 
 
 class LifecycleState(enum.Enum):
@@ -39,105 +48,6 @@ class LifecycleState(enum.Enum):
     ACTIVE = "active"
     FINALIZED = "finalized"
 
-
-class FaultSeverity(enum.Enum):
-    WARNING = "warning"  # degraded but usable (a dropped frame, a late sample)
-    ERROR = "error"  # the device cannot be trusted: the runtime must react
-
-
-@dataclass(frozen=True)
-class Fault:
-    """A problem a driver saw, recorded instead of raised."""
-
-    stamp_s: float
-    device: str  # driver name, e.g. "actuators" or "hebi:Daisy/L1_J2_shoulder"
-    code: str  # short machine-readable reason, e.g. "timeout", "not_active", "nan"
-    message: str
-    severity: FaultSeverity = FaultSeverity.ERROR
-
-
-# --- samples -------------------------------------------------------------------------------------
-
-
-@dataclass(frozen=True)
-class ActuatorCommand:
-    """18 joint targets. NaN in any entry means "not commanded" for that joint and quantity."""
-
-    position_rad: np.ndarray
-    velocity_rad_s: np.ndarray
-    effort_nm: np.ndarray
-
-
-@dataclass(frozen=True)
-class ActuatorFeedback:
-    position_rad: np.ndarray  # (18,)
-    velocity_rad_s: np.ndarray  # (18,)
-    effort_nm: np.ndarray  # (18,)
-    healthy: np.ndarray  # (18,) bool: the module reported and none of its faults is set
-    stamp_s: float
-
-
-@dataclass(frozen=True)
-class ModuleStatus:
-    """What the joint modules report beside their joint state, (18,) unless noted; booleans
-    already decoded from the vendor's enums (drivers/hebi_conventions.py)."""
-
-    orientation_wxyz: np.ndarray  # (18, 4) each module's own orientation estimate, to its world
-    gyro_rad_s: np.ndarray  # (18, 3) module frame
-    accel_mps2: np.ndarray  # (18, 3) module frame
-    mstop_pressed: np.ndarray  # bool
-    thermal_limited: np.ndarray  # bool: the module limits its output to protect itself
-    winding_temperature_c: np.ndarray  # deg C
-    voltage_v: np.ndarray  # bus voltage, V
-    locked_by_other: np.ndarray  # bool: another program holds the command lifetime lock
-    held_by_us: np.ndarray  # bool: this group holds it (a command of ours is live)
-    outside_limits: np.ndarray  # bool: past a position safety limit (the module drives back)
-    stamp_s: float
-
-
-@dataclass(frozen=True)
-class ImuSample:
-    orientation_wxyz: np.ndarray  # (4,) body to world
-    angular_velocity_rad_s: np.ndarray  # (3,) body frame
-    linear_acceleration_mps2: np.ndarray  # (3,) body frame, specific force (reads +g at rest)
-    stamp_s: float
-
-
-@dataclass(frozen=True)
-class OdometrySample:
-    position_m: np.ndarray  # (3,) body origin in the odometry frame
-    orientation_wxyz: np.ndarray  # (4,) body to odometry frame
-    covariance: np.ndarray  # (6, 6) pose covariance, (x, y, z, roll, pitch, yaw)
-    confidence: float  # 0 (lost) .. 1 (high), as the T265 reports it
-    stamp_s: float
-
-
-@dataclass(frozen=True)
-class CameraIntrinsics:
-    width: int
-    height: int
-    fx: float
-    fy: float
-    cx: float
-    cy: float
-
-
-@dataclass(frozen=True)
-class DepthFrame:
-    """One depth image. depth_m (height, width) float32 metres along the optical axis, 0 where
-    there is no valid return (out of range, no surface)."""
-
-    depth_m: np.ndarray
-    intrinsics: CameraIntrinsics
-    body_from_camera: np.ndarray  # (4, 4) optical frame to body frame
-    stamp_s: float
-
-    def points(self) -> np.ndarray:
-        """(N, 3) valid points in the camera's optical frame, metres."""
-        k = self.intrinsics
-        v, u = np.nonzero(self.depth_m > 0)
-        z = self.depth_m[v, u].astype(np.float64)
-        return np.stack([(u - k.cx) * z / k.fx, (v - k.cy) * z / k.fy, z], axis=1)
 
 
 # --- drivers -------------------------------------------------------------------------------------
@@ -156,8 +66,9 @@ class _FaultLog:
             self.dropped += 1
 
 
-class Driver:
-    """Lifecycle and fault reporting shared by every device driver."""
+class Driver(abc.ABC):
+    """Lifecycle and fault reporting shared by every device driver; each device class has its
+    `read` abstract (an ABC: a driver missing one cannot be built)."""
 
     def __init__(self, name: str):
         self.name = name
@@ -168,6 +79,10 @@ class Driver:
     @property
     def state(self) -> LifecycleState:
         return self._state
+
+    @abc.abstractmethod
+    def read(self):
+        """The device's newest sample, or None (and a fault) when there is none to give."""
 
     @property
     def active(self) -> bool:
@@ -335,11 +250,9 @@ class DriverSet:
 
     actuators: Actuators
     imu: Imu
-    odometry: Odometry
+    odometry: Odometry | None = None  # None: the runtime's leg odometry estimates the pose
     depth_camera: DepthCamera | None = None
 
     def all(self) -> list[Driver]:
-        drivers: list[Driver] = [self.actuators, self.imu, self.odometry]
-        if self.depth_camera is not None:
-            drivers.append(self.depth_camera)
-        return drivers
+        drivers: list[Driver | None] = [self.actuators, self.imu, self.odometry, self.depth_camera]
+        return [d for d in drivers if d is not None]

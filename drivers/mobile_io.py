@@ -18,7 +18,7 @@ import time
 from collections.abc import Callable
 
 from daisy_runtime.config import MobileIoConfig
-from daisy_runtime.runtime.teleop import (
+from daisy_runtime.messages import (
     BODY_HEIGHT_RANGE_M,
     HEADING_RATE_MAX,
     SPEED_MAX,

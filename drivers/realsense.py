@@ -39,8 +39,14 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
+from daisy_runtime.core.constants import GRAVITY_MPS2
+from daisy_runtime.core.rotations import (
+    euler_zyx,
+    matrix_from_euler_zyx,
+    matrix_to_quat,
+    unit_quat_to_matrix,
+)
 from daisy_runtime.drivers.interface import (
     CameraIntrinsics,
     DepthCamera,
@@ -61,7 +67,6 @@ SDK_PACKAGE = "pyrealsense2"
 INSTALL_HINT = "pip install 'daisy-runtime[realsense]'"
 # librealsense 2.54.1 removed the T265; 2.53.1 is the last release that drives it.
 T265_FIRST_UNSUPPORTED = (2, 54, 1)
-GRAVITY_MPS2 = 9.80665
 
 Clock = Callable[[], float]
 
@@ -151,32 +156,6 @@ def body_from_t265(position_m: Sequence[float], pitch_down_rad: float) -> np.nda
     return t
 
 
-# Rotations through scipy (well tested, handles the near-singular cases); quaternions here are
-# (w, x, y, z) as in the driver interface, scipy's are (x, y, z, w).
-def quat_to_matrix(q_wxyz: Sequence[float]) -> np.ndarray:
-    """(3, 3) rotation of a quaternion (w, x, y, z) (normalised first)."""
-    w, x, y, z = q_wxyz
-    return Rotation.from_quat([x, y, z, w]).as_matrix()
-
-
-def matrix_to_quat(r: np.ndarray) -> np.ndarray:
-    """Unit quaternion (w, x, y, z), w >= 0, of a (3, 3) rotation matrix."""
-    x, y, z, w = Rotation.from_matrix(r).as_quat()
-    out = np.array([w, x, y, z])
-    return -out if out[0] < 0 else out
-
-
-def euler_zyx(r: np.ndarray) -> tuple[float, float, float]:
-    """(roll, pitch, yaw) rad of a rotation R = Rz(yaw) Ry(pitch) Rx(roll)."""
-    yaw, pitch, roll = Rotation.from_matrix(r).as_euler("ZYX")
-    return float(roll), float(pitch), float(yaw)
-
-
-def matrix_from_euler_zyx(roll: float, pitch: float, yaw: float) -> np.ndarray:
-    """(3, 3) rotation Rz(yaw) Ry(pitch) Rx(roll)."""
-    return Rotation.from_euler("ZYX", [yaw, pitch, roll]).as_matrix()
-
-
 def t265_body_pose(
     translation_m: Sequence[float], rotation_wxyz: Sequence[float], body_from_device: np.ndarray
 ) -> np.ndarray:
@@ -188,7 +167,7 @@ def t265_body_pose(
     origin at the T265's start and axes x = the T265's initial heading, y left, z up.
     """
     ref_from_device = np.eye(4)
-    ref_from_device[:3, :3] = quat_to_matrix(rotation_wxyz)
+    ref_from_device[:3, :3] = unit_quat_to_matrix(rotation_wxyz)
     ref_from_device[:3, 3] = translation_m
     zup_from_ref = np.eye(4)
     zup_from_ref[:3, :3] = ZUP_FROM_T265
@@ -298,7 +277,7 @@ class ComplementaryFilter:
             axis = np.asarray(gyro_rad_s, dtype=float) / np.linalg.norm(gyro_rad_s)
             half = 0.5 * angle
             dq = np.concatenate([[math.cos(half)], math.sin(half) * axis])
-            self._r = self._r @ quat_to_matrix(dq)  # body rates: rotate in the body frame
+            self._r = self._r @ unit_quat_to_matrix(dq)  # body rates: rotate in the body frame
         roll, pitch, yaw = euler_zyx(self._r)
         g = float(np.linalg.norm(accel_mps2))
         if abs(g - GRAVITY_MPS2) < self.gravity_tolerance * GRAVITY_MPS2 and dt_s > 0.0:

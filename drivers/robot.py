@@ -22,44 +22,16 @@ from pathlib import Path
 
 import numpy as np
 
-from daisy_runtime.config import Robot, Scenario, leg_geometry
+from daisy_runtime.config import Robot, Scenario
 from daisy_runtime.drivers.hebi_actuators import HebiActuators
 from daisy_runtime.drivers.hebi_imu import HebiBaseImu
-from daisy_runtime.drivers.interface import DriverSet, Odometry
+from daisy_runtime.drivers.interface import DriverSet
 from daisy_runtime.drivers.realsense import D435iDepthCamera, D435iImu, T265Odometry
-from daisy_runtime.perception.leg_odometry import LegOdometry
-
-
-class RobotObserver:
-    """What the summary can know on the robot: the odometry's pose, nothing about touchdowns
-    or goals. Falls are the tilt watchdog's business (it stops and lowers the body)."""
-
-    def __init__(self, odometry: Odometry):
-        self.odometry = odometry
-
-    def body_pose(self) -> tuple[np.ndarray, np.ndarray]:
-        sample = self.odometry.read()
-        if sample is None:
-            return np.full(3, np.nan), np.array([1.0, 0.0, 0.0, 0.0])
-        return sample.position_m, sample.orientation_wxyz
-
-    def fallen(self) -> bool:
-        return False
-
-    def touchdown_counts(self) -> tuple[int, int]:
-        return 0, 0
-
-    def goal(self) -> tuple[float | None, tuple[tuple[str, float], ...]]:
-        return None, ()
-
-    def walking_started(self) -> None:
-        pass
 
 
 @dataclass
 class RobotBackend:
     drivers: DriverSet
-    observer: RobotObserver
 
 
 def sdk_problems(robot: Robot, controller: str | None = None) -> list[str]:
@@ -133,13 +105,12 @@ def make_robot(
         imu = D435iImu(sensors.depth_camera, clock=clock, device=camera_device)
     else:
         imu = HebiBaseImu(actuators.status, mounts, clock)
+    odometry = None  # legs: the runtime's leg odometry estimates the pose
     if sensors.odometry == "t265":
         odometry = T265Odometry(sensors.tracking_camera, clock=clock)
-    else:
-        odometry = LegOdometry(actuators, imu, leg_geometry(robot), robot.geometry.foot_radius_m)
     camera = None
     if needs_camera(robot, controller) and not monitor:
         camera = D435iDepthCamera(sensors.depth_camera, clock=clock, bag_path=depth_recording,
                                   device=camera_device)  # fmt: skip
     drivers = DriverSet(actuators=actuators, imu=imu, odometry=odometry, depth_camera=camera)
-    return RobotBackend(drivers, RobotObserver(odometry))
+    return RobotBackend(drivers)

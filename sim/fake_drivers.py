@@ -19,8 +19,9 @@ import math
 
 import numpy as np
 
-from daisy_runtime.apps.faults import param as fault_param
+from daisy_runtime.config.faults import param as fault_param
 from daisy_runtime.core.command_stream import CommandStream
+from daisy_runtime.core.rotations import quat_mul, yaw_quat
 from daisy_runtime.drivers.interface import (
     ActuatorCommand,
     ActuatorFeedback,
@@ -175,23 +176,6 @@ class SimImu(Imu):
         return self._sample
 
 
-def _yaw_quat(yaw: float) -> np.ndarray:
-    return np.array([np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2)])
-
-
-def _quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    w1, x1, y1, z1 = a
-    w2, x2, y2, z2 = b
-    return np.array(
-        [
-            w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2,
-            w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
-            w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
-            w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2,
-        ]
-    )
-
-
 class SimOdometry(Odometry):
     """Odometry frame = the world frame at the start; drift accumulates with distance."""
 
@@ -234,7 +218,7 @@ class SimOdometry(Odometry):
         jump = faults.odometry_offset(now) if faults else 0.0
         self._sample = OdometrySample(
             position_m=drifted + self._drift + jump + self._rng.normal(0.0, self._noise, 3),
-            orientation_wxyz=_quat_mul(_yaw_quat(self._yaw), quat),
+            orientation_wxyz=quat_mul(yaw_quat(self._yaw), quat),
             covariance=cov,
             confidence=1.0,
             stamp_s=stamp,

@@ -27,8 +27,8 @@ from collections.abc import Callable
 
 import numpy as np
 
-from daisy_runtime.apps.faults import param, window
 from daisy_runtime.config import FaultSpec
+from daisy_runtime.config.faults import param, window
 
 
 def _on(spec: FaultSpec, t_s: float) -> bool:

@@ -34,7 +34,7 @@ from hebi._internal.ffi import _marshalling, api
 from hebi._internal.ffi._message_types import CommandHighResAngleField, CommandLedField
 from hebi._internal.ffi.ctypes_utils import c_bool_p
 
-from daisy_runtime.apps.faults import param as fault_param
+from daisy_runtime.config.faults import param as fault_param
 from daisy_runtime.drivers import hebi_conventions as conv
 from daisy_runtime.drivers.interface import ActuatorCommand
 from daisy_runtime.sim.module_health import CRITICAL_C, FAILING_MODULE

@@ -11,9 +11,8 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from daisy_runtime.config import Scenario, leg_geometry
+from daisy_runtime.config import Scenario
 from daisy_runtime.drivers.interface import DriverSet
-from daisy_runtime.perception.leg_odometry import LegOdometry
 from daisy_runtime.sim.depth_camera import DepthCameraSpec, RayCastDepth
 from daisy_runtime.sim.fake_drivers import sim_drivers
 from daisy_runtime.sim.model import BASE_BODY, CAMERA
@@ -93,13 +92,8 @@ def make_sim(scenario: Scenario, seed: int, depth_camera: bool = True,
         world.put_on_stand()
     terrain, spec = world.terrain, world.depth_spec
     drivers = sim_drivers(world, spec.intrinsics() if spec else None)
-    if scenario.robot.sensors.odometry == "legs":  # the robot's kinematic odometry, not a T265
-        drivers.odometry = LegOdometry(
-            drivers.actuators,
-            drivers.imu,
-            leg_geometry(scenario.robot),
-            scenario.robot.geometry.foot_radius_m,
-        )
+    if scenario.robot.sensors.odometry == "legs":  # the runtime's kinematic odometry, no T265
+        drivers.odometry = None
     stalls = any(f.kind == "cpu_stall" for f in scenario.faults)
     wrap = world.faults.wrap_task(lambda: world.time_s) if stalls else None
     return SimBackend(world, terrain, drivers, SimObserver(world, terrain), wrap)

@@ -25,9 +25,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from daisy_runtime.config import Robot, Scenario, leg_geometry
+from daisy_runtime.config import Robot, Scenario
 from daisy_runtime.core.kinematics import actuator_from_paper, elbow_ik, forward_kinematics
 from daisy_runtime.core.locomotion import nominal_parameters
+from daisy_runtime.core.robot_model import leg_geometry
 
 ROBOT_FILE = "daisy.xml"
 BASE_BODY = "base"

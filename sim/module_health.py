@@ -13,7 +13,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from daisy_runtime.apps.faults import param
+from daisy_runtime.config.faults import param
 
 NOMINAL_V = 24.0
 AMBIENT_C = 30.0

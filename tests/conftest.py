@@ -11,8 +11,9 @@ from pathlib import Path  # noqa: E402
 
 import pytest
 
-from daisy_runtime.config import Scenario, leg_geometry, load_robot, load_scenario
+from daisy_runtime.config import Scenario, load_robot, load_scenario
 from daisy_runtime.core.kinematics import LegGeometry
+from daisy_runtime.core.robot_model import leg_geometry
 
 REPO = Path(__file__).resolve().parent.parent
 CONFIGS = REPO / "configs"

@@ -15,6 +15,7 @@ import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
 from daisy_runtime.drivers.interface import DepthFrame  # noqa: E402
+from daisy_runtime.perception.depth import camera_points  # noqa: E402
 from daisy_runtime.sim.depth_camera import (  # noqa: E402
     DepthCameraSpec,
     RayCastDepth,
@@ -115,7 +116,7 @@ def gate(depth: np.ndarray, spec: DepthCameraSpec) -> np.ndarray:
 
 def world_points(depth: np.ndarray, spec: DepthCameraSpec, pose: np.ndarray) -> np.ndarray:
     frame = DepthFrame(depth, spec.intrinsics(), np.eye(4), 0.0)
-    return frame.points() @ pose[:3, :3].T + pose[:3, 3]
+    return camera_points(frame) @ pose[:3, :3].T + pose[:3, 3]
 
 
 @pytest.fixture(scope="module")

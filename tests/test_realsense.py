@@ -17,6 +17,12 @@ import pytest
 
 rs = pytest.importorskip("pyrealsense2")
 
+from daisy_runtime.core.rotations import (  # noqa: E402
+    euler_zyx,
+    matrix_from_euler_zyx,
+    matrix_to_quat,
+)
+from daisy_runtime.core.rotations import unit_quat_to_matrix as quat_to_matrix  # noqa: E402
 from daisy_runtime.drivers import realsense  # noqa: E402
 from daisy_runtime.drivers.interface import FaultSeverity, LifecycleState  # noqa: E402
 from daisy_runtime.drivers.realsense import (  # noqa: E402
@@ -26,12 +32,8 @@ from daisy_runtime.drivers.realsense import (  # noqa: E402
     T265Odometry,
     body_from_optical,
     body_from_t265,
-    euler_zyx,
     level_origin,
-    matrix_from_euler_zyx,
-    matrix_to_quat,
     parse_version,
-    quat_to_matrix,
     select_device,
     t265_body_pose,
     t265_covariance,
@@ -40,6 +42,7 @@ from daisy_runtime.drivers.realsense import (  # noqa: E402
     tilt_from_gravity,
     tracker_confidence,
 )
+from daisy_runtime.perception.depth import camera_points  # noqa: E402
 
 from .conftest import REPO  # noqa: E402
 
@@ -433,7 +436,7 @@ def test_flat_wall_through_the_sdk(cam_cfg):
     np.testing.assert_allclose(frame.depth_m, 1.0, atol=1e-6)
     k = frame.intrinsics
     assert (k.width, k.height, k.fx, k.fy, k.cx, k.cy) == (W, H, FX, FY, CX, CY)
-    pts = frame.points()
+    pts = camera_points(frame)
     assert len(pts) == W * H
     np.testing.assert_allclose(pts[:, 2], 1.0, atol=1e-6)
     np.testing.assert_allclose(pts[:, 0].max(), (W - 1 - CX) / FX, atol=1e-6)
@@ -523,7 +526,7 @@ def test_floor_seen_by_the_pitched_camera(robot, filters, median_m, max_m):
     assert valid.mean() == pytest.approx(in_range.mean(), abs=0.02)
     if cfg.decimation == 1:
         np.testing.assert_array_equal(valid, in_range)
-    pts = frame.points()
+    pts = camera_points(frame)
     body = pts @ frame.body_from_camera[:3, :3].T + frame.body_from_camera[:3, 3]
     error = np.abs(body[:, 2] - floor_z)
     assert np.median(error) < median_m and error.max() < max_m

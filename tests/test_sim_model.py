@@ -7,8 +7,9 @@ import mujoco
 import numpy as np
 import pytest
 
-from daisy_runtime.config import Slope, leg_geometry, load_scenario
+from daisy_runtime.config import Slope, load_scenario
 from daisy_runtime.core.kinematics import forward_kinematics, paper_from_actuator
+from daisy_runtime.core.robot_model import leg_geometry
 from daisy_runtime.sim.model import BASE_BODY, build_model, model_files
 from daisy_runtime.sim.terrain import build_terrain
 

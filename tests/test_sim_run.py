@@ -11,6 +11,7 @@ import pytest
 from daisy_runtime.apps.cli import main
 from daisy_runtime.config import load_scenario
 from daisy_runtime.drivers.interface import ActuatorCommand, LifecycleState
+from daisy_runtime.perception.depth import camera_points
 from daisy_runtime.runtime.runtime import Runtime
 from daisy_runtime.sim.launch import make_sim, run_realtime
 
@@ -208,7 +209,7 @@ def test_depth_frames_see_the_ground_at_the_camera_rate():
             frames.append(frame)
     assert len(frames) == pytest.approx(2.0 * scenario.sim.depth_rate_hz, abs=1)
     frame = frames[-1]
-    pts = frame.points()
+    pts = camera_points(frame)
     # Pitched down 0.2 rad with a 58 deg vertical fov, the upper part of the image looks past
     # 3 m (no return); the lower part sees the ground (and, at its corners, the front legs
     # closer than the 0.3 m minimum range).

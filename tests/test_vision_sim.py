@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from daisy_runtime.config import load_scenario
+from daisy_runtime.perception.depth import camera_points
 from daisy_runtime.runtime.runtime import Runtime
 from daisy_runtime.sim.launch import make_sim
 
@@ -92,7 +93,7 @@ def test_cloud_to_world_is_deprojection_self_filter_and_transform(obstacle_run):
     """The compiled point pipeline against numpy written out: DepthFrame.points, the body
     transform, points near the legs' segments dropped, the odometry transform."""
     from daisy_runtime.core.rotations import quat_to_matrix
-    from daisy_runtime.planning.vision_controller import (
+    from daisy_runtime.perception.depth import (
         SELF_FILTER_M,
         cloud_to_world,
         leg_segments_body,
@@ -109,7 +110,7 @@ def test_cloud_to_world_is_deprojection_self_filter_and_transform(obstacle_run):
                             g.mount_height_m, g.shoulder_height_m)  # fmt: skip
     a, b = seg[:, :2].reshape(-1, 3), seg[:, 1:].reshape(-1, 3)
     reach = SELF_FILTER_M + g.foot_radius_m
-    body = frame.points() @ frame.body_from_camera[:3, :3].T + frame.body_from_camera[:3, 3]
+    body = camera_points(frame) @ frame.body_from_camera[:3, :3].T + frame.body_from_camera[:3, 3]
     # the legs reach into the image in this test: move a foot segment across what the camera
     # sees (through one of its points, 0.4 m long sideways)
     seen = body[len(body) // 2]

@@ -13,7 +13,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from daisy_runtime.config import load_scenario
+from daisy_runtime.apps.scenarios import load_scenario
 from daisy_runtime.runtime.runtime import Runtime
 from daisy_runtime.sim.launch import make_sim
 

@@ -12,7 +12,8 @@ import argparse
 import sys
 from pathlib import Path
 
-from daisy_runtime.config import ConfigError, load_scenario
+from daisy_runtime.apps.scenarios import load_scenario
+from daisy_runtime.config import ConfigError
 from daisy_runtime.sim.model import model_files
 from daisy_runtime.sim.terrain import build_terrain
 

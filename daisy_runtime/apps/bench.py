@@ -27,7 +27,8 @@ import time
 from pathlib import Path
 
 from daisy_runtime.apps.cli import DEFAULT_CONFIG
-from daisy_runtime.config import ConfigError, load_scenario
+from daisy_runtime.apps.scenarios import load_scenario
+from daisy_runtime.config import ConfigError
 from daisy_runtime.runtime.runtime import Runtime
 
 

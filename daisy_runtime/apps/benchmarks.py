@@ -36,13 +36,14 @@ from pathlib import Path
 
 import numpy as np
 
-from daisy_runtime.config import Scenario, load_scenario
-from daisy_runtime.drivers.interface import ActuatorCommand, Actuators, DriverSet, Imu, Odometry
+from daisy_runtime.apps.scenarios import load_scenario
+from daisy_runtime.config import Scenario
+from daisy_runtime.core.robot_model import RobotModel
+from daisy_runtime.messages import ActuatorCommand
 from daisy_runtime.planning.potential_field import FieldSpec, build_field, danger_map
 from daisy_runtime.runtime.gait_task import GaitTask
 from daisy_runtime.runtime.runtime import SWITCH_INTERVAL_S, Runtime, blas_threads_limited
 from daisy_runtime.runtime.safety import Watchdogs
-from daisy_runtime.runtime.summary import RunSummary
 
 # key -> (statistic compared, target, "max" (figure must be at most) or "min")
 TARGETS = {
@@ -90,50 +91,19 @@ def _sim():
 # --- the stepped loops ---------------------------------------------------------------------------
 
 
-class ReplayedActuators(Actuators):
-    """Replays recorded feedback to the 50 Hz task and keeps what it sends."""
-
-    def __init__(self):
-        super().__init__("replayed actuators")
-        self.feedback = None
-        self.sent: list[ActuatorCommand] = []
-
-    def read(self):
-        return self.feedback
-
-    def _send(self, command: ActuatorCommand) -> bool:
-        self.sent.append(command)
-        return True
-
-
-class ReplayedImu(Imu):
-    """Gives the 50 Hz task a set IMU sample."""
-
-    def __init__(self):
-        super().__init__("replayed IMU")
-        self.sample = None
-
-    def read(self):
-        return self.sample
-
-
-class NoOdometry(Odometry):
-    """The 50 Hz task reads no odometry."""
-
-    def read(self):
-        return None
-
-
 @dataclass
 class TickRecord:
-    """The 50 Hz task's inputs and output at one tick of a run."""
+    """The 50 Hz task's inputs and what it wrote at one tick of a run."""
 
     t_s: float
-    feedback: object
-    imu: object
-    targets: object
+    period_s: float
+    inputs: object  # ports.Inputs
     stop_requested: bool
     sent: ActuatorCommand | None = None
+
+
+def _commands(snap) -> list:
+    return [value for kind, value in snap.effects if kind == "command"]
 
 
 def replay_ticks(
@@ -144,31 +114,24 @@ def replay_ticks(
     With `pace_s`, the task sleeps that long before each tick, as it does between real-time
     ticks. Raises when a replayed tick sends anything but what the run sent."""
     samples: list[float] = []
+    model = RobotModel.of(scenario.robot)
     for k in range(passes):
-        actuators, imu = ReplayedActuators(), ReplayedImu()
-        drivers = DriverSet(actuators, imu, NoOdometry("no odometry"))
-        for d in drivers.all():
-            d.configure(), d.activate()
-        summary = RunSummary(scenario=scenario.scenario.name, controller="adaptive", seed=0,
-                             observer=observer)  # fmt: skip
-        gait = GaitTask(scenario, drivers, summary, adaptive=True)
+        gait = GaitTask(scenario, model, Watchdogs(scenario.safety), adaptive=True,
+                        carrying=scenario.robot.sensors.odometry == "legs")  # fmt: skip
         gait.request_go()  # as the recorded --sim run's
-        gait.watchdogs = Watchdogs(scenario.safety)
         gait.warm_up()
         for rec in records:
-            actuators.feedback, imu.sample, gait.targets = rec.feedback, rec.imu, rec.targets
             if rec.stop_requested:
                 gait.request_stop()
             if pace_s:
                 time.sleep(pace_s)
-            sent = len(actuators.sent)
             t0 = time.perf_counter()
-            gait.run(rec.t_s)
+            snap = gait.update(rec.t_s, rec.period_s, rec.inputs)
             dt = time.perf_counter() - t0
             if k or passes == 1:
                 samples.append(dt)
-            got = actuators.sent[sent] if len(actuators.sent) > sent else None
-            if not _same_command(got, rec.sent):
+            sent = _commands(snap)
+            if not _same_command(sent[0] if sent else None, rec.sent):
                 raise RuntimeError(f"replayed 50 Hz tick at t={rec.t_s:.2f} s sent another command")
     return {**stats(samples, 1e6), "passes": max(1, passes - 1), "ticks_per_pass": len(records)}
 
@@ -203,23 +166,22 @@ def record_run(config: Path, duration_s: float, seed: int = 1) -> RecordedRun:
     foothold: list[float] = []
     records: list[TickRecord] = []
     holder: list[Runtime] = []
-    drivers = backend.drivers
 
-    def recorded(fn):
-        def run(t_s):
+    def recorded(update):
+        def run(t_s, period_s, inputs):
             gait = holder[0].gait
-            rec = TickRecord(t_s, drivers.actuators.read(), drivers.imu.read(), gait.targets,
-                             gait._stop_requested)  # fmt: skip
-            before = gait._last_cmd
-            fn(t_s)
-            rec.sent = gait._last_cmd if gait._last_cmd is not before else None
+            rec = TickRecord(t_s, period_s, inputs, gait.stop_requested)
+            snap = update(t_s, period_s, inputs)
+            sent = _commands(snap)
+            rec.sent = sent[0] if sent else None
             records.append(rec)
+            return snap
 
         return run
 
     def wrap(name, fn):
         if name == "cpg":
-            return recorded(_timed(cpg, fn))
+            return _timed(cpg, fn)
         if name == "foothold":
             return _timed(foothold, fn, keep=lambda: holder[0].gait.walking)
         return fn
@@ -227,6 +189,7 @@ def record_run(config: Path, duration_s: float, seed: int = 1) -> RecordedRun:
     runtime = Runtime(scenario, backend.drivers, backend.observer, "adaptive", seed,
                       progress=False, wrap_task=wrap)  # fmt: skip
     holder.append(runtime)
+    runtime.gait.update = recorded(runtime.gait.update)
     summary = runtime.run_stepped(duration_s, backend.world.step_to)
     return RecordedRun(scenario, backend.observer, summary, cpg, foothold, records)
 
@@ -398,8 +361,8 @@ def bench_map_update(config: Path, reps: int, seed: int = 1) -> dict:
                 break
         if frame is None:
             raise RuntimeError("the simulated D435i gave no frame in 3 s")
-        odo = backend.drivers.odometry.read()
-        fuse = runtime.vision.fuse_frame
+        odo = runtime.odometry
+        fuse = runtime.mapper.fuse_frame
         for _ in range(3):
             fuse(frame, odo)
         samples: list[float] = []
@@ -433,7 +396,7 @@ def bench_scheduler(config: Path, duration_s: float, fifo_priority: int | None, 
     runtime = Runtime(scenario, backend.drivers, backend.observer, "adaptive", seed,
                       progress=False)  # fmt: skip
     handover: list[float] = []
-    runtime.gait.set_targets = _timed(handover, runtime.gait.set_targets)
+    runtime.planner.update = _timed(handover, runtime.planner.update)
     summary = launch.run_realtime(runtime, backend, duration_s)
     loops = {s.name: s for s in runtime.scheduler.stats()}
     cpg = loops["cpg"]

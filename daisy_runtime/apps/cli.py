@@ -24,8 +24,9 @@ from pathlib import Path
 import yaml
 
 from daisy_runtime.apps.dry_run import dry_run, format_report, report_ok
-from daisy_runtime.apps.faults import parse_fault_arg
-from daisy_runtime.config import ConfigError, Robot, Scenario, load_config, load_scenario
+from daisy_runtime.apps.faults import judge, parse_fault_arg
+from daisy_runtime.apps.scenarios import load_config, load_scenario
+from daisy_runtime.config import ConfigError, Robot, Scenario
 from daisy_runtime.runtime.runtime import Runtime, StartupError
 from daisy_runtime.runtime.teleop import KEYS, KeyboardTeleop, ScriptedRoute
 
@@ -345,6 +346,7 @@ def run_sim(parser: argparse.ArgumentParser, args: argparse.Namespace, scenario:
         wrap_task=backend.wrap_task, telemetry=telemetry, teleop=teleop, mode="sim",
         legs=args.legs,
     )  # fmt: skip
+    runtime.judge = judge(scenario)
     holder.append(runtime)
     print(_banner("sim", scenario, args), file=sys.stderr)
     duration = 120.0 if args.duration is None else args.duration
@@ -405,7 +407,7 @@ def run_robot(args: argparse.Namespace, scenario: Scenario) -> int:
         camera_device=rehearsal.camera_device.device if rehearsal and rehearsal.camera_device
         else None, legs=args.legs, hebilog=args.hebilog,
     )  # fmt: skip
-    observer = rehearsal.observer if rehearsal else backend.observer
+    observer = rehearsal.observer if rehearsal else None  # the robot: the odometry's pose
     teleop = make_teleop(args, scenario, clock,
                          lambda why: holder[0].request_stop(why) if holder else None)  # fmt: skip
     if isinstance(teleop, int):
@@ -417,6 +419,7 @@ def run_robot(args: argparse.Namespace, scenario: Scenario) -> int:
         teleop=teleop, mode=mode, go=args.go, legs=args.legs,
         wrap_task=rehearsal.wrap_task if rehearsal else None,
     )  # fmt: skip
+    runtime.judge = judge(scenario)
     holder.append(runtime)
     duration = float("inf") if args.duration is None else args.duration
     print(_banner(mode, scenario, args), file=sys.stderr)

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from daisy_runtime.config import Scenario, leg_geometry
+from daisy_runtime.config import Scenario
 from daisy_runtime.core.cpg import CpgState, initial_state, phase_error, step
 from daisy_runtime.core.locomotion import (
     cpg_gains,
@@ -19,6 +19,7 @@ from daisy_runtime.core.locomotion import (
     joint_command,
     nominal_parameters,
 )
+from daisy_runtime.core.robot_model import leg_geometry
 
 
 @dataclass(frozen=True)

@@ -34,7 +34,8 @@ from pathlib import Path
 import numpy as np
 
 from daisy_runtime.apps.cli import DEFAULT_CONFIG
-from daisy_runtime.config import ConfigError, Scenario, load_scenario
+from daisy_runtime.apps.scenarios import load_scenario
+from daisy_runtime.config import ConfigError, Scenario
 
 CONTROLLERS = ("open-loop", "adaptive")
 CONFIGS = {"obstacles": "obstacles.yaml", "stairs": "stairs.yaml"}

@@ -9,40 +9,18 @@ came within its deadline.
 
 from __future__ import annotations
 
-import math
 import re
+from collections.abc import Callable
 from dataclasses import dataclass
 
 from daisy_runtime.config import FAULT_KINDS, FaultSpec, Safety
+from daisy_runtime.config.faults import DEFAULTS, PERMANENT, param, window  # noqa: F401
+from daisy_runtime.runtime.record import RunRecord
 
 # kind-specific parameters and their defaults (sim/faults.py uses them too)
-DEFAULTS = {
-    "feedback_latency": {"latency_s": 0.3},
-    "depth_nan": {"fraction": 0.3},
-    "odometry_jump": {"offset_m": 0.3},
-    "cpu_stall": {"stall_s": 0.2},
-    "shove": {"force_n": 100.0, "direction_deg": 90.0},
-    "low_voltage": {"voltage_v": 18.0},
-    "winding_hot": {"rise_c": 130.0},
-}
-PERMANENT = ("module_missing", "odometry_jump")  # once begun, they do not end
 CHECK_S = 0.1  # the supervisor's period: watchdogs are checked this often
 SLACK_S = 0.05  # scheduling slack on top of a deadline
 TICK_S = 0.02  # the 50 Hz task's period
-
-
-def param(spec: FaultSpec, name: str) -> float:
-    """A fault's parameter, or its default."""
-    return float(spec.params.get(name, DEFAULTS[spec.kind][name]))
-
-
-def window(spec: FaultSpec) -> tuple[float, float]:
-    """[start, end) of a fault in run time (s)."""
-    if spec.kind in PERMANENT:
-        return spec.start_s, math.inf
-    if spec.kind == "cpu_stall":
-        return spec.start_s, spec.start_s + param(spec, "stall_s")
-    return spec.start_s, spec.start_s + spec.duration_s
 
 
 @dataclass(frozen=True)
@@ -208,22 +186,6 @@ def _stalled_s(spec: FaultSpec, specs: list[FaultSpec], upto: float) -> float:
     return total
 
 
-@dataclass(frozen=True)
-class RunRecord:
-    """What the run recorded that shows reactions."""
-
-    safety_events: list  # SafetyEvent (time_s, watchdog, tripped)
-    driver_faults: list  # (time_s, device, code) of error faults
-    started: bool  # False: start-up was refused
-    commanded: bool  # any command reached the actuators
-    fell_at_s: float | None  # when the body fell (None: it did not)
-    end_s: float  # when the run ended
-    camera_present: bool = True
-    tracking_camera: bool = True  # odometry from a T265 (its faults); False: leg odometry
-    teleop_expiry_s: float | None = None  # None: no teleop source in this run
-    teleop_first_s: float | None = None  # when the first teleop command was seen
-
-
 AFTER_S = 2.0  # a tolerated fault is walked through: no fall from its start to this after it
 
 
@@ -347,3 +309,8 @@ def parse_fault_arg(text: str) -> FaultSpec:
         if kind == "cpu_stall":  # a stall's length is its parameter
             fields["params"] = {"stall_s": float(m["duration"])}
     return FaultSpec(**fields)
+
+
+def judge(scenario) -> Callable[[RunRecord], list[dict]]:
+    """The Runtime's `judge` for a scenario's injected faults: the summary's `faults`."""
+    return lambda record: evaluate(scenario.faults, scenario.safety, record)

@@ -29,7 +29,9 @@ from multiprocessing import get_context
 import numpy as np
 
 from daisy_runtime.apps.cli import DEFAULT_CONFIG
-from daisy_runtime.config import FAULT_KINDS, Scenario, load_scenario
+from daisy_runtime.apps.faults import judge
+from daisy_runtime.apps.scenarios import load_scenario
+from daisy_runtime.config import FAULT_KINDS, Scenario
 from daisy_runtime.drivers.interface import ActuatorCommand, Actuators
 
 CONFIGS = ("flat.yaml", "obstacles.yaml", "stairs.yaml")
@@ -189,6 +191,7 @@ def one_run(run: dict) -> dict:
         scenario, backend.drivers, backend.observer, run["controller"], run["seed"],
         progress=False, wrap_task=backend.wrap_task, teleop=teleop,
     )  # fmt: skip
+    runtime.judge = judge(scenario)
     outcome = {"seed": run["seed"]}
     try:
         summary = runtime.run_stepped(run["duration_s"], backend.world.step_to)

@@ -16,6 +16,7 @@ holding ALL problems found, each naming the file, the key path and what was expe
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
@@ -31,14 +32,7 @@ from pydantic import (
     model_validator,
 )
 
-from daisy_runtime.core.gaits import GAIT_LAGS
-from daisy_runtime.core.kinematics import (
-    LegGeometry,
-    actuator_from_paper,
-    elbow_ik,
-    stance_back_end,
-    stance_parameters,
-)
+from daisy_runtime.config.names import DANGER_FIELD_NAMES, GAIT_NAMES
 
 N_LEGS = 6
 JOINTS_PER_LEG = 3
@@ -327,7 +321,7 @@ class Rates(Model):
 class Cpg(Model):
     """Joint-space CPG settings (Eq. 1-5, Table I, Eq. 15)."""
 
-    gait: Literal[tuple(GAIT_LAGS)] = "tripod"  # type: ignore[valid-type]
+    gait: Literal[GAIT_NAMES] = "tripod"  # type: ignore[valid-type]
     omega0_rad_s: float = Field(default=1.0, gt=0, le=20)
     alpha: float = Field(default=0.3, ge=0, le=1e4)
     beta: float = Field(default=150.0, gt=0, le=1e4)
@@ -417,10 +411,9 @@ class Controller(Model):
     @field_validator("field")
     @classmethod
     def _registered(cls, name: str) -> str:
-        from daisy_runtime.planning.potential_field import DANGER_FIELDS
-
-        if name not in DANGER_FIELDS:
-            raise ValueError(f"unknown field {name!r}; registered fields: {sorted(DANGER_FIELDS)}")
+        if name not in DANGER_FIELD_NAMES:
+            known = sorted(DANGER_FIELD_NAMES)
+            raise ValueError(f"unknown field {name!r}; registered fields: {known}")
         return name
 
 
@@ -739,9 +732,12 @@ def load_robot(path: str | Path) -> Robot:
         raise ConfigError(_problems(path, exc)) from None
 
 
-def load_scenario(path: str | Path) -> Scenario:
+def load_scenario(
+    path: str | Path, checks: tuple[Callable[[Scenario], list[str]], ...] = ()
+) -> Scenario:
     """Load a scenario file and the robot file it names; raises ConfigError with every problem
-    of both files (and of how they fit together)."""
+    of both files and those `checks` find in how they fit together (each returns problems
+    naming their keys; `daisy_runtime.apps.scenarios.load_scenario` passes the robot model's)."""
     path = Path(path)
     data = _read_yaml(path)
     problems: list[str] = []
@@ -776,7 +772,8 @@ def load_scenario(path: str | Path) -> Scenario:
         problems.extend(_problems(path, exc))
         scenario = None
     if scenario is not None and robot_model is not None:
-        problems.extend(f"{path}: {p}" for p in check_fit(scenario))
+        for check in checks:
+            problems.extend(f"{path}: {p}" for p in check(scenario))
     if problems:
         raise ConfigError(problems)
     assert scenario is not None
@@ -801,65 +798,4 @@ def load_config(path: str | Path) -> Scenario | Robot:
             f"{path}: (top level): neither a scenario file (needs key 'robot', the robot file) "
             "nor a robot file (needs key 'geometry')"
         ]
-    )
-
-
-# --- how scenario and robot fit together ----------------------------------------------------------
-
-
-def check_fit(scenario: Scenario) -> list[str]:
-    """Problems of the scenario on its robot: the CPG's stance must be reachable within limits.
-
-    Checked at the two ends and the middle of every stance stroke, with the elbow IK of Eq. 5 and
-    the robot's joint limits, so a scenario that would command an impossible pose fails before
-    anything starts.
-    """
-    geom = leg_geometry(scenario.robot)
-    cpg = scenario.cpg
-    track = np.asarray(cpg.track_y_m)
-    c_x = np.radians(cpg.c_x0_deg)
-    c_y = np.radians(cpg.c_y0_deg)
-    problems = []
-    v = geom.track_v(track)
-    if np.any(v <= 0):
-        legs = (np.flatnonzero(v <= 0) + 1).tolist()
-        return [f"cpg.track_y_m: legs {legs}: the track must lie outside the leg's joint-1 axis"]
-    u_back = stance_back_end(geom, c_x, cpg.stride_m, track)
-    stance = stance_parameters(geom, u_back, cpg.stride_m, track)
-    lim = scenario.robot.joint_limits
-    lo, hi = np.asarray(lim.position_min_rad), np.asarray(lim.position_max_rad)
-    for frac in (-1.0, 0.0, 1.0):
-        theta1 = stance.c_x + frac * stance.a
-        sol = elbow_ik(geom, theta1, c_y, track)
-        if not sol.reachable.all():
-            legs = (np.flatnonzero(~sol.reachable) + 1).tolist()
-            problems.append(
-                f"cpg: legs {legs}: the stance track (track_y_m, c_x0_deg, stride_m) is out of "
-                "the leg's reach"
-            )
-            break
-        q = actuator_from_paper(geom, np.stack([theta1, c_y, sol.theta3], axis=1))
-        outside = (q < lo) | (q > hi)
-        if outside.any():
-            legs, joints = np.nonzero(outside)
-            pairs = [f"leg {i + 1} joint {j + 1}" for i, j in zip(legs, joints, strict=True)]
-            problems.append(
-                f"cpg: the stance (c_x0_deg, stride_m, track_y_m) leaves the joint limits of "
-                f"{', '.join(pairs)}"
-            )
-            break
-    return problems
-
-
-def leg_geometry(robot: Robot) -> LegGeometry:
-    """The kinematics' LegGeometry from a robot file."""
-    g = robot.geometry
-    return LegGeometry(
-        mount_angle_rad=np.radians(g.mount_angle_deg),
-        mount_radius_m=np.asarray(g.mount_radius_m),
-        mount_height_m=g.mount_height_m,
-        shoulder_height_m=g.shoulder_height_m,
-        foot_forward_offset_m=g.foot_forward_offset_m,
-        upper_link_m=g.upper_link_m,
-        lower_link_m=g.lower_link_m,
     )

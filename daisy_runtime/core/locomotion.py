@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from daisy_runtime.config import Cpg, leg_geometry
+from daisy_runtime.config import Cpg
 from daisy_runtime.config import Robot as RobotConfig
 from daisy_runtime.core.cpg import CpgGains, CpgOutput, CpgParameters, ellipse_phase
 from daisy_runtime.core.gaits import duty_factor, phase_lags, phase_matrix
@@ -26,6 +26,7 @@ from daisy_runtime.core.kinematics import (
     stance_back_end,
     stance_parameters,
 )
+from daisy_runtime.core.robot_model import leg_geometry
 
 
 @dataclass(frozen=True)

@@ -1,4 +1,5 @@
-"""Rotation matrices from the driver interface's (w, x, y, z) quaternions.
+"""Rotations, one module: quaternions (w, x, y, z, as the driver interface has them), matrices,
+yaw and Euler angles.
 
 `quat_matrix` is compiled and takes the four components as floats, so the compiled kernels
 (the feed-forward's gravity frame) and Python callers (`quat_to_matrix`) share one formula and
@@ -7,8 +8,12 @@ numba sees a single type signature whatever array the quaternion came in.
 
 from __future__ import annotations
 
+import math
+from collections.abc import Sequence
+
 import numpy as np
 from numba import njit
+from scipy.spatial.transform import Rotation
 
 
 @njit(cache=True)
@@ -25,3 +30,54 @@ def quat_to_matrix(q: np.ndarray) -> np.ndarray:
     """(3, 3) rotation from a (w, x, y, z) unit quaternion."""
     w, x, y, z = (float(c) for c in q)
     return quat_matrix(w, x, y, z)
+
+
+def yaw_of(q: np.ndarray) -> float:
+    """Yaw (rad) of a (w, x, y, z) quaternion: the heading of its x axis about z."""
+    w, x, y, z = q
+    return math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+
+
+def yaw_quat(yaw: float) -> np.ndarray:
+    """(4,) the rotation by yaw (rad) about z."""
+    return np.array([np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2)])
+
+
+def quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """(4,) the Hamilton product a b of two (w, x, y, z) quaternions."""
+    w1, x1, y1, z1 = a
+    w2, x2, y2, z2 = b
+    return np.array(
+        [
+            w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2,
+            w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
+            w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
+            w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2,
+        ]
+    )
+
+
+# Rotations through scipy (well tested, handles the near-singular cases); quaternions here are
+# (w, x, y, z) as in the driver interface, scipy's are (x, y, z, w).
+def unit_quat_to_matrix(q_wxyz: Sequence[float]) -> np.ndarray:
+    """(3, 3) rotation of a quaternion (w, x, y, z), normalised first (a sensor's)."""
+    w, x, y, z = q_wxyz
+    return Rotation.from_quat([x, y, z, w]).as_matrix()
+
+
+def matrix_to_quat(r: np.ndarray) -> np.ndarray:
+    """Unit quaternion (w, x, y, z), w >= 0, of a (3, 3) rotation matrix."""
+    x, y, z, w = Rotation.from_matrix(r).as_quat()
+    out = np.array([w, x, y, z])
+    return -out if out[0] < 0 else out
+
+
+def euler_zyx(r: np.ndarray) -> tuple[float, float, float]:
+    """(roll, pitch, yaw) rad of a rotation R = Rz(yaw) Ry(pitch) Rx(roll)."""
+    yaw, pitch, roll = Rotation.from_matrix(r).as_euler("ZYX")
+    return float(roll), float(pitch), float(yaw)
+
+
+def matrix_from_euler_zyx(roll: float, pitch: float, yaw: float) -> np.ndarray:
+    """(3, 3) rotation Rz(yaw) Ry(pitch) Rx(roll)."""
+    return Rotation.from_euler("ZYX", [yaw, pitch, roll]).as_matrix()

@@ -9,6 +9,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from daisy_runtime.core.constants import GRAVITY_MPS2
 from daisy_runtime.core.kinematics import (
     LegGeometry,
     fk_jacobian_kernel,
@@ -17,8 +18,6 @@ from daisy_runtime.core.kinematics import (
     paper_from_actuator_kernel,
 )
 from daisy_runtime.core.rotations import quat_matrix
-
-GRAVITY_MPS2 = 9.81
 
 
 @njit(cache=True)

@@ -15,21 +15,14 @@ walked (`drift_per_m`, 2 % by default) so the map's variance grows with it.
 
 from __future__ import annotations
 
-import threading
-from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 
 from daisy_runtime.core.kinematics import LegGeometry, forward_kinematics, paper_from_actuator
 from daisy_runtime.core.rotations import quat_to_matrix
-from daisy_runtime.drivers.interface import (
-    Actuators,
-    FaultSeverity,
-    Imu,
-    Odometry,
-    OdometrySample,
-)
+from daisy_runtime.messages import Fault, OdometrySample
+from daisy_runtime.ports import Inputs
 
 DRIFT_PER_M = 0.02  # position uncertainty (1 sigma) per metre walked
 SETTLE_TICKS = 10  # base ticks in stance before a foot is trusted to stand still
@@ -73,54 +66,44 @@ def leg_odometry_step(
     return LegOdometryState(position, anchors, down, state.travelled_m + step)
 
 
-class LegOdometry(Odometry):
-    """The `Odometry` driver over the actuators' feedback and the IMU. `update(t_s)` runs at
-    the base rate (the runtime adds it as a task); `stance` says which feet are down (the gait
-    task's, attached by the runtime)."""
+class LegOdometryEstimator:
+    """The leg odometry as a task at the base rate: `update(t_s, period_s, inputs)` takes the
+    joint feedback and the IMU the runtime read and the feet the gait task has carrying the
+    body (its snapshot), and returns the body pose (None: not updated). Its faults (inputs not
+    finite) reach the supervisor as a driver's do, under the name `odometry`."""
 
-    def __init__(
-        self,
-        actuators: Actuators,
-        imu: Imu,
-        geom: LegGeometry,
-        foot_radius_m: float,
-        name: str = "odometry",
-        drift_per_m: float = DRIFT_PER_M,
-    ):
-        super().__init__(name)
-        self.actuators, self.imu, self.geom = actuators, imu, geom
+    reads = ("feedback", "imu")
+
+    def __init__(self, geom: LegGeometry, foot_radius_m: float, name: str = "odometry",
+                 drift_per_m: float = DRIFT_PER_M):  # fmt: skip
+        self.name = name
+        self.geom = geom
         self.foot_radius_m = foot_radius_m
         self.drift_per_m = drift_per_m
-        self.stance: Callable[[], np.ndarray | None] = lambda: None
         self._est: LegOdometryState | None = None
-        self._sample: OdometrySample | None = None
-        self._lock = threading.Lock()
+        self._unread: list[Fault] = []
 
-    def update(self, t_s: float) -> None:
-        fb, imu = self.actuators.read(), self.imu.read()
-        stance = self.stance()
-        if fb is None or imu is None or stance is None:
-            return
+    def faults(self) -> list[Fault]:
+        """Faults since the last call (newest last)."""
+        out, self._unread = self._unread, []
+        return out
+
+    def update(self, t_s: float, period_s: float, inputs: Inputs) -> OdometrySample | None:
+        fb, imu = inputs.feedback, inputs.imu
+        if fb is None or imu is None or inputs.gait is None:
+            return None
         theta = paper_from_actuator(self.geom, fb.position_rad.reshape(6, 3))
         feet_b = forward_kinematics(self.geom, theta)
         rot = quat_to_matrix(imu.orientation_wxyz)
         if not (np.all(np.isfinite(feet_b)) and np.all(np.isfinite(rot))):
-            self.fault(t_s, "nan", "joint feedback or IMU not finite; odometry not updated")
-            return
+            self._unread.append(Fault(t_s, self.name, "nan", "joint feedback or IMU not finite; "
+                                      "odometry not updated"))  # fmt: skip
+            return None
         self._est = leg_odometry_step(
-            self._est, feet_b, rot, np.asarray(stance, bool), self.foot_radius_m
+            self._est, feet_b, rot, np.asarray(inputs.gait.carrying, bool), self.foot_radius_m
         )
         sigma = 0.002 + self.drift_per_m * self._est.travelled_m
         cov = np.diag([sigma**2] * 3 + [1e-4] * 3)
-        sample = OdometrySample(
+        return OdometrySample(
             self._est.position_m.copy(), imu.orientation_wxyz.copy(), cov, 1.0, fb.stamp_s
         )
-        with self._lock:
-            self._sample = sample
-
-    def read(self) -> OdometrySample | None:
-        with self._lock:
-            sample = self._sample
-        if sample is None:
-            self.fault(float("nan"), "no_pose", "no leg odometry yet", FaultSeverity.WARNING)
-        return sample

@@ -36,6 +36,7 @@ import numpy as np
 from numba import njit
 from scipy.ndimage import distance_transform_edt
 
+from daisy_runtime.config.names import DANGER_FIELD_NAMES
 from daisy_runtime.perception.elevation_map import bilinear_at
 
 DangerField = Callable[[np.ndarray, float, "FieldSpec", "float | None"], np.ndarray]
@@ -56,6 +57,7 @@ def register_danger_field(name: str) -> Callable[[DangerField], DangerField]:
         if name in DANGER_FIELDS:
             raise ValueError(f"danger field {name!r} is already registered")
         DANGER_FIELDS[name] = fn
+        DANGER_FIELD_NAMES.add(name)  # the schema accepts it from now on
         return fn
 
     return decorate

@@ -17,12 +17,11 @@ from __future__ import annotations
 
 import enum
 import logging
-from dataclasses import dataclass, field, replace
+from dataclasses import replace
 
 import numpy as np
-from numba import njit
 
-from daisy_runtime.config import Scenario, leg_geometry
+from daisy_runtime.config import Scenario
 from daisy_runtime.core.attitude import AttitudeGains
 from daisy_runtime.core.command_gate import CommandGate
 from daisy_runtime.core.cpg import (
@@ -37,11 +36,6 @@ from daisy_runtime.core.gaits import phase_matrix_of
 from daisy_runtime.core.kinematics import (
     actuator_from_paper,
     elbow_ik,
-    elbow_theta3,
-    forward_kinematics,
-    paper_from_actuator,
-    stroke_parameters,
-    stroke_stack,
 )
 from daisy_runtime.core.locomotion import (
     cpg_gains,
@@ -61,11 +55,13 @@ from daisy_runtime.core.posture import (
     legs_loaded,
     ramp_to,
 )
-from daisy_runtime.core.statics import GRAVITY_MPS2, feed_forward
+from daisy_runtime.core.robot_model import RobotModel
+from daisy_runtime.core.statics import feed_forward
+from daisy_runtime.core.stroke import reachable, stroke_now_kernel
 from daisy_runtime.core.walk_tick import foothold_offsets, walk_tick
-from daisy_runtime.drivers.interface import ActuatorCommand, ActuatorFeedback, DriverSet, ImuSample
-from daisy_runtime.runtime.safety import all_finite, imu_finite
-from daisy_runtime.runtime.summary import RunSummary
+from daisy_runtime.messages import ActuatorCommand, ActuatorFeedback, ImuSample
+from daisy_runtime.ports import GaitSnapshot, GaitTargets, Inputs
+from daisy_runtime.runtime.safety import Watchdogs, all_finite, imu_finite
 from daisy_runtime.runtime.teleop import BODY_HEIGHT_RATE_MPS, GaitRamp, turn_strides
 
 log = logging.getLogger(__name__)
@@ -92,91 +88,35 @@ LEGS_MOVE_S = 3.0  # `--legs`: from where the leg hangs to the stroke's centre
 LEGS_PERIOD_S = 4.0  # one sweep across the stroke and back
 
 
-@dataclass(frozen=True)
-class GaitTargets:
-    """What the high-level controller hands to this task (an immutable snapshot).
-
-    Foothold corrections are per swing: `dx_m`, `dy_m` (body frame, m) apply to leg i only while
-    `swing_id[i]` matches the swing the leg is in (a leg's corrections are reset at the start
-    of each flight phase, Section IV-C); a grounded leg keeps the offsets it landed with.
-    `body_shift_m` (Eq. 14) moves the body forward over all feet.
-    """
-
-    dx_m: np.ndarray = field(default_factory=lambda: np.zeros(6))
-    dy_m: np.ndarray = field(default_factory=lambda: np.zeros(6))
-    swing_id: np.ndarray = field(default_factory=lambda: np.zeros(6, dtype=int))
-    body_shift_m: float = 0.0
-    pitch_target_rad: float = 0.0  # attitude target (the adaptive controller only)
-
-    def __post_init__(self):
-        # One dtype and layout each, as the compiled walking tick takes them (at 10 Hz here,
-        # not in the 50 Hz tick).
-        for name, dtype in (("dx_m", float), ("dy_m", float), ("swing_id", np.int64)):
-            object.__setattr__(self, name, np.ascontiguousarray(getattr(self, name), dtype))
-        object.__setattr__(self, "body_shift_m", float(self.body_shift_m))
-        object.__setattr__(self, "pitch_target_rad", float(self.pitch_target_rad))
-
-
 def smoothstep(x: float) -> float:
     x = min(max(x, 0.0), 1.0)
     return x * x * (3.0 - 2.0 * x)
 
 
-@njit(cache=True)
-def _stroke_reachable(u_back, stride, v, b, c_y, f, l2, l3, min_reach):  # pragma: no cover
-    # stride (n,) m
-    """`GaitTask.stroke_reachable` compiled (the foothold task asks it for every step): the
-    stroke's (c_x, a) (Eq. 10-11), the elbow IK at both ends on the ground and at the apex,
-    the grounded foot's reach at both ends."""
-    n = u_back.shape[0]
-    ok = np.ones(n, dtype=np.bool_)
-    for i in range(n):
-        c_x, a = stroke_parameters(u_back[i], stride[i], v[i], f)
-        for t1, t2 in ((c_x - a, c_y[i]), (c_x + a, c_y[i]), (c_x, c_y[i] + b[i])):
-            ok[i] &= elbow_theta3(t1, t2, v[i], f, l2, l3)[1]
-        for t1 in (c_x - a, c_x + a):
-            ok[i] &= (v[i] - f * np.sin(t1)) / np.cos(t1) >= min_reach
-    return ok
-
-
 _NO_PHASE = np.zeros(6)
 _ALL_DOWN = np.ones(6, dtype=bool)
-
-
-@njit(cache=True)
-def _stroke_now_kernel(phase, stance, landed_dx, active_dx, lift_dy, active_dy, stride_landed,
-                       stride_target, u_back, body_shift, track_y, base_y, side, b, c_y,
-                       f):  # fmt: skip  # pragma: no cover
-    """`GaitTask._stroke_now` compiled: per leg the offsets and stride blended from lift-off's
-    to the swing's own with (1 - cos psi) / 2 (grounded legs: their own), then Eq. 10-11."""
-    n = phase.shape[0]
-    out = np.empty((4, n))
-    for i in range(n):
-        w = 1.0 if stance[i] else 0.5 * (1.0 - np.cos(min(phase[i], np.pi)))
-        dx = landed_dx[i] + w * (active_dx[i] - landed_dx[i])
-        dy = lift_dy[i] + w * (active_dy[i] - lift_dy[i])
-        stride = stride_landed[i] + w * (stride_target[i] - stride_landed[i])
-        v = side[i] * (track_y[i] + dy - base_y[i])
-        c_x, a = stroke_parameters(u_back[i] - dx + body_shift, stride, v, f)
-        out[0, i], out[1, i], out[2, i], out[3, i] = a, b[i], c_x, c_y[i]
-    return out
+_NO_FEET = np.zeros(6, dtype=bool)
 
 
 class GaitTask:
     """Owns the CPG state and the command path to the actuators."""
 
+    reads = ("feedback", "status", "imu")
+
     def __init__(
-        self, scenario: Scenario, drivers: DriverSet, summary: RunSummary, adaptive: bool = False,
-        legs: list[int] | None = None,
+        self, scenario: Scenario, model: RobotModel, watchdogs: Watchdogs | None = None,
+        adaptive: bool = False, legs: list[int] | None = None, carrying: bool = False,
     ):  # fmt: skip
         """Standing, it walks once `request_go` was called (taken once). legs: `--legs`
-        (1-based legs to sweep in the air), None: stand up and walk."""
+        (1-based legs to sweep in the air), None: stand up and walk. watchdogs: the feedback,
+        modules' and tracking watchdogs (None: none). carrying: publish the feet carrying the
+        body in every snapshot (leg odometry reads them)."""
         self.scenario = scenario
-        self.drivers = drivers
-        self.summary = summary
+        self.model = model
         self.adaptive = adaptive
+        self.carrying = carrying
         robot, cpg = scenario.robot, scenario.cpg
-        self.geom = leg_geometry(robot)
+        self.geom = model.geom
         self.gains = cpg_gains(cpg)
         self.dt = 1.0 / scenario.rates.base_rate_hz
         self.nominal = nominal_stance(self.geom, cpg)
@@ -185,17 +125,13 @@ class GaitTask:
         self.state = initial_state(self.nominal_params, initial_phases(cpg.gait))
         self.foot_dz = stance_foot_dz(robot, cpg) if cpg.level_stance else None
         self.speed_mps = walking_speed(cpg.stride_m, cpg.omega0_rad_s, self.gains.duty)
-        lim = robot.joint_limits
         self.gate = CommandGate(
-            np.tile(lim.position_min_rad, 6),
-            np.tile(lim.position_max_rad, 6),
-            robot.hebi.module_names,
-            max_step_rad=scenario.safety.max_target_rate_rad_s * self.dt,
-            v_max=np.tile(lim.velocity_max_rad_s, 6),
-        )
-        self.weight_n = robot.masses.total_kg() * GRAVITY_MPS2
-        self.com_xy = np.asarray(robot.masses.body_com_m[:2])
-        self.thigh_kg, self.shin_kg = robot.masses.leg_segments_kg[1:]
+            model.q_min, model.q_max, list(model.names),
+            max_step_rad=scenario.safety.max_target_rate_rad_s * self.dt, v_max=model.v_max,
+        )  # fmt: skip
+        self.weight_n = model.weight_n
+        self.com_xy = model.com_xy
+        self.thigh_kg, self.shin_kg = model.thigh_kg, model.shin_kg
         st = scenario.startup
         self.stand_up_s, self.sit_down_s, self.ramp_s = (
             st.stand_up_s,
@@ -212,7 +148,11 @@ class GaitTask:
         self.attitude_held = 0  # ticks with some leg's c_y correction at its limit
         self._ik_logged = np.zeros(6, dtype=bool)
         self.phase = Phase.STAND_UP
-        self.watchdogs = None  # safety.Watchdogs, set by the runtime
+        self.watchdogs = watchdogs
+        self.ik_unreachable = 0  # walking ticks with a foot out of reach
+        self._effects: list = []  # this tick's writes, in order (the runtime makes them)
+        self._events: list[str] = []  # this tick's walk events, in order (the listeners')
+        self._status = None  # the modules' status this tick
         self._last_cmd: ActuatorCommand | None = None
         self.swing_id = np.zeros(6, dtype=np.int64)  # swings started, per leg
         self._landed_dx = np.zeros(6)  # offsets each grounded leg landed with
@@ -243,15 +183,12 @@ class GaitTask:
         self._stop_requested = False
         self._first_tick_s = 0.0
         self.first_pose_q = self._cpg_pose(self.state).reshape(-1)
-        self.rest_q = robot.rest_q()
+        self.rest_q = model.rest_q
         self.go_requested, self.abort_requested = False, False
-        self.foot_radius_m = robot.geometry.foot_radius_m
-        # the chassis' underside in the body frame: the ground under the sitting robot
-        self.chassis_bottom_m = robot.masses.body_com_m[2] - robot.masses.body_size_m[2] / 2
-        rest_feet = forward_kinematics(self.geom, paper_from_actuator(self.geom,
-                                                                      self.rest_q.reshape(6, 3)))
-        self.sitting_foot_z_m = float(rest_feet[:, 2].mean())  # where the rest pose has them
-        self.lifetime_s = robot.hebi.command_lifetime_s
+        self.foot_radius_m = model.foot_radius_m
+        self.chassis_bottom_m = model.chassis_bottom_m  # the ground under the sitting robot
+        self.sitting_foot_z_m = model.sitting_foot_z_m  # where the rest pose has the feet
+        self.lifetime_s = model.lifetime_s
         self._stand = None  # the stand-up under way (posture.StandUp)
         self._ff_start_s: float | None = None  # `after_standing`: when the ramp began
         self._now_s = 0.0
@@ -356,31 +293,12 @@ class GaitTask:
         7.5 rad/s against the X-series' 2.2, which the command gate cut."""
         out = self.last_output
         n, p, g = self.nominal, self.nominal_params, self.geom
-        return _stroke_now_kernel(
+        return stroke_now_kernel(
             _NO_PHASE if out is None else out.phase, _ALL_DOWN if out is None else out.stance,
             self._landed_dx, self.active_dx, self.lift_dy, self.active_dy, self.stride_landed,
             self.stride_target, n.u_back_m, float(body_shift_m), n.track_y_m, g.base_xy_m[:, 1],
             g.side, p.b, p.c_y, float(g.foot_forward_offset_m),
         )  # fmt: skip
-
-    def _stroke_for(self, dx_m: np.ndarray, dy_m: np.ndarray, body_shift_m: float,
-                    stride_m: np.ndarray | None = None) -> np.ndarray:  # fmt: skip
-        """`stroke_stack` (4, 6) of Eq. 10-11 for these offsets (m), body shift and strides
-        (default: the ones the swings land with)."""
-        n, p, g = self.nominal, self.nominal_params, self.geom
-        stride = self.stride_target if stride_m is None else stride_m
-        return stroke_stack(
-            n.u_back_m - dx_m + body_shift_m, np.ascontiguousarray(stride, dtype=float),
-            g.track_v(n.track_y_m + dy_m), p.b, p.c_y, g.foot_forward_offset_m,
-        )  # fmt: skip
-
-    def landing_params(self) -> CpgParameters:
-        """The parameters the swings land with: Eq. 10-11 for the offsets in force and the
-        latest body shift, c_y with the attitude correction (what foothold prediction plays
-        forward: Eq. 8's touchdown is where the corrected stroke puts the foot)."""
-        stack = self._stroke_for(self.active_dx, self.active_dy, self.targets.body_shift_m)
-        stack[3] += self.c_y_offset
-        return CpgParameters.from_array(stack, copy=False)
 
     def _targets_now(self, targets: GaitTargets | None = None) -> CpgParameters:
         """The CPG's parameter targets now: c_x and a (Eq. 10-11, `_stroke_now`) and the body
@@ -392,16 +310,8 @@ class GaitTask:
         return CpgParameters.from_array(stack, copy=False)
 
     def stroke_reachable(self, dx_m: np.ndarray, dy_m: np.ndarray) -> np.ndarray:
-        """(6,) whether each leg could follow the stroke with these foothold offsets: both ends
-        on the ground and the swing's apex (theta2 = c_y + b at the stroke's centre) within the
-        elbow IK's reach, and the grounded foot no closer to its joint-1 axis than min_reach_m (a
-        folded leg under load buckles)."""
-        n, p, g = self.nominal, self.nominal_params, self.geom
-        return _stroke_reachable(
-            n.u_back_m - dx_m + self.targets.body_shift_m, self.stride_target,
-            g.track_v(n.track_y_m + dy_m), p.b, p.c_y + self.c_y_offset,
-            g.foot_forward_offset_m, g.upper_link_m, g.lower_link_m, self.min_reach_m,
-        )  # fmt: skip
+        """(6,) `stroke.reachable` for these foothold offsets on the gait as it is now."""
+        return reachable(self.snapshot(self._now_s), self.geom, dx_m, dy_m, self.min_reach_m)
 
     def _walk_kernel(self, targets: GaitTargets, imu, q_measured: np.ndarray, ramp: float):
         """`walk_tick.walk_tick` on the present state toward `targets`: changes nothing."""
@@ -440,7 +350,7 @@ class GaitTask:
         if self.attitude_on and imu is not None:
             self.c_y_offset = offset
             self.attitude_held += int(held.any())
-        self.summary.on_tick(t_s, imu)
+        self._events.append("walk_tick")
         safe, limited, stepped, finite, velocity, safe_velocity, clamped, effort = gated
         safe = self.gate.accept(q, safe, limited, stepped, finite, t_s)
         if safe is not None:
@@ -466,7 +376,7 @@ class GaitTask:
         self._last_q = safe
         self._last_cmd = ActuatorCommand(safe, velocity, effort)
         self._last_sent_s = self._now_s
-        self.drivers.actuators.write(self._last_cmd)
+        self._effects.append(("command", self._last_cmd))
 
     def _hold(self) -> None:
         """The last command again, at rest: every joint where it was sent (already gated)."""
@@ -545,13 +455,13 @@ class GaitTask:
 
     # --- control ---
 
+    @property
+    def stop_requested(self) -> bool:
+        return self._stop_requested
+
     def request_stop(self) -> None:
         """Finish walking and sit down (the robot's answer to Ctrl-C, SIGTERM, duration end)."""
         self._stop_requested = True
-
-    def set_targets(self, targets: GaitTargets) -> None:
-        """Replace the targets (called by the high-level controller; a reference swap)."""
-        self.targets = targets
 
     @property
     def done(self) -> bool:
@@ -577,10 +487,35 @@ class GaitTask:
             make(self.geom, self.rest_q, self.first_pose_q, self.sitting_foot_z_m, 1.0).at(0.5)
         legs_loaded(self.geom, self.rest_q, self.foot_radius_m, self.chassis_bottom_m)
 
-    def run(self, t_s: float) -> None:
+    def update(self, t_s: float, period_s: float, inputs: Inputs) -> GaitSnapshot:
+        """One tick on the inputs the runtime read (feedback, status, IMU, the planner's
+        targets); returns the snapshot with this tick's effects for the runtime to write."""
+        self._effects, self._events = [], []
+        self._status = inputs.status
+        self.targets = inputs.targets
+        self._run(t_s, inputs.feedback, inputs.imu)
+        return self.snapshot(t_s)
+
+    def snapshot(self, t_s: float) -> GaitSnapshot:
+        """The gait's state after the tick at t_s, with the tick's effects and events."""
+        n = self.nominal
+        return GaitSnapshot(
+            t_s=t_s, phase=self.phase.value, walking=self.phase is Phase.WALK,
+            carrying=self.stance_now() if self.carrying else _NO_FEET,
+            output=self.last_output, params=self.state.params, nominal=self.nominal_params,
+            u_back_m=n.u_back_m, track_y_m=n.track_y_m, stride_target_m=self.stride_target,
+            c_y_offset=self.c_y_offset, swing_id=self.swing_id, active_dx_m=self.active_dx,
+            active_dy_m=self.active_dy, track_lift_m=self.track_lift,
+            track_land_m=self.track_land, foot_dz_m=self.foot_dz,
+            omega0_rad_s=float(self.gains.omega0_rad_s), speed_mps=float(self.speed_mps),
+            first_pose_q=self.first_pose_q, targets=self.targets, feedback=self.last_feedback,
+            imu=self.last_imu, command=self._last_cmd, gate_counts=self.gate.counts,
+            ik_unreachable=self.ik_unreachable, events=tuple(self._events),
+            effects=tuple(self._effects),
+        )  # fmt: skip
+
+    def _run(self, t_s: float, fb: ActuatorFeedback | None, imu: ImuSample | None) -> None:
         self._now_s = t_s
-        fb = self.drivers.actuators.read()
-        imu = self.drivers.imu.read()
         if imu is not None and not imu_finite(imu):
             imu = None  # never used: the attitude correction holds (the imu watchdog acts)
         self.last_imu = imu
@@ -627,9 +562,7 @@ class GaitTask:
             if self.go_requested and not self._stop_requested:
                 self.go_requested = False
                 self._enter(Phase.WALK, t_s, q)
-                if self.standing_height_m is None:
-                    self.standing_height_m = float(self.summary.observer.body_pose()[0][2])
-                self.summary.start_walking(t_s)
+                self._events.append("start_walking")
                 self._led("walking")
         elif self.phase is Phase.WALK:
             if self.holding and self._last_q is not None and not self._stop_requested:
@@ -643,7 +576,7 @@ class GaitTask:
                 speed = float(np.max(np.abs(fb.velocity_rad_s)))
                 self.handover_peak_rad_s = max(self.handover_peak_rad_s, speed)
             if self._stop_requested:
-                self.summary.stop_walking(t_s)
+                self._events.append("stop_walking")
                 self._sit_down(t_s, q)
             return
         elif self.phase is Phase.SIT_DOWN:
@@ -726,12 +659,12 @@ class GaitTask:
         self._send(safe, self.gate.velocity(velocity, t_s), effort)
 
     def _led(self, state: str) -> None:
-        self.drivers.actuators.set_led(state)
+        self._effects.append(("led", state))
 
     def _modules_check(self, t_s: float, fb: ActuatorFeedback) -> bool:
         """The modules' own reports (M-stop, supply, windings, the lifetime lock) through
         their watchdogs, and the reactions; True: nothing is to be sent this tick."""
-        status = self.drivers.actuators.status()
+        status = self._status
         if status is None or self.watchdogs is None:
             return False
         for e in self.watchdogs.modules(t_s, status, self.gate.names):
@@ -748,7 +681,7 @@ class GaitTask:
         if self.watchdogs.tripped["mstop"]:
             if self.phase is not Phase.LIMP:
                 if self.phase is Phase.WALK:
-                    self.summary.stop_walking(t_s)
+                    self._events.append("stop_walking")
                 self._enter(Phase.LIMP, t_s, fb.position_rad)
                 self._led("fault")
             return True  # the modules have let go: nothing is sent
@@ -787,7 +720,7 @@ class GaitTask:
         log.error("t=%.2f s: no command for %.2f s (lifetime %.2f s): the modules let go; "
                   "re-syncing", t_s, t_s - last, self.lifetime_s)  # fmt: skip
         if self.phase is Phase.WALK:
-            self.summary.stop_walking(t_s)
+            self._events.append("stop_walking")
         self.gate.reset()
         self._last_q = self._sent_before = self._last_sent_s = None
         if self.phase is Phase.SIT_DOWN:  # on down from where it is
@@ -826,7 +759,7 @@ class GaitTask:
                 self._enter(Phase.DONE, t_s, fb.position_rad)
                 return
             if self.phase is Phase.WALK:
-                self.summary.stop_walking(t_s)
+                self._events.append("stop_walking")
             self._stop_requested = True
             if self.phase is not Phase.SIT_DOWN:
                 self._sit_down(t_s, fb.position_rad)
@@ -855,7 +788,7 @@ class GaitTask:
         self._last_q = safe
         self._last_cmd = ActuatorCommand(self._legs_q, np.where(on, velocity, np.nan), nan)
         self._last_sent_s = t_s
-        self.drivers.actuators.write(self._last_cmd)
+        self._effects.append(("command", self._last_cmd))
         self._track(t_s, fb)
 
     def _fill_silent(self, t_s: float, fb: ActuatorFeedback) -> ActuatorFeedback:
@@ -892,7 +825,7 @@ class GaitTask:
         if stale and self.phase in (Phase.STAND_UP, Phase.STANDING, Phase.WALK, Phase.SIT_DOWN,
                                     Phase.RESYNC, Phase.LEGS):  # fmt: skip
             if self.phase is Phase.WALK:
-                self.summary.stop_walking(t_s)
+                self._events.append("stop_walking")
             held = self._last_q if self._last_q is not None else fb.position_rad
             self._enter(Phase.HOLD, t_s, held)
         if self.phase is not Phase.HOLD:
@@ -900,7 +833,7 @@ class GaitTask:
         if stale:
             last = self._last_cmd
             if last is not None:  # the same targets, still: the command lifetime stays alive
-                self.drivers.actuators.write(replace(last, velocity_rad_s=np.zeros(18)))
+                self._effects.append(("command", replace(last, velocity_rad_s=np.zeros(18))))
             return True
         # feedback is back: sit down from where the joints are (on the robot no command went
         # out without feedback, so the modules may have let go: nothing carries over)
@@ -914,15 +847,12 @@ class GaitTask:
         return False
 
     def _gate_counts(self) -> None:
-        c = self.gate.counts
-        s = self.summary
-        s.nan_commands, s.limit_violations = c.nan_commands, c.limit_violations
-        s.step_limited, s.velocity_limited = c.step_limited, c.velocity_limited
+        """The gate's counts reach the listeners through every snapshot."""
 
     def _unreachable(self, t_s: float, reachable: np.ndarray) -> None:
         """The IK took the nearest angle, or the level stance's the least knee bend
         (`JointCommand.reachable`): counted, and logged once per leg and run."""
-        self.summary.ik_unreachable += 1
+        self.ik_unreachable += 1
         for leg in np.flatnonzero(~reachable & ~self._ik_logged):
             log.warning(
                 "t=%.2f s: leg %d: foot out of the leg's reach; nearest angle", t_s, leg + 1

@@ -16,8 +16,9 @@ from typing import TextIO
 
 import numpy as np
 
-from daisy_runtime.config import Scenario, leg_geometry
+from daisy_runtime.config import Scenario
 from daisy_runtime.core.kinematics import forward_kinematics, paper_from_actuator
+from daisy_runtime.core.robot_model import leg_geometry
 from daisy_runtime.drivers.interface import Actuators, Imu, ModuleStatus
 from daisy_runtime.runtime.safety import tilt_deg
 

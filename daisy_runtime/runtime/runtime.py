@@ -5,6 +5,13 @@
              (faults, falls, goal, duration) and the progress line at 1 Hz
     stop     the gait task sits the robot down; then drivers are deactivated and shut down
 
+Each tick is read -> update -> write, as ros2_control's controller manager does it: the runtime
+reads each driver a task due at that tick declares (`reads`) once into a frozen `Inputs` with
+the newest snapshot of every port, calls the task's `update(t_s, period_s, inputs)`, publishes
+what it returns and writes the gait task's effects (the gated command, the LEDs) to the
+actuators. Tasks hold no driver and no other task (ports.py). The run summary and telemetry
+listen to the same snapshots.
+
 Two clocks, the same tasks: `run_stepped` advances simulated time one base tick at a time
 (the caller's `advance` steps the physics there first) on one thread, deterministic;
 `run_realtime` gives each task its own thread at absolute deadlines on the wall clock.
@@ -23,19 +30,26 @@ from dataclasses import asdict, replace
 
 from threadpoolctl import threadpool_limits
 
-from daisy_runtime.apps.faults import RunRecord, evaluate
 from daisy_runtime.config import Scenario
+from daisy_runtime.core.cpg import observe
+from daisy_runtime.core.robot_model import RobotModel
+from daisy_runtime.core.rotations import yaw_of
 from daisy_runtime.drivers.interface import (
     DriverSet,
     FaultSeverity,
     StartupCheck,
 )
-from daisy_runtime.perception.leg_odometry import LegOdometry
-from daisy_runtime.planning.vision_controller import VisionController
+from daisy_runtime.perception.leg_odometry import LegOdometryEstimator
+from daisy_runtime.perception.mapping import ElevationMapper
+from daisy_runtime.planning.planner import FootholdPlanner
+from daisy_runtime.ports import GaitSnapshot, GaitTargets, Inputs
 from daisy_runtime.runtime.gait_task import GaitTask, Phase
+from daisy_runtime.runtime.observers import OdometryObserver
+from daisy_runtime.runtime.reader import TickReader
+from daisy_runtime.runtime.record import RunRecord
 from daisy_runtime.runtime.safety import Watchdogs
 from daisy_runtime.runtime.scheduler import Scheduler, TaskSpec
-from daisy_runtime.runtime.summary import Observer, RunSummary, yaw_of
+from daisy_runtime.runtime.summary import Observer, RunSummary
 from daisy_runtime.runtime.teleop import HeadingHold, TeleopSource, clamped, effective
 from daisy_runtime.telemetry.telemetry import Tap, Telemetry
 
@@ -85,7 +99,7 @@ class Runtime:
         self,
         scenario: Scenario,
         drivers: DriverSet,
-        observer: Observer,
+        observer: Observer | None,
         controller: str,
         seed: int,
         progress: bool = True,
@@ -102,7 +116,8 @@ class Runtime:
         configured, as in the paper's experiments). mode: `sim`, `rehearsal` or `robot` (the
         summary's `mode`); go: walk once standing (default: in `sim` only; the robot and the
         rehearsal wait for `go()`, the teleop walk command or `--go`), taken once: after the
-        modules let go (M-stop, a stall) the robot stands again and waits; legs: `--legs`."""
+        modules let go (M-stop, a stall) the robot stands again and waits; legs: `--legs`.
+        observer: who judges the course (the simulator's ground truth); None: the odometry."""
         if controller not in CONTROLLERS:
             raise ValueError(f"controller {controller!r}: expected one of {CONTROLLERS}")
         if mode not in MODES:
@@ -110,18 +125,33 @@ class Runtime:
         self.mode = mode
         self.scenario = scenario
         self.drivers = drivers
+        self.model = RobotModel.of(scenario.robot)  # built once, every task reads it
+        # leg odometry (no odometry driver): an estimator task at the base rate
+        self.estimator = (
+            LegOdometryEstimator(self.model.geom, self.model.foot_radius_m)
+            if drivers.odometry is None else None
+        )  # fmt: skip
+        # the ports: the newest snapshot each task published (ports.py)
+        self.gait_snapshot: GaitSnapshot | None = None
+        self.targets = GaitTargets()
+        self.odometry = None  # the newest pose: the odometry driver's or the estimator's
+        if observer is None:
+            observer = OdometryObserver(lambda: self.odometry)
         self.observer = observer
         self.summary = RunSummary(
             scenario=scenario.scenario.name, controller=controller, seed=seed, observer=observer
         )
         adaptive = controller == "adaptive"
-        self.gait = GaitTask(scenario, drivers, self.summary, adaptive=adaptive, legs=legs)
+        self.watchdogs = Watchdogs(scenario.safety)
+        self.gait = GaitTask(scenario, self.model, self.watchdogs, adaptive=adaptive, legs=legs,
+                             carrying=self.estimator is not None)  # fmt: skip
         if (mode == "sim") if go is None else go:  # once: after a re-sync it waits for another
             self.gait.request_go()
-        self.watchdogs = Watchdogs(scenario.safety)
-        self.gait.watchdogs = self.watchdogs
         # Both controllers build the map, as in the paper; only the adaptive one corrects.
-        self.vision = VisionController(scenario, drivers, self.gait, adaptive=adaptive)
+        self.mapper = ElevationMapper(scenario, self.model, adaptive=adaptive)
+        self.planner = FootholdPlanner(scenario, self.model, adaptive=adaptive)
+        self.reader = TickReader(drivers, teleop, estimated=lambda: self.odometry)
+        self.standing_height_m: float | None = None  # the body's height when walking began
         self.progress = progress
         self.teleop = teleop
         self.duration_s = float("inf")
@@ -137,18 +167,23 @@ class Runtime:
         self._aborted = False
         self._sensor_checks: list[StartupCheck] = []
         self._walk_was_on = False  # the operator's last walk command (a go is its rising edge)
-        tasks = [TaskSpec("cpg", scenario.rates.base_rate_hz, self.gait.run)]
-        if isinstance(drivers.odometry, LegOdometry):  # kinematic odometry: every base tick
-            drivers.odometry.stance = self.gait.stance_now
-            tasks.append(TaskSpec("odometry", scenario.rates.base_rate_hz, drivers.odometry.update))
+        base = scenario.rates.base_rate_hz
+        tasks = [TaskSpec("cpg", base, self._gait_tick)]
+        if self.estimator is not None:  # kinematic odometry: every base tick
+            tasks.append(TaskSpec("odometry", base, self._odometry_tick))
         tasks += [
-            TaskSpec("foothold", scenario.rates.foothold_rate_hz, self.vision.foothold_task),
-            TaskSpec("map", scenario.rates.map_rate_hz, self.vision.map_task),
+            TaskSpec("foothold", scenario.rates.foothold_rate_hz, self._foothold_tick),
+            TaskSpec("map", scenario.rates.map_rate_hz, self._map_tick),
             TaskSpec("supervisor", SUPERVISOR_RATE_HZ, self._supervise),
             *([TaskSpec("teleop", SUPERVISOR_RATE_HZ, self._teleop)] if self.teleop else []),
             TaskSpec("progress", PROGRESS_RATE_HZ, self._progress),
         ]
         self.telemetry = telemetry
+        self._period_s = 1.0 / base
+        self.supervisor_inputs = Inputs(0.0)
+        # apps/faults.py's judge of injected faults (`judge(run_record) -> summary["faults"]`),
+        # set by the entry point that injected them
+        self.judge: Callable[[RunRecord], list[dict]] | None = None
         self.tap = None if telemetry is None else Tap(telemetry, self)
         if self.tap is not None:
             tasks = [TaskSpec(t.name, t.rate_hz, self.tap.wrap(t.name, t.run)) for t in tasks]
@@ -171,8 +206,7 @@ class Runtime:
                 # The compiled kernels, once every device is found (a missing robot is
                 # reported at once) and before any is active (the first run after an install
                 # compiles them, ~20 s, which no activated device should wait through).
-                self.gait.warm_up()
-                self.vision.warm_up()
+                self._warm_up()
             for driver in self.drivers.all():
                 if not getattr(driver, step)():
                     faults = "; ".join(f"{f.code}: {f.message}" for f in driver.faults())
@@ -219,17 +253,96 @@ class Runtime:
     def finished(self) -> bool:
         return self._aborted or self.gait.done or self.summary.fell or self.gait.abort_requested
 
-    # --- tasks ---
+    def _warm_up(self) -> None:
+        """Every task's compiled kernels, once, on throw-away data (nothing changes)."""
+        self.gait.warm_up()
+        snap = self.mapper.warm_up(self.gait.first_pose_q)
+        out = observe(self.gait.state, self.gait.gains)
+        self.planner.warm_up(self.gait.snapshot(0.0), out.phase, out.stance, snap.height_at)
+
+    # --- tasks: read -> update -> write ---
+
+    def _inputs(self, t_s: float, reads: tuple[str, ...]) -> Inputs:
+        return Inputs(t_s, **self.reader.read(t_s, reads), gait=self.gait_snapshot,
+                      targets=self.targets, perception=self.mapper.perception)  # fmt: skip
+
+    def _gait_tick(self, t_s: float) -> None:
+        snap = self.gait.update(t_s, self._period_s, self._inputs(t_s, GaitTask.reads))
+        self.gait_snapshot = snap
+        actuators = self.drivers.actuators
+        for kind, value in snap.effects:  # in the order the task made them
+            if kind == "command":
+                actuators.write(value)
+            else:
+                actuators.set_led(value)
+        self._on_gait(snap)
+
+    def _on_gait(self, snap: GaitSnapshot) -> None:
+        """The run summary, listening to the gait's snapshots."""
+        s = self.summary
+        for event in snap.events:
+            if event == "walk_tick":
+                s.on_tick(snap.t_s, snap.imu)
+            elif event == "start_walking":
+                if self.standing_height_m is None:
+                    self.standing_height_m = float(self.observer.body_pose()[0][2])
+                s.start_walking(snap.t_s)
+            elif event == "stop_walking":
+                s.stop_walking(snap.t_s)
+        c = snap.gate_counts
+        s.nan_commands, s.limit_violations = c.nan_commands, c.limit_violations
+        s.step_limited, s.velocity_limited = c.step_limited, c.velocity_limited
+        s.ik_unreachable = snap.ik_unreachable
+
+    def _odometry_tick(self, t_s: float) -> None:
+        est = self.estimator.update(t_s, self._period_s, self._inputs(t_s, self.estimator.reads))
+        if est is not None:
+            self.odometry = est
+
+    def _foothold_tick(self, t_s: float) -> None:
+        inputs = self._inputs(t_s, FootholdPlanner.reads)
+        if self.estimator is None:
+            self.odometry = inputs.odometry
+        targets = self.planner.update(t_s, 1.0 / self.scenario.rates.foothold_rate_hz, inputs)
+        if targets is not None:
+            self.targets = targets
+
+    def _map_tick(self, t_s: float) -> None:
+        inputs = self._inputs(t_s, ("odometry",))
+        if self.estimator is None:
+            self.odometry = inputs.odometry
+        if self.mapper.wants_depth(inputs):  # a frame is taken only when it can be used
+            inputs = replace(inputs, depth=self.reader.read(t_s, ("depth",))["depth"])
+        self.mapper.update(t_s, 1.0 / self.scenario.rates.map_rate_hz, inputs)
+
+    def set_fallback(self, reason: str | None, clear_map: bool = False) -> None:
+        """Freeze the map and open the loop (reason given), or resume (None): the safety
+        reaction to a stalled depth camera or lost odometry. Open, no correction is made or
+        changed: the legs in the air land where their corrections were taking them, every
+        later swing runs the nominal CPG and the body shift stays as it is."""
+        self.mapper.set_fallback(reason, clear_map)
+        self.planner.fallback = reason
+
+    @property
+    def fallback(self) -> str | None:
+        return self.mapper.fallback
+
+    def _faults(self) -> list:
+        faults = [f for driver in self.drivers.all() for f in driver.faults()]
+        return faults + (self.estimator.faults() if self.estimator is not None else [])
 
     def _supervise(self, t_s: float) -> None:
-        for driver in self.drivers.all():
-            for fault in driver.faults():
-                level = logging.ERROR if fault.severity is FaultSeverity.ERROR else logging.WARNING
-                log.log(level, "t=%.2f s: %s %s: %s", t_s, fault.device, fault.code, fault.message)
-                if fault.severity is FaultSeverity.ERROR:
-                    self.driver_faults.append((t_s, fault.device, fault.code))
-                    if self.gait.phase is not Phase.DONE:
-                        self.request_stop(f"fault {fault.device}/{fault.code}")
+        for fault in self._faults():
+            level = logging.ERROR if fault.severity is FaultSeverity.ERROR else logging.WARNING
+            log.log(level, "t=%.2f s: %s %s: %s", t_s, fault.device, fault.code, fault.message)
+            if fault.severity is FaultSeverity.ERROR:
+                self.driver_faults.append((t_s, fault.device, fault.code))
+                if self.gait.phase is not Phase.DONE:
+                    self.request_stop(f"fault {fault.device}/{fault.code}")
+        inputs = self._inputs(t_s, ("odometry", "imu", "status"))
+        if self.estimator is None:
+            self.odometry = inputs.odometry
+        self.supervisor_inputs = inputs
         self._watch_sensors(t_s)
         if self.gait.phase is Phase.WALK:
             self.summary.on_supervise(t_s)
@@ -267,19 +380,20 @@ class Runtime:
         if not expired:  # a link that drops and comes back with walk on is not a new go
             self._walk_was_on = walking
         if self.gait.phase is Phase.WALK:
-            imu = self.gait.last_imu
+            imu = self.gait_snapshot.imu if self.gait_snapshot is not None else None
             yaw = None if imu is None else yaw_of(imu.orientation_wxyz)
             rate = self._heading.rate(t_s, eff.heading_rate_rad_s, yaw, walking)
             self.gait.apply_teleop(replace(eff, heading_rate_rad_s=rate), t_s)
 
     def _watch_sensors(self, t_s: float) -> None:
         """The supervisor's watchdogs (safety.py) and their reactions."""
-        if self.vision.last_frame_s is not None:
-            self.watchdogs.depth_frame_seen(self.vision.last_frame_s)
+        if self.mapper.last_frame_s is not None:
+            self.watchdogs.depth_frame_seen(self.mapper.last_frame_s)
+        inputs = self.supervisor_inputs
         events = self.watchdogs.check(
             t_s,
-            self.drivers.odometry.read(),
-            self.drivers.imu.read(),
+            inputs.odometry,
+            inputs.imu,
             camera_present=self.drivers.depth_camera is not None,
         )
         for e in events:
@@ -288,12 +402,12 @@ class Runtime:
             if e.watchdog in ("tilt", "imu") and e.tripped and self.gait.phase is not Phase.DONE:
                 self.request_stop(f"{e.watchdog}: {e.detail}")
         ok = self.watchdogs.vision_ok
-        if not ok and self.vision.fallback is None:
+        if not ok and self.fallback is None:
             why = [n for n in ("depth", "odometry") if self.watchdogs.tripped[n]]
-            self.vision.set_fallback(f"{' and '.join(why)} watchdog")
-        elif ok and self.vision.fallback is not None:
+            self.set_fallback(f"{' and '.join(why)} watchdog")
+        elif ok and self.fallback is not None:
             # the odometry frame may have moved under a frozen map: rebuild it
-            self.vision.set_fallback(None, clear_map="odometry" in self.vision.fallback)
+            self.set_fallback(None, clear_map="odometry" in self.fallback)
 
     def _progress(self, t_s: float) -> None:
         if not self.progress:
@@ -384,19 +498,19 @@ class Runtime:
         out.update(self._robot_keys())
         out["tracking_max_rad"] = dict(self.gait.tracking_max_rad)
         out["handover_peak_speed_rad_s"] = self.gait.handover_peak_rad_s
-        out["standing_height_m"] = self.gait.standing_height_m
+        out["standing_height_m"] = self.standing_height_m
         out["phases"] = [{"time_s": t, "phase": p} for t, p in self.gait.phases]
-        out["controller_stats"] = asdict(self.vision.stats)
+        out["controller_stats"] = {**asdict(self.mapper.stats), **asdict(self.planner.stats)}
         out["safety_events"] = [asdict(e) for e in self.watchdogs.events]
         if self.telemetry is not None:
             out["telemetry"] = asdict(self.telemetry.stats)
-        if self.scenario.faults:
-            out["faults"] = self._faults_handled(started=True, end_s=sim_time_s)
+        if self.scenario.faults and self.judge is not None:
+            out["faults"] = self.judge(self.run_record(started=True, end_s=sim_time_s))
         return out
 
-    def _faults_handled(self, started: bool, end_s: float) -> list[dict]:
-        """The summary's `faults` (faults.py): each injected fault and its reaction."""
-        record = RunRecord(
+    def run_record(self, started: bool, end_s: float) -> RunRecord:
+        """What the run did that the fault judge (apps/faults.py) weighs."""
+        return RunRecord(
             safety_events=self.watchdogs.events, driver_faults=self.driver_faults,
             started=started, commanded=self.gait.last_command is not None,
             fell_at_s=self.fell_at_s, end_s=end_s,
@@ -405,7 +519,6 @@ class Runtime:
             teleop_expiry_s=self.scenario.teleop.expiry_s if self.teleop else None,
             teleop_first_s=self.teleop_first_s,
         )  # fmt: skip
-        return evaluate(self.scenario.faults, self.scenario.safety, record)
 
     def _robot_keys(self) -> dict:
         """The robot path's summary keys (the robot and the rehearsal): the start-up checks
@@ -422,8 +535,8 @@ class Runtime:
         out = {"mode": self.mode, "scenario": self.summary.scenario,
                "controller": self.summary.controller, "seed": self.summary.seed,
                "started": False, "startup_error": reason, **self._robot_keys()}  # fmt: skip
-        if self.scenario.faults:
-            out["faults"] = self._faults_handled(started=False, end_s=0.0)
+        if self.scenario.faults and self.judge is not None:
+            out["faults"] = self.judge(self.run_record(started=False, end_s=0.0))
         return out
 
     def _progress_final(self) -> None:

@@ -13,10 +13,11 @@ from typing import Protocol
 
 import numpy as np
 
-from daisy_runtime.core.rotations import quat_to_matrix
+from daisy_runtime.core.constants import GRAVITY_MPS2
+from daisy_runtime.core.rotations import quat_to_matrix, yaw_of  # noqa: F401
 from daisy_runtime.drivers.interface import ImuSample
 
-GRAVITY = np.array([0.0, 0.0, -9.81])
+GRAVITY = np.array([0.0, 0.0, -GRAVITY_MPS2])
 
 
 class Observer(Protocol):
@@ -36,11 +37,6 @@ class Observer(Protocol):
 
     def walking_started(self) -> None:
         """The robot stands and walks: a chassis contact from now on is a fall."""
-
-
-def yaw_of(q: np.ndarray) -> float:
-    w, x, y, z = q
-    return math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
 
 
 def body_acceleration(imu: ImuSample) -> float:

@@ -35,22 +35,21 @@ from dataclasses import dataclass, replace
 from typing import Protocol
 
 from daisy_runtime.core.gaits import lag_steps, transition
+from daisy_runtime.messages import (  # noqa: F401 (the command and its limits)
+    BODY_HEIGHT_RANGE_M,
+    HEADING_RATE_MAX,
+    SPEED_MAX,
+    STRIDE_SPLIT_MAX,
+    TELEOP_GAITS,
+    TeleopCommand,
+)
 
-# The gaits a command may switch to (gaits.py: lags and duty factors).
-TELEOP_GAITS = ("tripod", "tetrapod", "wave")
-
-SPEED_MAX = 1.5  # x the nominal speed (omega_0 x 1.5: the joints' speed limits still hold)
-# rad/s: about what the strides give at nominal speed (STRIDE_SPLIT_MAX; measured 0.0125 on flat
-# ground in sim: tests/test_teleop.py)
-HEADING_RATE_MAX = 0.015
-STRIDE_SPLIT_MAX = 0.5  # the two sides' strides differ by at most this x the stride
 GAIT_RAMP_S = 4.0  # a gait change moves the phase lags over this long
 # and the duty factor over this long per 1/6: a duty change moves the locking phases of legs at
 # different psi by up to 2 pi x the change (cpg.py), and the coupling that catches up speeds
 # the swings (tripod -> wave over 4 s in all: swings at up to 3x omega_0, an elbow past its
 # speed limit)
 GAIT_RAMP_PER_SIXTH_S = 4.0
-BODY_HEIGHT_RANGE_M = 0.05  # the body within +-this of the configured cpg.body_height_m
 BODY_HEIGHT_RATE_MPS = 0.02  # and moving at most this fast
 
 
@@ -82,20 +81,6 @@ class GaitRamp:
                 return p[0] + k * lag_steps(p[0], q[0]), p[1] + k * (q[1] - p[1]), False
             elapsed -= length
         return self.points[-1][0], self.points[-1][1], True
-
-
-@dataclass(frozen=True)
-class TeleopCommand:
-    stamp_s: float  # when the operator gave it (runtime clock, s)
-    walk: bool = True
-    speed: float = 1.0  # fraction of the nominal speed
-    heading_rate_rad_s: float = 0.0  # > 0 turns left
-    gait: str | None = None  # None: keep the gait
-    body_height_m: float | None = None  # offset from cpg.body_height_m (m); None: keep
-
-    def __post_init__(self):
-        if self.gait is not None and self.gait not in TELEOP_GAITS:
-            raise ValueError(f"teleop gait {self.gait!r}: expected one of {TELEOP_GAITS}")
 
 
 HOLD = TeleopCommand(stamp_s=-math.inf, walk=False)

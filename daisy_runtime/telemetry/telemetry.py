@@ -191,8 +191,9 @@ class FootholdTick:
 class Tap:
     """Wraps the runtime's tasks to hand their results to `telemetry` (see the module doc).
 
-    `runtime` is read only: the gait task, the vision controller, the watchdogs, the
-    scheduler. Records carry the task's time t_s (s since the run began).
+    `runtime` is read only: its ports (the gait's snapshot, the odometry, the map and the
+    planner's footholds), the watchdogs, the scheduler. Records carry the task's time t_s (s
+    since the run began).
     """
 
     def __init__(self, telemetry: Telemetry, runtime):
@@ -219,19 +220,15 @@ class Tap:
         return tapped
 
     def _after_cpg(self, t_s: float) -> None:
-        gait, put = self.runtime.gait, self.telemetry.put
+        gait, put = self.runtime.gait_snapshot, self.telemetry.put
         if not self._config_sent:
             self._config_sent = True
             put("/config", t_s, self.runtime.scenario)  # once, at the first tick
-        fb = gait.last_feedback
+        fb = gait.feedback
         if fb is None:
             return
-        put(
-            "/cpg",
-            t_s,
-            CpgTick(gait.last_command, fb, gait.state.params, gait.last_output, gait.last_imu),
-        )
-        c = gait.gate.counts
+        put("/cpg", t_s, CpgTick(gait.command, fb, gait.params, gait.output, gait.imu))
+        c = gait.gate_counts
         seen = (c.nan_commands, c.limit_violations, c.step_limited, c.velocity_limited)
         if seen != self._gate_seen:
             put("/gate", t_s, asdict(c))
@@ -239,31 +236,30 @@ class Tap:
 
     def _after_foothold(self, t_s: float) -> None:
         rt = self.runtime
-        odo = rt.drivers.odometry.read()
-        if odo is None:
+        odo, gait, planner = rt.odometry, rt.gait_snapshot, rt.planner
+        if odo is None or gait is None:
             return
-        vision, gait = rt.vision, rt.gait
-        out = gait.last_output
-        pred = vision.prediction if vision.adaptive else None
+        out = gait.output
+        pred = planner.prediction if planner.adaptive else None
         self.telemetry.put(
             "/footholds",
             t_s,
             FootholdTick(
                 odo,
-                gait.last_feedback,
+                gait.feedback,
                 None if out is None else out.stance,
                 None if pred is None else pred.foothold_xy_m,
-                vision.corrected_xy_m,
+                planner.corrected_xy_m,
             ),
         )
 
     def _after_map(self, t_s: float) -> None:
-        vision = self.runtime.vision
-        perception = vision.perception
+        mapper = self.runtime.mapper
+        perception = mapper.perception
         if perception is not None and perception is not self._perception:
             self._perception = perception
             self.telemetry.put("/map", t_s, perception)
-        frame = vision.last_frame
+        frame = mapper.last_frame
         if frame is not None and frame.stamp_s != self._frame_stamp and t_s >= self._next_depth_s:
             self._frame_stamp = frame.stamp_s
             self._next_depth_s = t_s + 1.0 / DEPTH_RATE_HZ
@@ -274,7 +270,7 @@ class Tap:
         for e in events[self._events_seen :]:
             self.telemetry.put("/watchdog", e.time_s, e)
         self._events_seen = len(events)
-        status = self.runtime.drivers.actuators.status()
+        status = self.runtime.supervisor_inputs.status
         if status is not None:
             self.telemetry.put("/modules", t_s, status)
 

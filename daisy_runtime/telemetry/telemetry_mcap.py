@@ -53,9 +53,10 @@ from foxglove.messages import (
 from scipy.spatial import ConvexHull, QhullError
 from scipy.spatial.transform import Rotation
 
-from daisy_runtime.config import Scenario, leg_geometry
+from daisy_runtime.config import Scenario
+from daisy_runtime.core.robot_model import leg_geometry
 from daisy_runtime.core.rotations import quat_to_matrix
-from daisy_runtime.planning.vision_controller import leg_segments_body
+from daisy_runtime.perception.depth import camera_points, leg_segments_body
 from daisy_runtime.telemetry.telemetry import DEPTH_POINT_STRIDE, CpgTick, FootholdTick
 
 LIVE_HOST = "127.0.0.1"
@@ -397,7 +398,7 @@ class FoxgloveSink:
             self._potential.log(_grid(ns, f.origin_xy_m, f.resolution_m, f.p), log_time=ns)
 
     def _depth_points(self, t_s, ns, frame) -> None:
-        pts = np.ascontiguousarray(frame.points()[::DEPTH_POINT_STRIDE], dtype=np.float32)
+        pts = np.ascontiguousarray(camera_points(frame)[::DEPTH_POINT_STRIDE], dtype=np.float32)
         self._points.log(
             PointCloud(
                 timestamp=_stamp(ns),

@@ -1,0 +1,83 @@
+"""Eq. 10-11's stroke geometry as pure functions: the gait task and the planner both call them.
+
+A stroke is (a, b, c_x, c_y) per leg (`kinematics.stroke_stack`): for foothold offsets
+(dX, dY, body frame, m), a body shift (Eq. 14, m) and a stride, Eq. 11 gives the stroke's centre
+c_x and half-amplitude a on the track d_i + dY_i. Arrays are (6,) per leg.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from daisy_runtime.core.cpg import CpgParameters
+from daisy_runtime.core.kinematics import elbow_theta3, stroke_parameters, stroke_stack
+
+
+@njit(cache=True)
+def stroke_reachable_kernel(u_back, stride, v, b, c_y, f, l2, l3, min_reach):  # pragma: no cover
+    # stride (n,) m
+    """`reachable` compiled (the planner asks it for every step): the
+    stroke's (c_x, a) (Eq. 10-11), the elbow IK at both ends on the ground and at the apex,
+    the grounded foot's reach at both ends."""
+    n = u_back.shape[0]
+    ok = np.ones(n, dtype=np.bool_)
+    for i in range(n):
+        c_x, a = stroke_parameters(u_back[i], stride[i], v[i], f)
+        for t1, t2 in ((c_x - a, c_y[i]), (c_x + a, c_y[i]), (c_x, c_y[i] + b[i])):
+            ok[i] &= elbow_theta3(t1, t2, v[i], f, l2, l3)[1]
+        for t1 in (c_x - a, c_x + a):
+            ok[i] &= (v[i] - f * np.sin(t1)) / np.cos(t1) >= min_reach
+    return ok
+
+
+@njit(cache=True)
+def stroke_now_kernel(phase, stance, landed_dx, active_dx, lift_dy, active_dy, stride_landed,
+                       stride_target, u_back, body_shift, track_y, base_y, side, b, c_y,
+                       f):  # fmt: skip  # pragma: no cover
+    """The strokes in force now (the gait task's CPG targets): per leg the offsets and stride
+    blended from lift-off's to the swing's own with (1 - cos psi) / 2 (grounded legs: their
+    own), then Eq. 10-11."""
+    n = phase.shape[0]
+    out = np.empty((4, n))
+    for i in range(n):
+        w = 1.0 if stance[i] else 0.5 * (1.0 - np.cos(min(phase[i], np.pi)))
+        dx = landed_dx[i] + w * (active_dx[i] - landed_dx[i])
+        dy = lift_dy[i] + w * (active_dy[i] - lift_dy[i])
+        stride = stride_landed[i] + w * (stride_target[i] - stride_landed[i])
+        v = side[i] * (track_y[i] + dy - base_y[i])
+        c_x, a = stroke_parameters(u_back[i] - dx + body_shift, stride, v, f)
+        out[0, i], out[1, i], out[2, i], out[3, i] = a, b[i], c_x, c_y[i]
+    return out
+
+
+def landing_stack(gait, geom, dx_m: np.ndarray, dy_m: np.ndarray) -> np.ndarray:
+    """(4, 6) Eq. 10-11 for these offsets (m), the gait's latest body shift and the strides its
+    swings land with; c_y nominal. gait: a `GaitSnapshot` (or anything with its fields)."""
+    return stroke_stack(
+        gait.u_back_m - dx_m + gait.targets.body_shift_m,
+        np.ascontiguousarray(gait.stride_target_m, dtype=float),
+        geom.track_v(gait.track_y_m + dy_m), gait.nominal.b, gait.nominal.c_y,
+        geom.foot_forward_offset_m,
+    )  # fmt: skip
+
+
+def landing_params(gait, geom) -> CpgParameters:
+    """The parameters the swings land with: Eq. 10-11 for the offsets in force and the latest
+    body shift, c_y with the attitude correction (what foothold prediction plays forward: Eq.
+    8's touchdown is where the corrected stroke puts the foot)."""
+    stack = landing_stack(gait, geom, gait.active_dx_m, gait.active_dy_m)
+    stack[3] += gait.c_y_offset
+    return CpgParameters.from_array(stack, copy=False)
+
+
+def reachable(gait, geom, dx_m: np.ndarray, dy_m: np.ndarray, min_reach_m: float) -> np.ndarray:
+    """(6,) whether each leg could follow the stroke with these foothold offsets: both ends on
+    the ground and the swing's apex (theta2 = c_y + b at the stroke's centre) within the elbow
+    IK's reach, and the grounded foot no closer to its joint-1 axis than min_reach_m (a folded
+    leg under load buckles)."""
+    return stroke_reachable_kernel(
+        gait.u_back_m - dx_m + gait.targets.body_shift_m, gait.stride_target_m,
+        geom.track_v(gait.track_y_m + dy_m), gait.nominal.b, gait.nominal.c_y + gait.c_y_offset,
+        geom.foot_forward_offset_m, geom.upper_link_m, geom.lower_link_m, min_reach_m,
+    )  # fmt: skip
