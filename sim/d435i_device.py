@@ -46,12 +46,21 @@ import mujoco
 import numpy as np
 
 from daisy_runtime.drivers.interface import CameraIntrinsics
-from daisy_runtime.drivers.realsense import import_sdk
 from daisy_runtime.sim.model import CAMERA
 
 if TYPE_CHECKING:
     from daisy_runtime import config
     from daisy_runtime.sim.world import SimWorld
+
+def _sdk():
+    """pyrealsense2, or an ImportError that says how to install it."""
+    try:
+        import pyrealsense2 as rs
+    except ImportError as exc:
+        raise ImportError("the simulated D435i needs the RealSense SDK's Python package "
+                          "`pyrealsense2`: pip install 'daisy-runtime[realsense]'") from exc
+    return rs
+
 
 DEVICE_NAME = "Intel RealSense D435I"
 FAKE_SERIAL = "000000004351"  # when the robot file names no serial
@@ -104,7 +113,7 @@ class SimD435i:
         """`world`: the simulated world (its depth renderer must be on); `cfg`: the robot file's
         `sensors.depth_camera`; `rate_hz`: how often the feeder asks the world for a frame
         (default the world's `sim.depth_rate_hz`)."""
-        rs = import_sdk()  # SdkMissingError (an ImportError) with the install command
+        rs = _sdk()
 
         self._rs = rs
         self.world = world

@@ -34,8 +34,8 @@ from hebi._internal.ffi import _marshalling, api
 from hebi._internal.ffi._message_types import CommandHighResAngleField, CommandLedField
 from hebi._internal.ffi.ctypes_utils import c_bool_p
 
+import daisy_runtime.drivers.hebi_conventions as conv
 from daisy_runtime.config.faults import param as fault_param
-from daisy_runtime.drivers import hebi_conventions as conv
 from daisy_runtime.drivers.interface import ActuatorCommand
 from daisy_runtime.sim.module_health import CRITICAL_C, FAILING_MODULE
 from daisy_runtime.sim.servo import ServoGains

@@ -12,7 +12,9 @@ from hypothesis import strategies as st
 from pydantic import ValidationError
 
 from daisy_runtime.apps.cli import main
-from daisy_runtime.config import ConfigError, load_config, load_scenario
+from daisy_runtime.apps.scenarios import load_config, load_scenario
+from daisy_runtime.config import ConfigError
+from daisy_runtime.config.names import DANGER_FIELD_NAMES, GAIT_NAMES
 
 from .conftest import CONFIGS
 
@@ -341,3 +343,12 @@ def test_cli_bad_config_exits_2_before_anything_starts(tmp_path, capsys):
         assert main(argv) == 2
         err = capsys.readouterr().err
         assert "2 problems" in err and "cpg.stride_m" in err and "map_rate_hz" in err
+
+
+def test_the_schemas_names_are_the_algorithms():
+    """The schema imports no algorithm: its gait and field names are kept equal to theirs."""
+    from daisy_runtime.core.gaits import GAIT_LAGS
+    from daisy_runtime.planning.potential_field import DANGER_FIELDS
+
+    assert set(GAIT_NAMES) == set(GAIT_LAGS)
+    assert set(DANGER_FIELDS) <= DANGER_FIELD_NAMES and {"gradient", "height"} <= set(DANGER_FIELDS)

@@ -109,11 +109,11 @@ def test_vision_faults_open_the_loop_in_time_and_the_controller_comes_back(spec,
     cleared = [e for e in events if not e.tripped]
     map_period = 1.0 / runtime.scenario.rates.map_rate_hz  # frames are looked at this often
     assert cleared and cleared[0].time_s <= end + map_period + RECOVER_S + 0.15  # recovers
-    assert runtime.vision.fallback is None  # the adaptive controller is back
-    assert runtime.vision.stats.corrections > 0 and not summary["fell"]
+    assert runtime.fallback is None  # the adaptive controller is back
+    assert runtime.planner.stats.corrections > 0 and not summary["fell"]
     assert summary["sim_time_s"] >= 17.0  # walked on to the end
     if spec.kind == "odometry_jump":  # the map was rebuilt in the jumped frame
-        assert runtime.vision.stats.map_updates > 0
+        assert runtime.mapper.stats.map_updates > 0
 
 
 def test_short_faults_are_walked_through():
@@ -134,10 +134,10 @@ def test_short_faults_are_walked_through():
 def test_non_finite_depth_never_reaches_the_map():
     summary, runtime, _ = run_with(fault("depth_nan", duration=3.0, fraction=0.4))
     assert the_fault(summary)["handled"] is True
-    snap = runtime.vision.map.snapshot()
+    snap = runtime.mapper.map.snapshot()
     known = snap.height_m[~(snap.height_m != snap.height_m)]  # NaN: unknown, allowed
     assert known.size and (abs(known) < 1.0).all()  # no inf, nothing wild
-    assert runtime.vision.stats.frames_fused >= 18  # it went on fusing at 2 Hz
+    assert runtime.mapper.stats.frames_fused >= 18  # it went on fusing at 2 Hz
     assert not [e for e in runtime.watchdogs.events if e.tripped]
 
 

@@ -9,14 +9,17 @@ import numpy as np
 import pytest
 
 from daisy_runtime.core.kinematics import elbow_ik, forward_kinematics
+from daisy_runtime.core.robot_model import RobotModel
+from daisy_runtime.core.stroke import landing_params, landing_stack
 from daisy_runtime.perception.elevation_map import ElevationMap, MapSpec
-from daisy_runtime.planning.vision_controller import ground_pitch
-from daisy_runtime.runtime.gait_task import GaitTargets, GaitTask
+from daisy_runtime.perception.mapping import ground_pitch
+from daisy_runtime.ports import GaitTargets
+from daisy_runtime.runtime.gait_task import GaitTask
 
 
 @pytest.fixture
 def gait(stairs):
-    return GaitTask(stairs, drivers=None, summary=None, adaptive=True)
+    return GaitTask(stairs, RobotModel.of(stairs.robot), adaptive=True)
 
 
 def test_corrections_apply_to_their_swing_latch_in_stance_and_reset_at_lift_off(gait):
@@ -91,8 +94,9 @@ def test_a_swing_goes_from_the_stroke_it_lifted_off_to_the_corrected_one(gait):
 
     gait._landed_dx = np.array([-0.1, 0.0, 0.0, 0.0, 0.0, 0.0])
     gait.active_dx = np.array([0.05, 0.0, 0.0, 0.0, 0.0, 0.0])  # leg 1 in the air
-    stood = gait._stroke_for(gait._landed_dx, np.zeros(6), 0.0)
-    corrected = gait._stroke_for(gait.active_dx, np.zeros(6), 0.0)
+    snap = gait.snapshot(0.0)
+    stood = landing_stack(snap, gait.geom, gait._landed_dx, np.zeros(6))
+    corrected = landing_stack(snap, gait.geom, gait.active_dx, np.zeros(6))
     stance = np.array([False, True, True, True, True, True])
 
     def target_at(psi):
@@ -104,10 +108,11 @@ def test_a_swing_goes_from_the_stroke_it_lifted_off_to_the_corrected_one(gait):
     np.testing.assert_allclose(target_at(0.0)[:, 0], stood[:, 0])  # a, b, c_x, c_y at lift-off
     np.testing.assert_allclose(target_at(np.pi)[:, 0], corrected[:, 0])  # at touchdown
     halfway = target_at(np.pi / 2)
-    mid = gait._stroke_for(np.array([-0.025, 0, 0, 0, 0, 0.0]), np.zeros(6), 0.0)
+    mid = landing_stack(gait.snapshot(0.0), gait.geom, np.array([-0.025, 0, 0, 0, 0, 0.0]),
+                        np.zeros(6))  # fmt: skip
     np.testing.assert_allclose(halfway, mid)
     np.testing.assert_allclose(halfway[:, 1:], stood[:, 1:])  # grounded legs untouched
-    landing = gait.landing_params()
+    landing = landing_params(gait.snapshot(0.0), gait.geom)
     np.testing.assert_allclose(landing.c_x, corrected[2])
     np.testing.assert_allclose(landing.a, corrected[0])
 

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from daisy_runtime.config import load_scenario
-from daisy_runtime.perception.leg_odometry import LegOdometry, leg_odometry_step
+from daisy_runtime.perception.leg_odometry import LegOdometryEstimator, leg_odometry_step
 from daisy_runtime.runtime.runtime import Runtime
 
 from .conftest import CONFIGS
@@ -57,14 +57,15 @@ def test_leg_odometry_follows_the_simulated_robot(tmp_path):
     scenario = load_scenario(tmp_path / "flat.yaml")
     assert scenario.robot.sensors.odometry == "legs"
     backend = make_sim(scenario, seed=1, depth_camera=False)
-    assert isinstance(backend.drivers.odometry, LegOdometry)
+    assert backend.drivers.odometry is None  # no odometry device: the runtime estimates it
     rt = Runtime(scenario, backend.drivers, backend.observer, "open-loop", 1, progress=False)
+    assert isinstance(rt.estimator, LegOdometryEstimator)
     rt.start()
     truth, odo = [], []
     try:
         for _ in range(30):  # 30 s: stand up, then about 1 m of walking
             rt.scheduler.run_stepped(50, advance=backend.world.step_to)
-            sample = backend.drivers.odometry.read()
+            sample = rt.odometry
             if sample is not None:
                 truth.append(backend.world.body_pose()[0])
                 odo.append(sample.position_m)

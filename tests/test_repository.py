@@ -35,37 +35,86 @@ def test_vendor_sdks_only_in_drivers_and_sim():
     assert not offenders, offenders
 
 
-ALGORITHMS = {"kinematics", "gaits", "cpg", "locomotion", "statics", "config", "dry_run"}
+# What each layer may import of the project (its own folder always): the folder rules of
+# docs/architecture.md. "drivers.interface" and "drivers.hebi_conventions" (the SDK's documented
+# values, which the simulated HEBI network speaks too) are the drivers' shared surface.
+LAYER_RULES = {
+    "messages": set(),
+    "config": set(),
+    "core": {"config", "messages"},
+    "ports": {"messages", "core"},
+    "perception": {"config", "messages", "ports", "core", "planning.potential_field"},
+    "planning": {"config", "messages", "ports", "core", "perception"},
+    "drivers": {"drivers", "messages", "config", "core"},
+    "sim": {"drivers.interface", "drivers.hebi_conventions", "messages", "config", "core"},
+    "runtime": {"config", "messages", "ports", "core", "perception", "planning", "telemetry",
+                "drivers.interface"},
+    "telemetry": {"config", "messages", "ports", "core", "perception", "planning",
+                  "drivers.interface"},
+    "testing": {"config", "messages", "ports", "core", "perception", "planning", "runtime",
+                "drivers.interface"},
+    "apps": None,  # the entry points wire everything together
+}
 
 
-def project_imports(path):
+def layer_of(path):
+    rel = path.relative_to(REPO)
+    if rel.parts[0] in ("drivers", "sim"):
+        return rel.parts[0]
+    inner = rel.parts[1:]
+    return inner[0] if len(inner) > 1 else inner[0].removesuffix(".py")
+
+
+def project_modules(path):
+    """The project modules a file imports, as 'layer' or 'layer.module' under daisy_runtime."""
     for node in ast.walk(ast.parse(path.read_text())):
-        if isinstance(node, ast.ImportFrom) and node.module:
-            yield node.module
+        names = []
+        if isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+            names = [node.module] + [f"{node.module}.{a.name}" for a in node.names]
         elif isinstance(node, ast.Import):
-            yield from (alias.name for alias in node.names)
+            names = [a.name for a in node.names]
+        for name in names:
+            if name.startswith("daisy_runtime."):
+                yield name.removeprefix("daisy_runtime.")
 
 
-def test_layers_point_down_only():
-    """Algorithms import no driver or simulator; the runtime sees only the driver interface;
-    only the entry points (cli, bench, experiment) wire the simulator or the robot's drivers in."""
+def test_layers_import_only_what_their_folder_rules_allow():
+    files = [*(REPO / "daisy_runtime").rglob("*.py"), *(REPO / "drivers").glob("*.py"),
+             *(REPO / "sim").glob("*.py")]
     offenders = []
-    for path in (REPO / "daisy_runtime").glob("*.py"):
-        for module in project_imports(path):
-            if path.stem in ALGORITHMS and module.startswith(
-                ("daisy_runtime.drivers", "daisy_runtime.sim")
+    for path in files:
+        if path.name == "__init__.py" and path.parent.name == "daisy_runtime":
+            continue
+        layer = layer_of(path)
+        allowed = LAYER_RULES[layer]
+        if allowed is None:
+            continue
+        for module in project_modules(path):
+            top = module.split(".")[0]
+            if top == layer or module in allowed or top in allowed or any(
+                module.startswith(a + ".") for a in allowed
             ):
-                offenders.append(f"{path.name} (an algorithm) imports {module}")
-            elif (
-                module.startswith("daisy_runtime.drivers")
-                and module != "daisy_runtime.drivers.interface"
-                and not (path.stem == "cli" and module in ("daisy_runtime.drivers.robot",
-                                                           "daisy_runtime.drivers.mobile_io"))
-            ):
-                offenders.append(f"{path.name} imports the driver {module}")
-            elif module.startswith("daisy_runtime.sim") and path.stem not in ("cli", "bench", "benchmarks", "experiment", "fuzz"):
-                offenders.append(f"{path.name} imports the simulator {module}")
-    assert not offenders, offenders
+                continue
+            if "." not in module and f"{layer}" == top:
+                continue
+            offenders.append(f"{path.relative_to(REPO)} ({layer}) imports {module}")
+    assert not offenders, "\n".join(sorted(set(offenders)))
+
+
+def test_every_module_is_in_a_layer_and_none_is_long():
+    """Folders show the layers (no loose module but the leaves), no module over 500 lines."""
+    loose = {p.stem for p in (REPO / "daisy_runtime").glob("*.py")} - {"__init__", "messages",
+                                                                      "ports"}
+    assert not loose, loose
+    long = [f"{p.relative_to(REPO)}: {n}" for p in
+            [*(REPO / "daisy_runtime").rglob("*.py"), *(REPO / "drivers").glob("*.py"),
+             *(REPO / "sim").glob("*.py"), *(REPO / "tools").glob("*.py")]
+            if (n := len(p.read_text().splitlines())) > 500]
+    assert not long, long
+
+
+def test_readme_stays_short():
+    assert len((REPO / "README.md").read_text().splitlines()) <= 300
 
 
 def test_wheel_installs_only_the_project_namespace(tmp_path):

@@ -16,7 +16,6 @@ from daisy_runtime.drivers.hebi_actuators import HebiActuators
 from daisy_runtime.drivers.hebi_imu import HebiBaseImu
 from daisy_runtime.drivers.realsense import D435iDepthCamera, D435iImu, T265Odometry
 from daisy_runtime.drivers.robot import make_robot
-from daisy_runtime.perception.leg_odometry import LegOdometry
 from daisy_runtime.runtime.gait_task import Phase
 from daisy_runtime.runtime.runtime import Runtime
 
@@ -40,7 +39,7 @@ def test_the_robot_drivers_follow_the_robot_file(stairs):
     backend = make_robot(stairs, clock=time.monotonic)
     d = backend.drivers
     assert isinstance(d.actuators, HebiActuators) and isinstance(d.imu, HebiBaseImu)
-    assert isinstance(d.odometry, LegOdometry), "the shipped robot file: leg odometry"
+    assert d.odometry is None, "the shipped robot file: leg odometry (the runtime's)"
     assert d.depth_camera is None, "the open loop runs without the D435i"
     d = make_robot(stairs, clock=time.monotonic, controller="adaptive").drivers
     assert isinstance(d.depth_camera, D435iDepthCamera), "the adaptive controller maps"

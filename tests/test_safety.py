@@ -94,8 +94,8 @@ def run_with(scenario_fixture, seconds, wrap, controller="adaptive"):
     try:
         for _ in range(int(seconds * 10)):
             rt.scheduler.run_stepped(5, advance=backend.world.step_to)
-            trace.append((backend.world.time_s, rt.gait.phase, rt.vision.fallback,
-                          rt.vision.stats.corrections, rt.vision.stats.map_updates))  # fmt: skip
+            trace.append((backend.world.time_s, rt.gait.phase, rt.fallback,
+                          rt.planner.stats.corrections, rt.mapper.stats.map_updates))  # fmt: skip
     finally:
         rt.shutdown()
     return rt, trace

@@ -33,7 +33,7 @@ def obstacle_run():
 
 def test_the_map_matches_the_terrain_where_it_has_seen_it(obstacle_run):
     scenario, backend, runtime = obstacle_run
-    snap = runtime.vision.perception.snapshot
+    snap = runtime.mapper.perception.snapshot
     known = snap.known()
     assert known.mean() > 0.3, "a good part of the 3 m x 3 m map has been seen"
     x, y = snap.cell_centres()
@@ -56,8 +56,8 @@ def test_the_map_matches_the_terrain_where_it_has_seen_it(obstacle_run):
 
 def test_boxes_are_dangerous_in_the_height_field(obstacle_run):
     _, backend, runtime = obstacle_run
-    field = runtime.vision.perception.field
-    snap = runtime.vision.perception.snapshot
+    field = runtime.mapper.perception.field
+    snap = runtime.mapper.perception.snapshot
     x, y = snap.cell_centres()
     on_box = backend.terrain.height(x, y) > 0.05
     seen_box = on_box & snap.known()
@@ -71,8 +71,9 @@ def test_boxes_are_dangerous_in_the_height_field(obstacle_run):
 
 def test_the_adaptive_controller_corrects_swing_footholds(obstacle_run):
     _, _, runtime = obstacle_run
-    stats = runtime.vision.stats
-    assert stats.map_updates >= 35 and stats.frames_fused >= 35  # 2 Hz for 20 s
+    stats = runtime.planner.stats
+    maps = runtime.mapper.stats
+    assert maps.map_updates >= 35 and maps.frames_fused >= 35  # 2 Hz for 20 s
     assert stats.predictions >= 150 and stats.corrections > 0
     targets = runtime.gait.targets
     assert np.any(targets.dx_m != 0) or np.any(targets.dy_m != 0)
@@ -85,7 +86,7 @@ def test_the_adaptive_controller_corrects_swing_footholds(obstacle_run):
 def test_open_loop_builds_the_map_but_never_corrects():
     _, _, runtime = walk_obstacles("open-loop", 2, 8.0)
     runtime.shutdown()
-    assert runtime.vision.stats.map_updates >= 15 and runtime.vision.stats.corrections == 0
+    assert runtime.mapper.stats.map_updates >= 15 and runtime.planner.stats.corrections == 0
     assert np.all(runtime.gait.targets.dx_m == 0) and runtime.gait.targets.body_shift_m == 0.0
 
 
@@ -106,7 +107,7 @@ def test_cloud_to_world_is_deprojection_self_filter_and_transform(obstacle_run):
         frame = backend.drivers.depth_camera.read()
     odo = backend.drivers.odometry.read()
     g = scenario.robot.geometry
-    seg = leg_segments_body(runtime.vision.geom, backend.drivers.actuators.read().position_rad,
+    seg = leg_segments_body(runtime.model.geom, backend.drivers.actuators.read().position_rad,
                             g.mount_height_m, g.shoulder_height_m)  # fmt: skip
     a, b = seg[:, :2].reshape(-1, 3), seg[:, 1:].reshape(-1, 3)
     reach = SELF_FILTER_M + g.foot_radius_m
@@ -144,17 +145,17 @@ def test_on_stairs_only_footholds_near_an_edge_descend():
             return fn
 
         def recorded(t_s):
-            vision = runtime.vision
+            vision = runtime.planner
             # the controller's swing ids before the tick: a leg whose swing began since then
             # has its offsets reset to 0 (Section IV-C), not stepped
             before, swing = vision._dx.copy(), vision._swing_id.copy()
             before_y = vision._dy.copy()
             fn(t_s)
-            if vision.prediction is None or vision.perception is None:
+            if vision.prediction is None or runtime.mapper.perception is None:
                 return
             xy = vision.prediction.foothold_xy_m
-            clear = vision.perception.field.clearance(xy[:, 0], xy[:, 1])
-            same = (vision.gait.swing_id == swing) & np.all(np.isfinite(xy), axis=1)
+            clear = runtime.mapper.perception.field.clearance(xy[:, 0], xy[:, 1])
+            same = (runtime.gait.swing_id == swing) & np.all(np.isfinite(xy), axis=1)
             moved = np.hypot(vision._dx - before, vision._dy - before_y)
             ticks.append((same, clear, moved))
 
@@ -173,7 +174,7 @@ def test_on_stairs_only_footholds_near_an_edge_descend():
     assert np.all(moved[clear_legs] == 0.0)
     assert np.any(moved[near_legs] > 0.0)
     # the field's dangerous cells are the edges: within two cells of a riser's x
-    field, snap = runtime.vision.perception.field, runtime.vision.perception.snapshot
+    field, snap = runtime.mapper.perception.field, runtime.mapper.perception.snapshot
     x, _ = snap.cell_centres()
     edges = np.array(sorted({round(b.center_xy[0] - b.size_xyz[0] / 2, 6)
                              for b in backend.terrain.boxes}))  # fmt: skip

@@ -10,29 +10,19 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from daisy_runtime.apps.benchmarks import NoOdometry, ReplayedActuators, ReplayedImu
 from daisy_runtime.core.command_gate import CommandGate
 from daisy_runtime.core.cpg import step
+from daisy_runtime.core.robot_model import RobotModel
 from daisy_runtime.core.walk_tick import walk_command
-from daisy_runtime.drivers.interface import ActuatorFeedback, DriverSet, ImuSample
-from daisy_runtime.runtime.gait_task import LOAD_BAND_RAD, GaitTargets, GaitTask, Phase
+from daisy_runtime.messages import ActuatorFeedback, ImuSample
+from daisy_runtime.ports import GaitTargets, Inputs
+from daisy_runtime.runtime.gait_task import LOAD_BAND_RAD, GaitTask, Phase
 from daisy_runtime.runtime.safety import Watchdogs
 
 
-class _Summary:
-    ik_unreachable = 0
-
-    def on_tick(self, t_s, imu):
-        pass
-
-
 def _walking_gait(stairs, rng):
-    joints, imu = ReplayedActuators(), ReplayedImu()
-    drivers = DriverSet(joints, imu, NoOdometry("odometry"))
-    for d in drivers.all():
-        d.configure(), d.activate()
-    gait = GaitTask(stairs, drivers, _Summary(), adaptive=True)
-    gait.watchdogs = Watchdogs(stairs.safety)
+    """A gait task part way through a stride and the inputs of its next tick."""
+    gait = GaitTask(stairs, RobotModel.of(stairs.robot), Watchdogs(stairs.safety), adaptive=True)
     for _ in range(7):  # into the walk, part way through a stride
         gait.state, out = step(gait.state, gait.nominal_params, gait.gains, gait.dt)
         gait._offsets(out.stance)
@@ -41,16 +31,22 @@ def _walking_gait(stairs, rng):
     gait._last_q, gait.gate._last_good = q, q.copy()
     gait.c_y_offset = rng.uniform(-0.03, 0.03, 6)
     swing = ~gait._stance
-    gait.set_targets(GaitTargets(
+    targets = GaitTargets(
         dx_m=np.where(swing, rng.uniform(-0.04, 0.04, 6), 0.0),
         dy_m=np.where(swing, rng.uniform(-0.02, 0.02, 6), 0.0),
         swing_id=gait.swing_id.copy(), body_shift_m=0.01, pitch_target_rad=0.05,
-    ))  # fmt: skip
+    )  # fmt: skip
+    gait.set_targets(targets)
     quat = np.array([0.995, 0.03, -0.08, 0.01])
-    imu.sample = ImuSample(quat / np.linalg.norm(quat), np.zeros(3), np.zeros(3), 0.1)
-    joints.feedback = ActuatorFeedback(q + rng.normal(0.0, 0.02, 18), np.zeros(18), np.zeros(18),
-                                       np.ones(18, bool), 0.1)  # fmt: skip
-    return gait
+    imu = ImuSample(quat / np.linalg.norm(quat), np.zeros(3), np.zeros(3), 0.1)
+    fb = ActuatorFeedback(q + rng.normal(0.0, 0.02, 18), np.zeros(18), np.zeros(18),
+                          np.ones(18, bool), 0.1)  # fmt: skip
+    return gait, Inputs(0.1, feedback=fb, imu=imu, targets=targets)
+
+
+def _sent(snap):
+    (command,) = [value for kind, value in snap.effects if kind == "command"]
+    return command
 
 
 @pytest.mark.parametrize("max_rate", [50.0, 0.1])  # 0.1 rad/s: the gate cuts steps
@@ -58,11 +54,10 @@ def test_walk_tick_is_its_parts_one_by_one(stairs, max_rate):
     rng = np.random.default_rng(4)
     stairs = stairs.model_copy(update={"safety": stairs.safety.model_copy(
         update={"max_target_rate_rad_s": max_rate})})  # fmt: skip
-    gait = _walking_gait(stairs, rng)
+    gait, inputs = _walking_gait(stairs, rng)
     ref = copy.deepcopy(gait)  # the same state, stepped by hand below
-    fb, imu = gait.drivers.actuators.feedback, gait.drivers.imu.sample
-    gait.run(0.1)
-    sent = gait.drivers.actuators.sent[-1]
+    fb, imu = inputs.feedback, inputs.imu
+    sent = _sent(gait.update(0.1, gait.dt, inputs))
 
     # By hand: the CPG toward Eq. 10-11's targets, the offsets, the command, the gate.
     ref.state, out = step(ref.state, ref._targets_now(), ref.gains, ref.dt)
@@ -97,11 +92,10 @@ def test_walk_tick_is_its_parts_one_by_one(stairs, max_rate):
 def test_non_finite_command_holds_the_last_good(stairs):
     """A NaN reaching the walking tick's gate sends the last good command, counted."""
     rng = np.random.default_rng(5)
-    gait = _walking_gait(stairs, rng)
+    gait, inputs = _walking_gait(stairs, rng)
     last = gait.gate.last_good.copy()
     gait.state = replace(gait.state, theta=np.full((6, 2), np.nan))
-    gait.run(0.1)
-    sent = gait.drivers.actuators.sent[-1]
+    sent = _sent(gait.update(0.1, gait.dt, inputs))
     np.testing.assert_array_equal(sent.position_rad, last)
     assert gait.gate.counts.nan_commands == 1
     assert np.isfinite(sent.velocity_rad_s).all() and np.isfinite(sent.effort_nm).all()

@@ -48,7 +48,7 @@ def simulate(scenario, seed: int, controller: str, time_s: float) -> dict:
         ran = runtime.scheduler.run_stepped(1, advance=step)  # now chunks end on foothold ticks
         while ran < n_ticks:
             ran += runtime.scheduler.run_stepped(min(chunk, n_ticks - ran), advance=step)
-            pred = runtime.vision.prediction
+            pred = runtime.planner.prediction
             if pred is None or pred is seen:
                 continue
             seen = pred
@@ -60,14 +60,14 @@ def simulate(scenario, seed: int, controller: str, time_s: float) -> dict:
                 current.append((int(leg), int(runtime.gait.swing_id[leg])))
                 swings.setdefault(current[-1], [rec, rec])[1] = rec
         return {
-            "perception": runtime.vision.perception,
+            "perception": runtime.mapper.perception,
             "terrain": backend.terrain,
             "pose": backend.world.body_pose(),
             "feet": backend.world.foot_positions(),
             "touchdowns": list(backend.world.touchdowns),
             "swings": swings,
             "current": current,
-            "stats": runtime.vision.stats,
+            "stats": runtime.planner.stats,
             "t_s": runtime.scheduler.now_s,
             "fell": runtime.summary.fell,
             "far": far,

@@ -11,11 +11,9 @@ Exit status: 0 success, 1 a dry run found a problem or the robot (or sim) failed
 from __future__ import annotations
 
 import argparse
-import contextlib
 import json
 import logging
 import os
-import signal
 import sys
 import threading
 import time
@@ -23,173 +21,24 @@ from pathlib import Path
 
 import yaml
 
+from daisy_runtime.apps.cli_parser import (  # noqa: F401 (moved there)
+    DEFAULT_CONFIG,
+    build_parser,
+)
+from daisy_runtime.apps.cli_teleop import (  # noqa: F401 (moved there)
+    _read_teleop_keys,
+    _stop_on_signal,
+    _watch_key,
+    make_teleop,
+    stop_controls,
+)
 from daisy_runtime.apps.dry_run import dry_run, format_report, report_ok
+from daisy_runtime.apps.exit_codes import EXIT_BAD_CONFIG, EXIT_CHECK_FAILED, EXIT_OK  # noqa: F401
 from daisy_runtime.apps.faults import judge, parse_fault_arg
 from daisy_runtime.apps.scenarios import load_config, load_scenario
 from daisy_runtime.config import ConfigError, Robot, Scenario
 from daisy_runtime.runtime.runtime import Runtime, StartupError
-from daisy_runtime.runtime.teleop import KEYS, KeyboardTeleop, ScriptedRoute
-
-EXIT_OK = 0
-EXIT_CHECK_FAILED = 1
-EXIT_BAD_CONFIG = 2
-
-DEFAULT_CONFIG = Path(__file__).resolve().parent.parent / "configs" / "flat.yaml"
-
-
-def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
-        prog="daisy-run",
-        description="Run the joint-space CPG controller of Sun and Sartoretti on HEBI Daisy.",
-    )
-    parser.add_argument(
-        "--config",
-        metavar="FILE",
-        type=Path,
-        default=None,
-        help=f"scenario file (default: {DEFAULT_CONFIG.relative_to(DEFAULT_CONFIG.parents[1])})",
-    )
-    mode = parser.add_mutually_exclusive_group()
-    mode.add_argument(
-        "--check-config",
-        metavar="FILE",
-        type=Path,
-        help="validate a scenario or robot file, print the resolved configuration and exit",
-    )
-    mode.add_argument(
-        "--dry-run",
-        action="store_true",
-        help="integrate the open-loop CPG and elbow IK on the scenario (no robot, no physics) "
-        "and report joint ranges, speeds and limit violations",
-    )
-    mode.add_argument(
-        "--sim",
-        action="store_true",
-        help="run on the MuJoCo simulation of Daisy (fake drivers, same controller code)",
-    )
-    mode.add_argument(
-        "--rehearse",
-        action="store_true",
-        help="run the robot path (HEBI driver, start-up checks, wall clock, watchdogs) against "
-        "a simulated HEBI network whose feedback comes from MuJoCo; no robot is looked for",
-    )
-    parser.add_argument(
-        "--monitor",
-        action="store_true",
-        help="robot (or with --rehearse): connect and send nothing at all; print the joints, "
-        "feet, tilt, M-stop, temperatures, voltage and lifetime lock at 10 Hz",
-    )
-    view = parser.add_mutually_exclusive_group()
-    view.add_argument(
-        "--headless",
-        action="store_true",
-        help="no window; stepped clock, as fast as the machine allows (the default without a "
-        "display)",
-    )
-    view.add_argument(
-        "--viewer",
-        action="store_true",
-        help="open MuJoCo's viewer and run in real time (needs a display)",
-    )
-    parser.add_argument(
-        "--duration",
-        metavar="S",
-        type=float,
-        default=None,
-        help="seconds to run: stand up and walk for S seconds, then sit down (--sim default "
-        "120; the run also ends at the goal or a fall); simulated seconds for --dry-run "
-        "(default 20)",
-    )
-    parser.add_argument(
-        "--seed",
-        metavar="N",
-        type=int,
-        default=None,
-        help="--sim: seed of the terrain (box field) and sensor noise (default 0); --dry-run: "
-        "start the oscillators from random states drawn with this seed",
-    )
-    parser.add_argument(
-        "--controller",
-        choices=("open-loop", "adaptive"),
-        default="open-loop",
-        help="open-loop: the paper's baseline CPG; adaptive: foothold and body pose correction",
-    )
-    parser.add_argument(
-        "--summary",
-        metavar="PATH",
-        type=Path,
-        default=None,
-        help="write the run summary as JSON to PATH",
-    )
-    parser.add_argument(
-        "--depth-recording",
-        metavar="PATH",
-        default=None,
-        help="robot: play this D435i recording (.bag / .db3) instead of the live camera",
-    )
-    parser.add_argument(
-        "--realtime",
-        action="store_true",
-        help="--sim without a window: run on the wall clock, as the robot does (default "
-        "headless: stepped)",
-    )
-    parser.add_argument(
-        "--log",
-        metavar="PATH",
-        type=Path,
-        default=None,
-        help="write telemetry to this MCAP file (default: telemetry.directory of the config, "
-        "if set, with a timestamped name)",
-    )
-    parser.add_argument(
-        "--live",
-        action="store_true",
-        help="serve the telemetry on a Foxglove WebSocket server (port telemetry.live_port)",
-    )
-    parser.add_argument(
-        "--live-host",
-        metavar="HOST",
-        default=None,
-        help="address the live view binds to (default 127.0.0.1: this machine only)",
-    )
-    parser.add_argument(
-        "--fault",
-        metavar="KIND@T[:DURATION]",
-        action="append",
-        default=[],
-        help="--sim and --rehearse: inject a fault at T s for DURATION s (repeatable; kinds in "
-        "docs/faults.md); refused on the robot",
-    )
-    parser.add_argument(
-        "--teleop",
-        choices=("none", "scripted", "keyboard", "mobile-io"),
-        default=None,
-        help="where walking commands come from (default: teleop.source of the config): the "
-        "config's route, this terminal's keys, or HEBI's Mobile IO app",
-    )
-    parser.add_argument(
-        "--go",
-        action="store_true",
-        help="robot and --rehearse: walk as soon as the robot stands (otherwise it stands and "
-        "waits for the teleop walk command)",
-    )
-    parser.add_argument(
-        "--legs",
-        metavar="N,N",
-        default=None,
-        help="command only these legs (1-6, paper order), at hebi.torque_cap_nm, each sweeping "
-        "its stroke in the air; the others limp (no stand-up, no walk; --sim and --rehearse "
-        "hold the body on a stand)",
-    )
-    parser.add_argument(
-        "--hebilog",
-        metavar="PATH",
-        type=Path,
-        default=None,
-        help="robot: HEBI's own log of the modules to PATH (.hebilog), beside the telemetry",
-    )
-    parser.add_argument("-v", "--verbose", action="store_true", help="log at INFO level")
-    return parser
+from daisy_runtime.runtime.teleop import KeyboardTeleop
 
 
 def _print_problems(exc: ConfigError) -> None:
@@ -506,18 +355,6 @@ def run_monitor(args: argparse.Namespace, scenario: Scenario) -> int:
     return EXIT_OK if started else EXIT_CHECK_FAILED
 
 
-@contextlib.contextmanager
-def _stop_on_signal(stop: threading.Event):
-    """Ctrl-C or SIGTERM sets `stop` (the monitor sends nothing, so nothing needs a stop)."""
-    signals = (signal.SIGINT, signal.SIGTERM)
-    previous = {sig: signal.getsignal(sig) for sig in signals}
-    for sig in signals:
-        signal.signal(sig, lambda signum, frame: stop.set())
-    try:
-        yield
-    finally:
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
 
 
 def _rehearsal(args: argparse.Namespace, scenario: Scenario, seed: int, clock):
@@ -563,59 +400,8 @@ def _write_summary(args: argparse.Namespace, summary: dict, scenario: Scenario,
         write_sidecars(log_file, summary, resolved_yaml(scenario))
 
 
-def make_teleop(args: argparse.Namespace, scenario: Scenario, clock, on_estop):
-    """The run's teleop source (None: none), or the exit status when it cannot be had: the
-    keyboard without a terminal (2), no Mobile IO found (1). `clock`: the runtime's clock;
-    `on_estop(reason)`: the keyboard's reader saw `safety.estop_key`."""
-    source = args.teleop or scenario.teleop.source
-    if source == "none":
-        return None
-    if source == "scripted":
-        return ScriptedRoute(scenario.teleop.route)
-    if source == "keyboard":
-        if sys.stdin is None or not sys.stdin.isatty():
-            print("daisy-run: --teleop keyboard needs a terminal (stdin is not one)",
-                  file=sys.stderr)  # fmt: skip
-            return EXIT_BAD_CONFIG
-        keys = KeyboardTeleop()
-        estop = scenario.safety.estop_key
-        threading.Thread(target=_read_teleop_keys, args=(keys, clock, estop, on_estop),
-                         daemon=True, name="teleop-keys").start()  # fmt: skip
-        print("daisy-run: keys: " + ", ".join(f"{k!r} {what}" for k, what in KEYS.items()),
-              file=sys.stderr)  # fmt: skip
-        return keys
-    from daisy_runtime.drivers.mobile_io import MobileIoTeleop
-
-    mobile = MobileIoTeleop(scenario.teleop.mobile_io, clock)
-    problem = mobile.connect()
-    if problem is not None:
-        print(f"daisy-run: --teleop mobile-io: {problem}; nothing was commanded", file=sys.stderr)
-        return EXIT_CHECK_FAILED
-    mobile.start()
-    return mobile
 
 
-def _read_teleop_keys(keys: KeyboardTeleop, clock, estop_key, on_estop) -> None:
-    """This terminal's keys into `keys` (the e-stop key stops walking and sits down), and a
-    heartbeat every 0.1 s while it reads."""
-    import select
-    import termios
-    import tty
-
-    fd = sys.stdin.fileno()
-    saved = termios.tcgetattr(fd)
-    try:
-        tty.setcbreak(fd)
-        while True:
-            ready, _, _ = select.select([fd], [], [], 0.1)
-            if ready:
-                key = os.read(fd, 1).decode(errors="ignore")
-                if key == estop_key:
-                    on_estop(f"e-stop key {key!r}")
-                keys.on_key(key, clock())
-            keys.heartbeat(clock())
-    finally:
-        termios.tcsetattr(fd, termios.TCSADRAIN, saved)
 
 
 def log_path(args: argparse.Namespace, scenario: Scenario) -> Path | None:
@@ -671,58 +457,8 @@ def _report(args: argparse.Namespace, summary: dict, where: str) -> None:
     )
 
 
-@contextlib.contextmanager
-def stop_controls(runtime: Runtime, estop_key: str | None):
-    """Ctrl-C, SIGTERM and (in a terminal) the e-stop key: the first stops walking and sits the
-    robot down; a second Ctrl-C or SIGTERM stops at once (the drivers are deactivated and the
-    modules stop by themselves when their command lifetime runs out)."""
-    signals = (signal.SIGINT, signal.SIGTERM)
-    previous = {sig: signal.getsignal(sig) for sig in signals}
-    count = [0]
-
-    def on_signal(signum, frame):
-        count[0] += 1
-        name = signal.Signals(signum).name
-        if count[0] == 1:
-            runtime.request_stop(name)
-        else:
-            runtime.abort(f"second {name}")
-
-    for sig in signals:
-        signal.signal(sig, on_signal)
-    done = threading.Event()
-    keys = None
-    if estop_key is not None and sys.stdin is not None and sys.stdin.isatty():
-        keys = threading.Thread(
-            target=_watch_key, args=(estop_key, runtime, done), daemon=True, name="estop-key"
-        )
-        keys.start()
-    try:
-        yield
-    finally:
-        done.set()
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
-        if keys is not None:
-            keys.join(timeout=0.5)
 
 
-def _watch_key(key: str, runtime: Runtime, done: threading.Event) -> None:
-    """Read single keys from the terminal (no Enter needed) until `done`; `key` stops walking."""
-    import select
-    import termios
-    import tty
-
-    fd = sys.stdin.fileno()
-    saved = termios.tcgetattr(fd)
-    try:
-        tty.setcbreak(fd)
-        while not done.is_set():
-            ready, _, _ = select.select([fd], [], [], 0.1)
-            if ready and os.read(fd, 1).decode(errors="ignore") == key:
-                runtime.request_stop(f"e-stop key {key!r}")
-    finally:
-        termios.tcsetattr(fd, termios.TCSADRAIN, saved)
 
 
 if __name__ == "__main__":

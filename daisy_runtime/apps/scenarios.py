@@ -7,7 +7,7 @@ from pathlib import Path
 
 from daisy_runtime.config import ConfigError, Robot, Scenario, load_robot
 from daisy_runtime.config import load_scenario as load_unchecked
-from daisy_runtime.config.schema import _read_yaml
+from daisy_runtime.config.loading import _read_yaml
 from daisy_runtime.core.robot_model import fit_problems
 
 CHECKS = (fit_problems,)

@@ -15,273 +15,59 @@ holding ALL problems found, each naming the file, the key path and what was expe
 
 from __future__ import annotations
 
-import math
-from collections.abc import Callable
-from pathlib import Path
-from typing import Annotated, Any, Literal
+from typing import Annotated, Literal
 
-import numpy as np
-import yaml
 from pydantic import (
-    BaseModel,
     BeforeValidator,
-    ConfigDict,
     Field,
-    ValidationError,
     field_validator,
     model_validator,
 )
 
 from daisy_runtime.config.names import DANGER_FIELD_NAMES, GAIT_NAMES
-
-N_LEGS = 6
-JOINTS_PER_LEG = 3
-
-
-def _as_tuple(value: Any) -> Any:
-    return tuple(value) if isinstance(value, list) else value
-
-
-def _n_tuple(item: Any, n: int, **constraints: Any) -> Any:
-    """A YAML list of exactly n items, each validated as `item` with the given bounds."""
-    return Annotated[
-        tuple[Annotated[item, Field(**constraints)], ...],
-        BeforeValidator(_as_tuple),
-        Field(min_length=n, max_length=n),
-    ]
-
-
-PerLeg = _n_tuple(float, N_LEGS)
-PerJoint = _n_tuple(float, JOINTS_PER_LEG)
-PositivePerJoint = _n_tuple(float, JOINTS_PER_LEG, gt=0)
-Vec3 = _n_tuple(float, 3)
-
-
-class Model(BaseModel):
-    """Base of every config section: frozen, strict types, unknown keys rejected."""
-
-    model_config = ConfigDict(extra="forbid", frozen=True, strict=True)
-
+from daisy_runtime.config.robot import (  # noqa: F401 (moved there)
+    JOINTS_PER_LEG,
+    N_LEGS,
+    DepthCamera,
+    Geometry,
+    Hebi,
+    JointDynamics,
+    JointLimits,
+    Masses,
+    Model,
+    PerJoint,
+    PerLeg,
+    PositivePerJoint,
+    Robot,
+    Sensors,
+    TrackingCamera,
+    Vec3,
+    _as_tuple,
+    _n_tuple,
+    gains_xml_problem,
+)
 
 # --- robot file -----------------------------------------------------------------------------------
 
 
-class Geometry(Model):
-    """Leg mounts and links (daisy-facts.md; HEBI robot_model for the chain offsets)."""
-
-    mount_angle_deg: _n_tuple(float, N_LEGS, ge=-180, le=180)
-    mount_radius_m: _n_tuple(float, N_LEGS, gt=0, le=1.0)
-    mount_height_m: float = Field(ge=-0.5, le=0.5)
-    shoulder_height_m: float = Field(ge=0, le=0.5)
-    foot_forward_offset_m: float = Field(ge=-0.2, le=0.2)
-    upper_link_m: float = Field(gt=0, le=1.0)
-    lower_link_m: float = Field(gt=0, le=1.0)
-    foot_radius_m: float = Field(gt=0, le=0.1)
-
-    @field_validator("mount_angle_deg")
-    @classmethod
-    def _paper_leg_order(cls, angles: tuple[float, ...]) -> tuple[float, ...]:
-        # Paper order: odd legs (1, 3, 5) on the left (y > 0), even legs on the right.
-        sides = [math.sin(math.radians(g)) for g in angles]
-        bad = [i + 1 for i, s in enumerate(sides) if (s > 0) != (i % 2 == 0) or abs(s) < 1e-6]
-        if bad:
-            raise ValueError(
-                f"legs {bad} are on the wrong side: legs 1, 3, 5 must be mounted on the left "
-                "(angle in (0, 180) deg) and legs 2, 4, 6 on the right (angle in (-180, 0) deg)"
-            )
-        return angles
 
 
-class JointLimits(Model):
-    """Limits in actuator (HEBI module) angles, per joint of a leg: base, shoulder, elbow."""
-
-    position_min_rad: _n_tuple(float, JOINTS_PER_LEG, ge=-math.pi, le=math.pi)
-    position_max_rad: _n_tuple(float, JOINTS_PER_LEG, ge=-math.pi, le=math.pi)
-    velocity_max_rad_s: PositivePerJoint
-    effort_max_nm: PositivePerJoint
-
-    @model_validator(mode="after")
-    def _ordered(self) -> JointLimits:
-        bad = [j for j in range(3) if self.position_min_rad[j] >= self.position_max_rad[j]]
-        if bad:
-            raise ValueError(f"position_min_rad must be below position_max_rad for joints {bad}")
-        return self
 
 
-class Hebi(Model):
-    """Names, module types and gains of HEBI's Daisy kit."""
-
-    family: str = Field(min_length=1)
-    module_names: Annotated[
-        tuple[Annotated[str, Field(min_length=1)], ...],
-        BeforeValidator(_as_tuple),
-        Field(min_length=N_LEGS * JOINTS_PER_LEG, max_length=N_LEGS * JOINTS_PER_LEG),
-    ]
-    actuator_types: Annotated[
-        tuple[Literal["X8-3", "X8-9", "X8-16", "X5-1", "X5-4", "X5-9"], ...],
-        BeforeValidator(_as_tuple),
-        Field(min_length=3, max_length=3),
-    ]
-    bracket_type: Literal["X5-HeavyBracket"]
-    link_type: Literal["X5", "X8"]
-    command_lifetime_s: float = Field(gt=0, le=1.0)
-    feedback_rate_hz: float = Field(gt=0, le=1000)
-    # HEBI gains XML (every loop's gains, the one source for the robot, the rehearsal and the
-    # simulator), sent with acknowledgement before anything moves; relative to the robot file
-    gains_file: str
-    # The motor line the simulated servos run (sim/servo.py), per joint of a leg: torque at
-    # stall and speed at no load (estimates; the robot file cites them)
-    stall_torque_nm: PositivePerJoint
-    no_load_speed_rad_s: PositivePerJoint
-    # `daisy-run --legs`: the commanded legs' modules limited to this torque (N m) on the
-    # modules themselves (their effort safety limits and position loop output)
-    torque_cap_nm: PositivePerJoint
-    lookup_timeout_s: float = Field(default=5.0, gt=0, le=60)  # to find the 18 modules
-
-    @field_validator("gains_file")
-    @classmethod
-    def _gains_exist(cls, path: str) -> str:
-        if not Path(path).is_file():
-            raise ValueError(f"no such gains file: {path}")
-        problem = gains_xml_problem(Path(path))
-        if problem:
-            raise ValueError(f"{path}: not a HEBI gains file for 18 modules: {problem}")
-        return path
-
-    @field_validator("module_names")
-    @classmethod
-    def _unique(cls, names: tuple[str, ...]) -> tuple[str, ...]:
-        dup = sorted({n for n in names if names.count(n) > 1})
-        if dup:
-            raise ValueError(f"module names must be unique; repeated: {dup}")
-        return names
 
 
-class JointDynamics(Model):
-    """Passive joint properties, per joint of a leg (for the simulator)."""
-
-    damping_nm_s: PositivePerJoint  # viscous, N m s / rad (the authors' URDF: 0.1)
-    friction_nm: _n_tuple(float, JOINTS_PER_LEG, ge=0)  # Coulomb (URDF: 0.2)
-    armature_kgm2: PositivePerJoint  # reflected rotor inertia of the geared module
 
 
-class Masses(Model):
-    """Masses and the chassis' shape, for the simulator and the feed-forward efforts.
-
-    Legs: HEBI's robot_model element masses grouped by the body they ride on (hip: X8-9 and
-    bracket; thigh: X8-16 and X5 link; shin: X8-9 and X5 link). Chassis: the rest of the 21 kg
-    HEBI's kit assumes (batteries, computer, cameras included).
-    """
-
-    body_kg: float = Field(gt=0, le=100)
-    body_com_m: Vec3
-    body_size_m: _n_tuple(float, 3, gt=0, le=2)  # chassis box (x, y, z) for collisions, inertia
-    leg_segments_kg: _n_tuple(float, 3, gt=0, le=20)  # hip, thigh, shin
-
-    def total_kg(self) -> float:
-        return self.body_kg + N_LEGS * sum(self.leg_segments_kg)
 
 
-class DepthCamera(Model):
-    """The D435i: mount in the body frame and its optics."""
-
-    model: Literal["D435i"]
-    position_m: Vec3
-    pitch_down_rad: float = Field(ge=-math.pi / 2, le=math.pi / 2)
-    range_min_m: float = Field(gt=0)
-    range_max_m: float = Field(gt=0, le=20)
-    fov_deg: _n_tuple(float, 2, gt=0, lt=180)
-    # The robot's device (the simulator ignores these): serial number (None: the only D435i
-    # connected), depth stream (a D435i mode), the SDK filters before the point cloud, and
-    # whether the D435i's own IMU is the body IMU (else the HEBI base modules' IMUs are).
-    serial: str | None = None
-    stream: _n_tuple(int, 3, gt=0, le=1280) = (424, 240, 30)  # width, height, fps
-    decimation: int = Field(default=2, ge=1, le=8)
-    spatial_filter: bool = True
-    temporal_filter: bool = True
-    use_imu: bool = False
-
-    @model_validator(mode="after")
-    def _range(self) -> DepthCamera:
-        if self.range_min_m >= self.range_max_m:
-            raise ValueError("range_min_m must be below range_max_m")
-        return self
 
 
-class TrackingCamera(Model):
-    """The T265 (or other odometry source) mount in the body frame."""
-
-    model: Literal["T265"]
-    position_m: Vec3
-    pitch_down_rad: float = Field(ge=-math.pi / 2, le=math.pi / 2)
-    serial: str | None = None  # None: the only T265 connected
 
 
-class Sensors(Model):
-    depth_camera: DepthCamera
-    tracking_camera: TrackingCamera
-    # t265: the tracking camera's pose; legs: kinematic odometry from the joints, the feet on
-    # the ground and the IMU (no tracking camera needed; in sim too)
-    odometry: Literal["t265", "legs"] = "legs"
 
 
-def gains_xml_problem(path: Path) -> str | None:
-    """What is wrong with a HEBI gains XML file (None: it is well formed): the root is
-    <group_gains>, and every value is a list of 1 or 18 numbers or booleans."""
-    import xml.etree.ElementTree as ET
-
-    try:
-        root = ET.parse(path).getroot()
-    except ET.ParseError as exc:
-        return f"XML error at line {exc.position[0]}, column {exc.position[1]}"
-    if root.tag != "group_gains":
-        return f"the root element is <{root.tag}>, expected <group_gains>"
-    leaves = [e for e in root.iter() if len(e) == 0 and e is not root]
-    if not leaves:
-        return "no gains in it"
-    for leaf in leaves:
-        words = (leaf.text or "").split()
-        if len(words) not in (0, 1, 18):  # 0: an empty section (the modules keep theirs)
-            return f"<{leaf.tag}> has {len(words)} values, expected 1 or 18"
-        for w in words:
-            if w.lower() not in ("true", "false", "nan", "inf", "-inf"):
-                try:
-                    float(w)
-                except ValueError:
-                    return f"<{leaf.tag}> holds {w!r}, expected numbers"
-    return None
 
 
-class Robot(Model):
-    """A robot file."""
-
-    name: str = Field(min_length=1)
-    geometry: Geometry
-    joint_limits: JointLimits
-    # the pose the robot sits in, chassis on the ground: per leg (base, shoulder, elbow), rad
-    rest_pose_rad: _n_tuple(_n_tuple(float, JOINTS_PER_LEG, ge=-math.pi, le=math.pi), N_LEGS)
-    joint_dynamics: JointDynamics
-    hebi: Hebi
-    masses: Masses
-    sensors: Sensors
-
-    @model_validator(mode="after")
-    def _rest_pose_in_limits(self) -> Robot:
-        lim = self.__dict__.get("joint_limits")  # absent in the placeholder of a bad robot file
-        if lim is None:
-            return self
-        for leg, pose in enumerate(self.rest_pose_rad):
-            for j, q in enumerate(pose):
-                if not lim.position_min_rad[j] <= q <= lim.position_max_rad[j]:
-                    raise ValueError(
-                        f"rest_pose_rad: leg {leg + 1} joint {j + 1} at {q} rad is outside the "
-                        f"joint limits [{lim.position_min_rad[j]}, {lim.position_max_rad[j]}]"
-                    )
-        return self
-
-    def rest_q(self) -> np.ndarray:
-        """(18,) the rest pose in module order, rad."""
-        return np.asarray(self.rest_pose_rad, dtype=float).reshape(-1)
 
 
 # --- scenario file --------------------------------------------------------------------------------
@@ -638,164 +424,3 @@ class Scenario(Model):
     telemetry: TelemetryConfig = TelemetryConfig()
     faults: list[FaultSpec] = Field(default_factory=list)  # injected in simulation only
     teleop: TeleopConfig = TeleopConfig()
-
-
-# --- loading --------------------------------------------------------------------------------------
-
-
-class ConfigError(Exception):
-    """A configuration that failed validation; `problems` holds one line per problem."""
-
-    def __init__(self, problems: list[str]):
-        self.problems = problems
-        super().__init__("\n".join(problems))
-
-
-class _UniqueKeyLoader(yaml.SafeLoader):
-    """yaml.SafeLoader that rejects duplicate keys instead of keeping the last one."""
-
-
-def _construct_mapping(loader: _UniqueKeyLoader, node: yaml.MappingNode, deep: bool = False):
-    seen: set[Any] = set()
-    for key_node, _ in node.value:
-        key = loader.construct_object(key_node, deep=deep)
-        if key in seen:
-            raise yaml.constructor.ConstructorError(
-                None, None, f"duplicate key {key!r}", key_node.start_mark
-            )
-        seen.add(key)
-    return loader.construct_mapping(node, deep=deep)
-
-
-_UniqueKeyLoader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _construct_mapping)
-
-
-def _read_yaml(path: Path) -> dict[str, Any]:
-    try:
-        text = path.read_text()
-    except OSError as exc:
-        raise ConfigError([f"{path}: cannot read the file: {exc.strerror}"]) from None
-    try:
-        data = yaml.load(text, Loader=_UniqueKeyLoader)  # noqa: S506 - a SafeLoader subclass
-    except yaml.YAMLError as exc:
-        raise ConfigError([f"{path}: not valid YAML: {exc}"]) from None
-    if not isinstance(data, dict):
-        kind = type(data).__name__
-        raise ConfigError([f"{path}: expected a mapping of keys at the top, got {kind}"])
-    return data
-
-
-def _key_path(loc: tuple[Any, ...]) -> str:
-    out = ""
-    for part in loc:
-        if isinstance(part, int):
-            out += f"[{part}]"
-        elif part in ("flat", "boxes", "stairs", "slope") and out.endswith("terrain"):
-            continue  # the discriminator's branch name is not a key of the file
-        else:
-            out += f".{part}" if out else str(part)
-    return out or "(top level)"
-
-
-def _problems(path: Path, error: ValidationError, prefix: tuple[Any, ...] = ()) -> list[str]:
-    lines = []
-    for err in error.errors(include_url=False):
-        loc = tuple(err["loc"])
-        if prefix and loc[: len(prefix)] == prefix:
-            loc = loc[len(prefix) :]
-        where = _key_path(loc)
-        msg = err["msg"].removeprefix("Value error, ")
-        if err["type"] == "missing":
-            lines.append(f"{path}: {where}: required key is missing")
-        elif err["type"] == "extra_forbidden":
-            lines.append(f"{path}: {where}: unknown key")
-        else:
-            lines.append(f"{path}: {where}: {msg} (got {err['input']!r})")
-    return lines
-
-
-def _resolve_files(robot_path: Path, data: dict[str, Any]) -> None:
-    """Make the files a robot file names absolute (they are relative to the robot file)."""
-    hebi = data.get("hebi")
-    if isinstance(hebi, dict) and isinstance(hebi.get("gains_file"), str):
-        hebi["gains_file"] = str((robot_path.parent / hebi["gains_file"]).resolve())
-
-
-def load_robot(path: str | Path) -> Robot:
-    """Load and validate a robot file; raises ConfigError with every problem."""
-    path = Path(path)
-    data = _read_yaml(path)
-    _resolve_files(path, data)
-    try:
-        return Robot.model_validate(data)
-    except ValidationError as exc:
-        raise ConfigError(_problems(path, exc)) from None
-
-
-def load_scenario(
-    path: str | Path, checks: tuple[Callable[[Scenario], list[str]], ...] = ()
-) -> Scenario:
-    """Load a scenario file and the robot file it names; raises ConfigError with every problem
-    of both files and those `checks` find in how they fit together (each returns problems
-    naming their keys; `daisy_runtime.apps.scenarios.load_scenario` passes the robot model's)."""
-    path = Path(path)
-    data = _read_yaml(path)
-    problems: list[str] = []
-    if "robot_file" in data:  # filled in by the loader; a file must not set it
-        problems.append(f"{path}: robot_file: unknown key (name the robot file with 'robot:')")
-        del data["robot_file"]
-    robot_ref = data.pop("robot", None)
-    robot_data: Any = None
-    if robot_ref is None:
-        problems.append(f"{path}: robot: required key is missing (the robot file, e.g. daisy.yaml)")
-    elif not isinstance(robot_ref, str):
-        problems.append(f"{path}: robot: expected the path of a robot file, got {robot_ref!r}")
-    else:
-        robot_path = (path.parent / robot_ref).resolve()
-        try:
-            robot_data = _read_yaml(robot_path)
-            _resolve_files(robot_path, robot_data)
-        except ConfigError as exc:
-            problems.extend(f"{p} (named by {path}: robot)" for p in exc.problems)
-    robot_model: Robot | None = None
-    if robot_data is not None:
-        try:
-            robot_model = Robot.model_validate(robot_data)
-        except ValidationError as exc:
-            problems.extend(_problems(robot_path, exc))
-    # Validate the scenario's own keys even when the robot failed, so every problem is reported.
-    try:
-        scenario = Scenario.model_validate(
-            {**data, "robot_file": str(robot_ref), "robot": robot_model or _placeholder_robot()}
-        )
-    except ValidationError as exc:
-        problems.extend(_problems(path, exc))
-        scenario = None
-    if scenario is not None and robot_model is not None:
-        for check in checks:
-            problems.extend(f"{path}: {p}" for p in check(scenario))
-    if problems:
-        raise ConfigError(problems)
-    assert scenario is not None
-    return scenario
-
-
-def _placeholder_robot() -> Robot:
-    """A structurally valid robot, used only to validate a scenario whose robot file failed."""
-    return Robot.model_construct()
-
-
-def load_config(path: str | Path) -> Scenario | Robot:
-    """Load a scenario file (it has a `robot:` key) or a robot file (it has `geometry:`)."""
-    path = Path(path)
-    data = _read_yaml(path)
-    if "robot" in data:
-        return load_scenario(path)
-    if "geometry" in data:
-        return load_robot(path)
-    raise ConfigError(
-        [
-            f"{path}: (top level): neither a scenario file (needs key 'robot', the robot file) "
-            "nor a robot file (needs key 'geometry')"
-        ]
-    )

@@ -15,7 +15,7 @@ import threading
 
 import numpy as np
 
-from daisy_runtime.drivers.interface import ActuatorCommand
+from daisy_runtime.messages import ActuatorCommand
 
 
 def _blend(a: np.ndarray, b: np.ndarray, w: float) -> np.ndarray:

@@ -15,9 +15,7 @@ the measured joint angles, shared between tripods around each hand-over.
 
 from __future__ import annotations
 
-import enum
 import logging
-from dataclasses import replace
 
 import numpy as np
 
@@ -26,21 +24,13 @@ from daisy_runtime.core.attitude import AttitudeGains
 from daisy_runtime.core.command_gate import CommandGate
 from daisy_runtime.core.cpg import (
     CpgOutput,
-    CpgParameters,
     initial_state,
     observe,
-    step,
     stepped_state,
-)
-from daisy_runtime.core.gaits import phase_matrix_of
-from daisy_runtime.core.kinematics import (
-    actuator_from_paper,
-    elbow_ik,
 )
 from daisy_runtime.core.locomotion import (
     cpg_gains,
     initial_phases,
-    joint_command,
     nominal_parameters,
     nominal_stance,
     stance_foot_dz,
@@ -49,43 +39,34 @@ from daisy_runtime.core.locomotion import (
 )
 from daisy_runtime.core.posture import (
     RESYNC_HOLD_S,
-    kit_sit_down,
-    kit_stand_up,
-    leg_sweep,
     legs_loaded,
-    ramp_to,
 )
 from daisy_runtime.core.robot_model import RobotModel
-from daisy_runtime.core.statics import feed_forward
-from daisy_runtime.core.stroke import reachable, stroke_now_kernel
-from daisy_runtime.core.walk_tick import foothold_offsets, walk_tick
+from daisy_runtime.core.stroke import reachable
+from daisy_runtime.core.walk_tick import walk_tick
 from daisy_runtime.messages import ActuatorCommand, ActuatorFeedback, ImuSample
 from daisy_runtime.ports import GaitSnapshot, GaitTargets, Inputs
-from daisy_runtime.runtime.safety import Watchdogs, all_finite, imu_finite
-from daisy_runtime.runtime.teleop import BODY_HEIGHT_RATE_MPS, GaitRamp, turn_strides
+from daisy_runtime.runtime.gait_guards import GaitGuards
+from daisy_runtime.runtime.gait_modulation import GaitModulation
+from daisy_runtime.runtime.gait_offsets import GaitOffsets
+from daisy_runtime.runtime.gait_phase import (  # noqa: F401 (moved there)
+    HANDOVER_S,
+    LEGS_MOVE_S,
+    LEGS_PERIOD_S,
+    LOAD_BAND_RAD,
+    Phase,
+)
+from daisy_runtime.runtime.gait_posture import GaitPosture
+from daisy_runtime.runtime.safety import Watchdogs, imu_finite
+from daisy_runtime.runtime.teleop import GaitRamp
 
 log = logging.getLogger(__name__)
 
-LOAD_BAND_RAD = 0.1  # half-width of the load hand-over around the ground level (theta2 - c_y)
 _NO_TILT = np.array([1.0, 0.0, 0.0, 0.0])  # the orientation passed when there is no IMU sample
 
 
-class Phase(enum.Enum):
-    STAND_UP = "stand_up"
-    STANDING = "standing"  # stood up: waits for go
-    WALK = "walk"
-    HOLD = "hold"  # feedback went stale: the last command held until it is back
-    SIT_DOWN = "sit_down"
-    LIMP = "limp"  # the M-stop is pressed: the modules have let go, nothing is sent
-    RESYNC = "resync"  # they are back: held where they were found, then a sit-down
-    SITTING = "sitting"  # sat down after a re-sync: a new go stands it up and walks
-    LEGS = "legs"  # `--legs`: the chosen legs sweep in the air, the others get nothing
-    DONE = "done"
 
 
-HANDOVER_S = 1.0  # after go: the hand-over from standing to walking
-LEGS_MOVE_S = 3.0  # `--legs`: from where the leg hangs to the stroke's centre
-LEGS_PERIOD_S = 4.0  # one sweep across the stroke and back
 
 
 def smoothstep(x: float) -> float:
@@ -98,7 +79,7 @@ _ALL_DOWN = np.ones(6, dtype=bool)
 _NO_FEET = np.zeros(6, dtype=bool)
 
 
-class GaitTask:
+class GaitTask(GaitOffsets, GaitPosture, GaitModulation, GaitGuards):
     """Owns the CPG state and the command path to the actuators."""
 
     reads = ("feedback", "status", "imu")
@@ -252,62 +233,13 @@ class GaitTask:
 
     # --- poses ---
 
-    def _cpg_pose(self, state) -> np.ndarray:
-        out = observe(state, self.gains)
-        c_x = state.params.c_x
-        return joint_command(self.geom, out, self.nominal.track_y_m, c_x, self.foot_dz).q
 
-    def _mid_stroke_pose(self) -> np.ndarray:
-        """(6, 3) HEBI angles with every foot at its stroke's centre, at the stance height."""
-        p, track = self.nominal_params, self.nominal.track_y_m
-        theta3 = elbow_ik(self.geom, p.c_x, p.c_y, track).theta3
-        return actuator_from_paper(self.geom, np.stack([p.c_x, p.c_y, theta3], axis=1))
 
     # --- the controller's corrections, turned into CPG parameter targets ---
 
-    def _offsets(self, stance: np.ndarray) -> None:
-        """Per-leg foothold offsets in force after a tick with this stance, with the resets
-        and latches of IV-C (`walk_tick.foothold_offsets`, which the walking tick calls)."""
-        t = self.targets
-        self._take_offsets(foothold_offsets(
-            stance, self._stance, self.swing_id, t.swing_id, t.dx_m, t.dy_m, self._landed_dx,
-            self._landed_dy, self.lift_dy))  # fmt: skip
-        self._stance = stance
 
-    def _take_offsets(self, offsets: tuple) -> None:
-        # New arrays, each assigned whole: other tasks may be reading the old ones.
-        (self.swing_id, self._landed_dx, self._landed_dy, self.lift_dy, self.active_dx,
-         self.active_dy) = offsets  # fmt: skip
 
-    def _stroke_now(self, body_shift_m: float) -> np.ndarray:
-        """(4, 6) a, b, c_x (Eq. 10-11, for the offsets in force now and this body shift, m) and
-        the nominal c_y, rad: the CPG's targets but the attitude correction. Recomputed only
-        when an offset, a swing's progress or the shift changes (do not modify the array).
 
-        A grounded leg's stroke is Eq. 11's for the offsets it landed with. A swing's offsets
-        go from those it lifted off with to its own corrected ones with the (1 - cos psi) / 2
-        profile of its theta1 sweep, as its track does (`swing_track`): the stroke under a
-        lifting foot is the one it stood on, the stroke under a landing foot the corrected
-        one. Eq. 11's stroke switched at lift-off instead (the reset of IV-C) moved the
-        lifting foot by the whole reset within the CPG's tau: on the stairs, elbow commands of
-        7.5 rad/s against the X-series' 2.2, which the command gate cut."""
-        out = self.last_output
-        n, p, g = self.nominal, self.nominal_params, self.geom
-        return stroke_now_kernel(
-            _NO_PHASE if out is None else out.phase, _ALL_DOWN if out is None else out.stance,
-            self._landed_dx, self.active_dx, self.lift_dy, self.active_dy, self.stride_landed,
-            self.stride_target, n.u_back_m, float(body_shift_m), n.track_y_m, g.base_xy_m[:, 1],
-            g.side, p.b, p.c_y, float(g.foot_forward_offset_m),
-        )  # fmt: skip
-
-    def _targets_now(self, targets: GaitTargets | None = None) -> CpgParameters:
-        """The CPG's parameter targets now: c_x and a (Eq. 10-11, `_stroke_now`) and the body
-        shift of `targets` (default: the latest), c_y with the attitude correction (the walking
-        tick adds it in its compiled call, the same sum)."""
-        stack = self._stroke_now((self.targets if targets is None else targets).body_shift_m)
-        stack = stack.copy()
-        stack[3] += self.c_y_offset
-        return CpgParameters.from_array(stack, copy=False)
 
     def stroke_reachable(self, dx_m: np.ndarray, dy_m: np.ndarray) -> np.ndarray:
         """(6,) `stroke.reachable` for these foothold offsets on the gait as it is now."""
@@ -360,15 +292,6 @@ class GaitTask:
             self._gate_counts()
         return q
 
-    def _ramp(self, t_s: float) -> float:
-        """The weight feed-forward's scale in [0, 1]: 1 once phased in with the load during the
-        stand-up (`with_load`); with `after_standing` (HEBI's kit) 0 until standing, then a
-        linear ramp over `effort_ramp_s`."""
-        if self.scenario.startup.feed_forward == "with_load":
-            return 1.0
-        if self._ff_start_s is None:
-            return 0.0
-        return min(1.0, (t_s - self._ff_start_s) / self.ramp_s) if self.ramp_s > 0 else 1.0
 
     def _send(self, safe: np.ndarray, velocity: np.ndarray, effort: np.ndarray) -> None:
         """Send a gated command (rad, rad/s, N m; (18,) each)."""
@@ -383,70 +306,9 @@ class GaitTask:
         effort = self._last_cmd.effort_nm if self._last_cmd is not None else np.zeros(18)
         self._send(self._last_q, np.zeros(18), effort)
 
-    def apply_teleop(self, cmd, t_s: float) -> None:
-        """A teleop command (teleop.py) into the gait: hold or walk, speed through omega_0,
-        heading through per-leg strides (taken at each leg's next lift-off), a gait change
-        started at the next touchdown and ramped along `GaitRamp`."""
-        # the height ramps by at most its rate over the time since the last call (a task
-        # period; never more, so a long hold is not made up in one step)
-        dt = min(t_s - self._height_t, 0.1) if self._height_t is not None else 0.1
-        self._height_t = t_s
-        self.holding = not cmd.walk or cmd.speed <= 0.0
-        if self.holding:
-            return
-        wanted = self.scenario.cpg.body_height_m + (cmd.body_height_m or 0.0)
-        if abs(wanted - self.body_height_m) > 1e-6:
-            step = BODY_HEIGHT_RATE_MPS * dt
-            change = float(np.clip(wanted - self.body_height_m, -step, step))
-            self.set_body_height(self.body_height_m + change)
-        omega = self.scenario.cpg.omega0_rad_s * cmd.speed
-        if omega != self.gains.omega0_rad_s:
-            self._set_gains(replace(self.gains, omega0_rad_s=omega))
-        width = float(np.mean(np.abs(self.nominal.track_y_m))) * 2.0
-        duty = self.gains.duty
-        self.stride_target = np.asarray(turn_strides(
-            float(self.nominal.stride_m), cmd.heading_rate_rad_s, omega * (1 - duty) / duty,
-            width, tuple(self.geom.side)), dtype=float)  # fmt: skip
-        self._turning = bool(np.any(self.stride_landed != self.stride_target))
-        out = self.last_output
-        if cmd.gait is not None and cmd.gait != self.gait_name and self._gait_ramp is None:
-            if out is not None and np.any(out.stance & ~self._stance_before):
-                self._gait_ramp = GaitRamp.between(self.gait_name, cmd.gait, t_s)
-                self.gait_name = cmd.gait
-        if out is not None:
-            self._stance_before = out.stance
-        if self._gait_ramp is not None:
-            lags, duty, done = self._gait_ramp.at(t_s)
-            self._set_gains(replace(self.gains, phase_matrix=phase_matrix_of(lags), duty=duty))
-            if done:
-                self._gait_ramp = None
 
-    def _build_walk_args(self) -> tuple:
-        g, a = self.geom, self.attitude_gains
-        return (
-            self.foot_dz is not None, 0.0 if self.foot_dz is None else float(self.foot_dz),
-            bool(self.attitude_on), float(a.rate_per_s), float(a.restore_per_s),
-            float(a.limit_rad), LOAD_BAND_RAD, float(self.com_xy[0]), float(self.com_xy[1]),
-            float(self.weight_n), float(self.thigh_kg), float(self.shin_kg),
-            g.mount_angle_rad, g.joint_signs, *g.kernel_args,
-        )  # fmt: skip
 
-    def set_body_height(self, height_m: float) -> None:
-        """Walk at this body height (m): the ground level c_y of every leg and the level-stance
-        foot height for it (Eq. 15's stance at the new height). Callers ramp it."""
-        cpg = self.scenario.cpg.model_copy(update={"body_height_m": float(height_m)})
-        robot = self.scenario.robot
-        self.nominal_params = nominal_parameters(robot, cpg)
-        self.foot_dz = stance_foot_dz(robot, cpg) if cpg.level_stance else None
-        self._walk_args = self._build_walk_args()
-        self.body_height_m = float(height_m)
 
-    def _set_gains(self, gains) -> None:
-        """New CPG gains (teleop: speed, gait) and the body speed they walk at."""
-        self.gains = gains
-        self._cpg_args = gains.step_args(self.dt)
-        self.speed_mps = walking_speed(
-            float(self.nominal.stride_m), gains.omega0_rad_s, gains.duty)
 
     @property
     def last_command(self) -> ActuatorCommand | None:
@@ -454,6 +316,10 @@ class GaitTask:
         return self._last_cmd
 
     # --- control ---
+
+    def set_targets(self, targets: GaitTargets) -> None:
+        """The planner's targets in force (what `update` takes from its inputs)."""
+        self.targets = targets
 
     @property
     def stop_requested(self) -> bool:
@@ -467,25 +333,6 @@ class GaitTask:
     def done(self) -> bool:
         return self.phase is Phase.DONE
 
-    def warm_up(self) -> None:
-        """Run the tick's compiled kernels once (CPG step, joint command, the walking tick,
-        feed-forward, gate, stroke check) on the nominal gait, sending nothing and changing no
-        state: their first call loads them from numba's cache (~20 ms in all) or, on the first
-        run after an install, compiles them (~20 s); neither may happen inside a 20 ms tick."""
-        _, out = step(self.state, self.state.params, self.gains, self.dt)
-        q = joint_command(self.geom, out, self.track_at(out.phase), self.state.params.c_x,
-                          self.foot_dz).q.reshape(-1)  # fmt: skip
-        self._feed_forward(q, np.ones(6), None)
-        fake_imu = ImuSample(np.array([1.0, 0.0, 0.0, 0.0]), np.zeros(3), np.zeros(3), 0.0)
-        imu_finite(fake_imu), all_finite(q)
-        for imu in (None, fake_imu):
-            self._walk_kernel(self.targets, imu, q, 1.0)
-        self.stroke_reachable(np.zeros(6), np.zeros(6))
-        spare = CommandGate(self.gate.q_min, self.gate.q_max, self.gate.names)  # counts nothing
-        spare.velocity(np.zeros(18), 0.0), spare.check(q, 0.0)
-        for make in (kit_stand_up, kit_sit_down):  # the stand-up's and sit-down's IK and FK
-            make(self.geom, self.rest_q, self.first_pose_q, self.sitting_foot_z_m, 1.0).at(0.5)
-        legs_loaded(self.geom, self.rest_q, self.foot_radius_m, self.chassis_bottom_m)
 
     def update(self, t_s: float, period_s: float, inputs: Inputs) -> GaitSnapshot:
         """One tick on the inputs the runtime read (feedback, status, IMU, the planner's
@@ -603,273 +450,27 @@ class GaitTask:
         """Walk when standing (`--go`, the teleop walk command): taken once."""
         self.go_requested = True
 
-    def _restart_gait(self) -> None:
-        """The CPG back at its first pose (the one the stand-up ends in), no foothold offsets
-        or attitude correction carried over: a walk after a re-sync starts as the first did.
-        The swing counters go on (the planner's snapshots refer to them)."""
-        self.state = initial_state(self.nominal_params, initial_phases(self.gait_name))
-        self._stance = observe(self.state, self.gains).stance
-        self.last_output = None
-        zero = np.zeros(6)
-        self._landed_dx, self._landed_dy, self.lift_dy = zero.copy(), zero.copy(), zero.copy()
-        self.active_dx, self.active_dy, self.c_y_offset = zero.copy(), zero.copy(), zero.copy()
-        self.first_pose_q = self._cpg_pose(self.state).reshape(-1)
 
-    def _stand_up(self, t_s: float, from_q: np.ndarray) -> None:
-        """The stand-up (posture.kit_stand_up) from from_q to the gait's first pose."""
-        if self.phases:  # a stand-up after a re-sync: the gait starts over
-            self._restart_gait()
-        self._stand = kit_stand_up(self.geom, from_q, self.first_pose_q, self.sitting_foot_z_m,
-                                   self.stand_up_s)  # fmt: skip
-        self._enter(Phase.STAND_UP, t_s, from_q)
-        self._led("standing")
 
-    def _load_effort(self, q: np.ndarray, fb: ActuatorFeedback, imu) -> np.ndarray:
-        """The feed-forward while the body goes up or down on the ground: the legs' own weight,
-        and the body's phased in as the feet take it, the commanded pose q (18,) saying when
-        (`posture.legs_loaded`: the measured one lags it by the very error the feed-forward
-        is there to remove); with `after_standing` (HEBI's kit) the body's only once
-        standing, ramped."""
-        carried = legs_loaded(self.geom, q, self.foot_radius_m, self.chassis_bottom_m)
-        if self.scenario.startup.feed_forward == "after_standing":
-            carried = self._ramp(self._now_s) if self.phase is Phase.SIT_DOWN else 0.0
-        # all six feet share it: the body goes up and down on all six (posture.kit_stand_up)
-        return self._feed_forward(fb.position_rad, np.ones(6), imu, carried).reshape(-1)
 
-    def _sit_down(self, t_s: float, from_q: np.ndarray, then_wait: bool = False) -> None:
-        """Sit down from from_q (18,) rad: the stand-up backwards (posture.kit_sit_down);
-        then_wait: then sit and wait for go (a re-sync), else the run is done."""
-        self._sit_then_wait = then_wait
-        self._stand = kit_sit_down(self.geom, from_q, self.rest_q, self.sitting_foot_z_m,
-                                   self.sit_down_s)  # fmt: skip
-        self._enter(Phase.SIT_DOWN, t_s, from_q)
-        self._led("standing")
 
-    def _send_pose(self, t_s, q, fb, imu, effort) -> None:
-        """A pose command through the gate; effort: (18,) N m, a scale of the full weight
-        feed-forward, or None for the full one (ramped in after standing)."""
-        safe = self.gate.check(q, t_s)
-        if safe is None:
-            self._gate_counts()
-            return
-        if effort is None or np.ndim(effort) == 0:
-            scale = self._ramp(t_s) if effort is None else float(effort)
-            effort = scale * self._feed_forward(fb.position_rad, np.ones(6), imu).reshape(-1)
-        velocity = np.zeros(18) if self._last_q is None else (safe - self._last_q) / self.dt
-        self._send(safe, self.gate.velocity(velocity, t_s), effort)
 
     def _led(self, state: str) -> None:
         self._effects.append(("led", state))
 
-    def _modules_check(self, t_s: float, fb: ActuatorFeedback) -> bool:
-        """The modules' own reports (M-stop, supply, windings, the lifetime lock) through
-        their watchdogs, and the reactions; True: nothing is to be sent this tick."""
-        status = self._status
-        if status is None or self.watchdogs is None:
-            return False
-        for e in self.watchdogs.modules(t_s, status, self.gate.names):
-            log.log(logging.ERROR if e.tripped else logging.WARNING, "t=%.2f s: %s watchdog: "
-                    "%s: %s", t_s, e.watchdog, e.detail, e.reaction)  # fmt: skip
-            if not e.tripped:
-                continue
-            if e.watchdog in ("voltage", "winding_temperature"):
-                self._stop_requested = True
-            elif e.watchdog == "lifetime_lock":
-                self._led("fault")
-                self.abort_requested = True
-                self._enter(Phase.DONE, t_s, fb.position_rad)
-        if self.watchdogs.tripped["mstop"]:
-            if self.phase is not Phase.LIMP:
-                if self.phase is Phase.WALK:
-                    self._events.append("stop_walking")
-                self._enter(Phase.LIMP, t_s, fb.position_rad)
-                self._led("fault")
-            return True  # the modules have let go: nothing is sent
-        if self.phase is Phase.LIMP:  # released
-            if self._stop_requested:
-                self._enter(Phase.DONE, t_s, fb.position_rad)  # already down
-                return True
-            if self.legs is not None:  # one-leg tests: the legs start again from where they hang
-                self.gate.reset()
-                self._last_q = self._sent_before = self._last_sent_s = None
-                self._enter(Phase.LEGS, t_s, fb.position_rad)
-                return False
-            self._resync(t_s, fb)
-        return False
 
-    def _resync(self, t_s: float, fb: ActuatorFeedback) -> None:
-        """The modules went limp (M-stop, a stall past the command lifetime): for
-        RESYNC_HOLD_S the measured pose is held (nothing jumps), with the weight feed-forward
-        of the feet it stands on; then it sits down (the rest pose is the one start the
-        stand-up is known from) and waits for a new go; no ramp carries over."""
-        self.gate.reset()
-        self._last_q = self._sent_before = self._last_sent_s = None
-        self._ff_start_s = None  # the feed-forward ramps in afresh
-        self._enter(Phase.RESYNC, t_s, fb.position_rad)
-        self._led("standing")
-        self.go_requested = False  # it walks again only on a new go
 
-    def _resync_after_gap(self, t_s: float, fb: ActuatorFeedback) -> None:
-        """No command for longer than the modules' lifetime (the process stalled): they let
-        go; re-sync from where they are before moving."""
-        last = self._last_sent_s
-        moving = (Phase.RESYNC, Phase.STAND_UP, Phase.STANDING, Phase.WALK, Phase.SIT_DOWN,
-                  Phase.LEGS)  # fmt: skip
-        if last is None or self.phase not in moving or t_s - last <= self.lifetime_s:
-            return
-        log.error("t=%.2f s: no command for %.2f s (lifetime %.2f s): the modules let go; "
-                  "re-syncing", t_s, t_s - last, self.lifetime_s)  # fmt: skip
-        if self.phase is Phase.WALK:
-            self._events.append("stop_walking")
-        self.gate.reset()
-        self._last_q = self._sent_before = self._last_sent_s = None
-        if self.phase is Phase.SIT_DOWN:  # on down from where it is
-            self._sit_down(t_s, fb.position_rad, then_wait=self._sit_then_wait)
-        elif self.phase is Phase.LEGS:  # the legs start again from where they hang
-            self._enter(Phase.LEGS, t_s, fb.position_rad)
-        else:
-            self._resync(t_s, fb)
 
-    def _track(self, t_s: float, fb: ActuatorFeedback) -> None:
-        """The tracking watchdog on the command the modules are reaching now (the one before
-        the newest: the stream lags it by a period), while walking on the grounded legs only,
-        not while sitting down;
-        the worst error per phase is kept."""
-        sent = self._sent_before
-        self._sent_before = self._last_q if self.phase is not Phase.LEGS else self._legs_q
-        if sent is None or self.watchdogs is None:
-            return
-        err = np.abs(fb.position_rad - sent)
-        out = self.last_output
-        if self.phase is Phase.WALK and out is not None:
-            # a swing that meets an obstacle is the terrain's, not a module's: the legs that
-            # carry the body are watched
-            err = np.where(np.repeat(out.stance, 3), err, np.nan)
-        key = self.phase.value
-        worst = float(np.nanmax(err)) if np.isfinite(err).any() else 0.0
-        self.tracking_max_rad[key] = max(self.tracking_max_rad.get(key, 0.0), worst)
-        if self.phase is Phase.SIT_DOWN:
-            # sitting down is the watchdog's reaction already; from a walking pose (a tripod
-            # in the air, on steps) the ground stops feet the plan lowers, not a failed module
-            err = np.full(18, np.nan)
-        event = self.watchdogs.tracking(t_s, err, self.gate.names)
-        if event is not None and event.tripped:
-            log.error("t=%.2f s: tracking watchdog: %s: %s", t_s, event.detail, event.reaction)
-            if self.phase is Phase.LEGS:  # a leg in the air: stop commanding it, no sit-down
-                self._enter(Phase.DONE, t_s, fb.position_rad)
-                return
-            if self.phase is Phase.WALK:
-                self._events.append("stop_walking")
-            self._stop_requested = True
-            if self.phase is not Phase.SIT_DOWN:
-                self._sit_down(t_s, fb.position_rad)
 
-    def _legs_tick(self, t_s: float, elapsed: float, fb: ActuatorFeedback) -> None:
-        """`--legs`: the chosen legs move from where they hang to the stroke's centre lifted
-        clear, then sweep their base joint across the stroke; the others get no position."""
-        on = self._legs_mask
-        centre = self._legs_centre
-        if elapsed < LEGS_MOVE_S:
-            q = ramp_to(self._from_q, centre, elapsed, LEGS_MOVE_S)
-        else:
-            q = leg_sweep(centre, self._legs_amplitude, elapsed - LEGS_MOVE_S, LEGS_PERIOD_S)
-        if self._stop_requested:
-            self._enter(Phase.DONE, t_s, fb.position_rad)
-            return
-        full = np.where(on, q, fb.position_rad)
-        safe = self.gate.check(full, t_s)
-        if safe is None:
-            return
-        velocity = np.zeros(18) if self._last_q is None else (safe - self._last_q) / self.dt
-        velocity = self.gate.velocity(velocity, t_s)
-        nan = np.full(18, np.nan)
-        self._legs_q = np.where(on, safe, np.nan)
-        self._gate_counts()
-        self._last_q = safe
-        self._last_cmd = ActuatorCommand(self._legs_q, np.where(on, velocity, np.nan), nan)
-        self._last_sent_s = t_s
-        self._effects.append(("command", self._last_cmd))
-        self._track(t_s, fb)
 
-    def _fill_silent(self, t_s: float, fb: ActuatorFeedback) -> ActuatorFeedback:
-        """Feedback with the modules missing from it (NaN, as HEBI reports them) filled from the
-        last finite measurement, else the last command, else zero: the statics and IK need
-        every joint. The driver's error fault stops the walk; this only keeps the tick safe."""
-        q = fb.position_rad
-        if all_finite(q):
-            self._last_finite_q = q
-            return fb
-        bad = ~np.isfinite(q)
-        fill = self._last_finite_q if self._last_finite_q is not None else self._last_q
-        fill = np.zeros(18) if fill is None else fill
-        if not self._silent_logged:
-            log.error("t=%.2f s: no position from modules %s: their last known angles are used",
-                      t_s, [self.gate.names[i] for i in np.flatnonzero(bad)])  # fmt: skip
-            self._silent_logged = True
-        return replace(
-            fb, position_rad=np.where(bad, fill, q),
-            velocity_rad_s=np.where(np.isfinite(fb.velocity_rad_s), fb.velocity_rad_s, 0.0),
-            effort_nm=np.where(np.isfinite(fb.effort_nm), fb.effort_nm, 0.0),
-        )  # fmt: skip
 
-    def _feedback_stale(self, t_s: float, fb) -> bool:
-        """The feedback watchdog (safety.py), every tick: stale feedback holds the last command
-        (walking stops); when feedback is back the robot sits down from where it stands."""
-        if self.watchdogs is None:
-            return False
-        age = t_s - fb.stamp_s
-        event = self.watchdogs.feedback(t_s, age)
-        if event is not None:
-            log.error("t=%.2f s: %s: %s", t_s, event.detail, event.reaction)
-        stale = age > self.watchdogs.cfg.feedback_timeout_s
-        if stale and self.phase in (Phase.STAND_UP, Phase.STANDING, Phase.WALK, Phase.SIT_DOWN,
-                                    Phase.RESYNC, Phase.LEGS):  # fmt: skip
-            if self.phase is Phase.WALK:
-                self._events.append("stop_walking")
-            held = self._last_q if self._last_q is not None else fb.position_rad
-            self._enter(Phase.HOLD, t_s, held)
-        if self.phase is not Phase.HOLD:
-            return False
-        if stale:
-            last = self._last_cmd
-            if last is not None:  # the same targets, still: the command lifetime stays alive
-                self._effects.append(("command", replace(last, velocity_rad_s=np.zeros(18))))
-            return True
-        # feedback is back: sit down from where the joints are (on the robot no command went
-        # out without feedback, so the modules may have let go: nothing carries over)
-        self._stop_requested = True
-        self.gate.reset()
-        self._last_q = self._sent_before = self._last_sent_s = None
-        if self.legs is not None:
-            self._enter(Phase.DONE, t_s, fb.position_rad)  # a leg in the air: no sit-down
-        else:
-            self._sit_down(t_s, fb.position_rad)
-        return False
 
     def _gate_counts(self) -> None:
         """The gate's counts reach the listeners through every snapshot."""
 
-    def _unreachable(self, t_s: float, reachable: np.ndarray) -> None:
-        """The IK took the nearest angle, or the level stance's the least knee bend
-        (`JointCommand.reachable`): counted, and logged once per leg and run."""
-        self.ik_unreachable += 1
-        for leg in np.flatnonzero(~reachable & ~self._ik_logged):
-            log.warning(
-                "t=%.2f s: leg %d: foot out of the leg's reach; nearest angle", t_s, leg + 1
-            )
-        self._ik_logged |= ~reachable
 
     def _enter(self, phase: Phase, t_s: float, q: np.ndarray) -> None:
         log.info("t=%.2f s: %s -> %s", t_s, self.phase.value, phase.value)
         self.phases.append((round(t_s, 3), phase.value))
         self.phase, self._phase_start_s, self._from_q = phase, t_s, np.array(q, dtype=float)
 
-    def _feed_forward(self, q_measured: np.ndarray, share: np.ndarray, imu,
-                      weight_scale: float = 1.0) -> np.ndarray:  # fmt: skip
-        """Weight support through the measured pose, in the gravity frame when the IMU knows it
-        (statics.feed_forward): `weight_scale` of the body's weight on the feet, the legs' own
-        weight always."""
-        return feed_forward(
-            self.geom, q_measured, share, None if imu is None else imu.orientation_wxyz,
-            self.com_xy, self.weight_n * weight_scale, self.thigh_kg, self.shin_kg,
-        )  # fmt: skip
