@@ -73,7 +73,8 @@ class T265Odometry(_RealSenseDriver, Odometry):
     def _on_configure(self) -> bool:
         if not self._load_sdk():
             return False
-        version = helpers.installed_sdk_version() or str(getattr(self._rs, "__version__", "unknown"))
+        version = helpers.installed_sdk_version()
+        version = version or str(getattr(self._rs, "__version__", "unknown"))
         try:
             supported = t265_supported(version)
         except ValueError:

@@ -42,7 +42,9 @@ from daisy_runtime.runtime.teleop import KeyboardTeleop
 
 
 def _print_problems(exc: ConfigError) -> None:
-    print(f"daisy-run: configuration rejected ({len(exc.problems)} problems):", file=sys.stderr)
+    n = len(exc.problems)
+    print(f"daisy-run: configuration rejected ({n} problem{'s' if n != 1 else ''}):",
+          file=sys.stderr)  # fmt: skip
     for line in exc.problems:
         print(f"  {line}", file=sys.stderr)
 
