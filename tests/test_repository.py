@@ -140,6 +140,10 @@ def test_wheel_installs_only_the_project_namespace(tmp_path):
     assert tops == {"daisy_runtime"}, tops
     names = zipfile.ZipFile(wheel).namelist()
     assert "daisy_runtime/drivers/__init__.py" in names and "daisy_runtime/sim/__init__.py" in names
+    # the shipped configs are package data: `daisy-run --sim` runs from a wheel, anywhere
+    for shipped in ("flat.yaml", "obstacles.yaml", "stairs.yaml", "daisy.yaml",
+                    "gains/daisy_gains.xml"):
+        assert f"daisy_runtime/configs/{shipped}" in names, shipped
 
 
 def readme_commands():
