@@ -8,7 +8,7 @@ import json
 import pytest
 
 from daisy_runtime.apps.cli import main
-from daisy_runtime.apps.faults import REACTIONS, parse_fault_arg, reaction_of
+from daisy_runtime.apps.faults import REACTIONS, judge, parse_fault_arg, reaction_of
 from daisy_runtime.apps.fuzz import CommandAudit
 from daisy_runtime.config import FaultSpec, load_scenario
 from daisy_runtime.runtime.gait_task import Phase
@@ -40,6 +40,7 @@ def run_with(*faults: FaultSpec, duration_s: float = 15.0, controller: str = "ad
         progress=False,
         wrap_task=backend.wrap_task,
     )
+    runtime.judge = judge(scenario)
     summary = runtime.run_stepped(duration_s, backend.world.step_to)
     assert audit.counts.unsafe == 0, audit.counts  # never unsafe, whatever the fault
     assert audit.counts.commands > 100
@@ -200,6 +201,7 @@ def test_a_module_missing_at_start_refuses_to_start_and_commands_nothing(tmp_pat
     backend = make_sim(scenario, 0)
     audit = CommandAudit(backend.drivers.actuators, scenario)
     runtime = Runtime(scenario, backend.drivers, backend.observer, "open-loop", 0, progress=False)
+    runtime.judge = judge(scenario)
     with pytest.raises(StartupError, match="L3_J2_shoulder"):
         runtime.run_stepped(5.0, backend.world.step_to)
     assert audit.counts.commands == 0
@@ -352,6 +354,7 @@ def test_after_an_mstop_the_walk_command_given_anew_stands_it_up_and_it_walks():
     audit = CommandAudit(backend.drivers.actuators, scenario)
     runtime = Runtime(scenario, backend.drivers, backend.observer, "open-loop", 0,
                       progress=False, teleop=route)  # fmt: skip
+    runtime.judge = judge(scenario)
     summary = runtime.run_stepped(50.0, backend.world.step_to)
     phases = [(p["time_s"], p["phase"]) for p in summary["phases"]]
     names = [p for _, p in phases]
@@ -373,6 +376,7 @@ def test_a_short_feedback_loss_sits_down_from_where_the_joints_are():
     audit = CommandAudit(backend.drivers.actuators, scenario)
     runtime = Runtime(scenario, backend.drivers, backend.observer, "open-loop", 0,
                       progress=False)  # fmt: skip
+    runtime.judge = judge(scenario)
     summary = runtime.run_stepped(20.0, backend.world.step_to)
     after = [p["phase"] for p in summary["phases"] if p["time_s"] >= 10.0]
     assert after == ["hold", "sit_down", "done"]
