@@ -265,13 +265,10 @@ def test_compiled_stroke_reachable_is_the_ik_of_the_stroke(stairs):
     stance parameters, elbow IK at both ends and the apex, the grounded reach at both ends."""
     from daisy_runtime.core.kinematics import elbow_ik
     from daisy_runtime.core.locomotion import StanceGeometry, stance_cpg_parameters
+    from daisy_runtime.core.robot_model import RobotModel
     from daisy_runtime.runtime.gait_task import GaitTask
-    from daisy_runtime.runtime.summary import RunSummary
-    from daisy_runtime.sim.launch import make_sim
 
-    backend = make_sim(stairs, 0, depth_camera=False)
-    gait = GaitTask(stairs, backend.drivers, RunSummary("s", "adaptive", 0, backend.observer),
-                    adaptive=True)  # fmt: skip
+    gait = GaitTask(stairs, RobotModel.of(stairs.robot), adaptive=True)
     rng = np.random.default_rng(6)
     seen = set()
     for _ in range(200):
