@@ -8,6 +8,7 @@ import math
 import numpy as np
 import pytest
 
+from daisy_runtime.apps.faults import judge
 from daisy_runtime.apps.fuzz import CommandAudit
 from daisy_runtime.config import FaultSpec, RouteStep, load_scenario
 from daisy_runtime.runtime.runtime import Runtime, after_task
@@ -49,6 +50,7 @@ def drive(route, duration_s, faults=(), gait=None):
     runtime = Runtime(scenario, backend.drivers, backend.observer, "open-loop", 0,
                       progress=False, wrap_task=after_task("supervisor", sample),
                       teleop=source)  # fmt: skip
+    runtime.judge = judge(runtime.scenario)
     summary = runtime.run_stepped(duration_s, backend.world.step_to)
     assert audit.counts.unsafe == 0
     t = np.array(trace)
