@@ -103,18 +103,17 @@ FOOTHOLD_RGBA = {"predicted": (0.9, 0.2, 0.1, 0.8), "corrected": (0.1, 0.8, 0.2,
 FOOTHOLD_RADIUS_M = 0.025
 
 
-def draw_footholds(scn, vision) -> int:
-    """The vision controller's predicted and corrected footholds as spheres in the viewer's
-    user scene `scn` (an MjvScene; replaces what was drawn there), at the mapped ground height
-    under each; returns how many were drawn. In the map's frame, which is the simulated world's
-    up to the odometry's drift."""
-    pred = vision.prediction
+def draw_footholds(scn, predicted_xy_m, corrected_xy_m, perception) -> int:
+    """The planner's predicted and corrected footholds ((6, 2) world xy each, or None) as
+    spheres in the viewer's user scene `scn` (an MjvScene; replaces what was drawn there), at
+    the ground height of the map in `perception` under each; returns how many were drawn. In the
+    map's frame, which is the simulated world's up to the odometry's drift."""
     spots = []
-    if pred is not None:
-        spots += [("predicted", xy) for xy in pred.foothold_xy_m]
-    if vision.corrected_xy_m is not None:
-        spots += [("corrected", xy) for xy in vision.corrected_xy_m]
-    height_at = None if vision.perception is None else vision.perception.snapshot.height_at
+    if predicted_xy_m is not None:
+        spots += [("predicted", xy) for xy in predicted_xy_m]
+    if corrected_xy_m is not None:
+        spots += [("corrected", xy) for xy in corrected_xy_m]
+    height_at = None if perception is None else perception.snapshot.height_at
     scn.ngeom = 0
     for kind, xy in spots:
         if not np.all(np.isfinite(xy)) or scn.ngeom >= scn.maxgeom:
@@ -164,7 +163,11 @@ def run_realtime(runtime, backend: SimBackend, duration_s: float, viewer: bool =
                         handle = None
                     else:
                         with handle.lock():
-                            draw_footholds(handle.user_scn, runtime.vision)
+                            pred = runtime.planner.prediction
+                            draw_footholds(handle.user_scn,
+                                           None if pred is None else pred.foothold_xy_m,
+                                           runtime.planner.corrected_xy_m,
+                                           runtime.mapper.perception)  # fmt: skip
                         handle.sync()
                 stop.wait(0.002)
             if handle is not None:

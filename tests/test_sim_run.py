@@ -153,14 +153,14 @@ def test_command_latency_lifetime_and_feedback_rate():
 
 def test_imu_at_rest_reads_gravity_and_odometry_drifts_with_distance(flat60):
     scenario = load_scenario(CONFIGS / "flat.yaml")
-    _, walked, _ = flat60  # sat down: the body rests on the ground
+    _, walked, runtime = flat60  # sat down: the body rests on the ground
     walked.world.step_to(walked.world.time_s + 0.5)
     imu = walked.drivers.imu.read()
     assert np.linalg.norm(imu.linear_acceleration_mps2) == pytest.approx(9.81, abs=0.3)
     from daisy_runtime.runtime.summary import body_acceleration
 
     assert body_acceleration(imu) < 0.3  # gravity removed through the orientation
-    odo = walked.drivers.odometry.read()
+    odo = runtime.odometry  # the robot file's leg odometry: the runtime's estimate
     true_pos, _ = walked.world.body_pose()
     err = np.linalg.norm(odo.position_m[:2] - true_pos[:2])
     assert 0 < err < 0.1 * np.linalg.norm(true_pos[:2]) + 0.02

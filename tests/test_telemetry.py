@@ -237,7 +237,7 @@ def test_the_viewer_draws_predicted_and_corrected_footholds():
     import mujoco
 
     from daisy_runtime.perception.elevation_map import ElevationMap, MapSpec
-    from daisy_runtime.planning.vision_controller import Perception
+    from daisy_runtime.perception.mapping import Perception
     from daisy_runtime.sim.launch import FOOTHOLD_RADIUS_M, draw_footholds
 
     snap = ElevationMap(MapSpec()).snapshot(0.0)
@@ -245,19 +245,15 @@ def test_the_viewer_draws_predicted_and_corrected_footholds():
                       np.full_like(snap.height_m, 1e-4), 0.0)  # fmt: skip
     nan = [np.nan, np.nan]
     predicted = np.array([[0.5, 0.2], nan, [0.4, -0.2], nan, nan, nan])
-    vision = type("Vision", (), {})()
-    vision.prediction = type("Prediction", (), {"foothold_xy_m": predicted})()
-    vision.corrected_xy_m = predicted + [0.03, 0.0]
-    vision.perception = Perception(snapshot=snap, field=None, stamp_s=0.0)
+    perception = Perception(snapshot=snap, field=None, stamp_s=0.0)
     scn = mujoco.MjvScene(mujoco.MjModel.from_xml_string("<mujoco/>"), maxgeom=50)
-    assert draw_footholds(scn, vision) == 4
+    assert draw_footholds(scn, predicted, predicted + [0.03, 0.0], perception) == 4
     pos = np.array([scn.geoms[i].pos for i in range(4)])
     np.testing.assert_allclose(pos[:, :2], [[0.5, 0.2], [0.4, -0.2], [0.53, 0.2], [0.43, -0.2]],
                                atol=1e-6)  # fmt: skip
     np.testing.assert_allclose(pos[:, 2], 0.1 + FOOTHOLD_RADIUS_M, atol=1e-6)
     assert scn.geoms[0].rgba[0] > 0.5 and scn.geoms[2].rgba[1] > 0.5  # red, then green
-    vision.prediction, vision.corrected_xy_m = None, None
-    assert draw_footholds(scn, vision) == 0  # nothing left over from the last frame
+    assert draw_footholds(scn, None, None, perception) == 0  # nothing left from the last frame
 
 
 def test_the_foxglove_layout_shows_only_channels_the_runtime_logs():

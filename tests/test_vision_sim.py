@@ -50,7 +50,7 @@ def test_the_map_matches_the_terrain_where_it_has_seen_it(obstacle_run):
     # robot-centric: the map's centre follows the body as odometry has it (the map's frame),
     # within half a cell and the half second since the last 2 Hz update
     centre = snap.origin_xy_m + 0.5 * scenario.map.size_m
-    body = backend.drivers.odometry.read().position_m[:2]
+    body = runtime.odometry.position_m[:2]  # the leg odometry's estimate
     assert np.all(np.abs(centre - body) <= 2 * scenario.map.resolution_m)
 
 
@@ -105,7 +105,7 @@ def test_cloud_to_world_is_deprojection_self_filter_and_transform(obstacle_run):
     while frame is None:
         backend.world.step_to(backend.world.time_s + 0.02)
         frame = backend.drivers.depth_camera.read()
-    odo = backend.drivers.odometry.read()
+    odo = runtime.odometry  # the leg odometry's estimate
     g = scenario.robot.geometry
     seg = leg_segments_body(runtime.model.geom, backend.drivers.actuators.read().position_rad,
                             g.mount_height_m, g.shoulder_height_m)  # fmt: skip
