@@ -12,14 +12,7 @@ they return None / False and record a `Fault`, which the runtime collects with `
 turns into a defined safe reaction. Lifecycle calls return False (and record a fault) when the
 transition is not allowed or the device refuses it.
 
-Samples are immutable and time-stamped in seconds on the runtime's clock (`stamp_s`); arrays
-are numpy and never shared with the driver after they are returned. Joint arrays are (18,) in
-module order: leg 1 joints 1-3, leg 2 joints 1-3, ... (the HEBI Daisy kit's order), in HEBI
-module angles (rad), velocities (rad/s) and efforts (N m).
-
-Frames: body frame x forward, y left, z up. Quaternions are (w, x, y, z), rotating body
-vectors into the parent frame (world / odometry). The depth camera reports in its optical frame,
-the RealSense convention: x right, y down, z forward (along the optical axis).
+The samples the drivers return, their units and frames are in daisy_runtime/messages.py.
 """
 
 from __future__ import annotations

@@ -287,6 +287,13 @@ class _RealSenseDriver(Driver):
     """What the three drivers share: the lazy SDK, device lookup and the faults that SDK
     callbacks queue from their threads."""
 
+    def _on_deactivate(self) -> bool:
+        """A streaming sensor (the IMU's, the T265's) stopped and closed; the depth camera,
+        which may play a recording, has its own."""
+        self._sensor.stop()
+        self._sensor.close()
+        return True
+
     def __init__(self, name: str, clock: Clock):
         super().__init__(name)
         self._clock = clock

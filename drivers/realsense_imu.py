@@ -97,11 +97,6 @@ class D435iImu(_RealSenseDriver, Imu):
         self._sensor.start(self._on_motion)
         return True
 
-    def _on_deactivate(self) -> bool:
-        self._sensor.stop()
-        self._sensor.close()
-        return True
-
     def _on_shutdown(self) -> bool:
         self._sensor, self._streams = None, []
         return True

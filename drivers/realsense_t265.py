@@ -102,11 +102,6 @@ class T265Odometry(_RealSenseDriver, Odometry):
         self._sensor.start(self._on_pose)
         return True
 
-    def _on_deactivate(self) -> bool:
-        self._sensor.stop()
-        self._sensor.close()
-        return True
-
     def _on_shutdown(self) -> bool:
         self._sensor = self._profile = None
         return True

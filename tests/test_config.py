@@ -14,7 +14,7 @@ from pydantic import ValidationError
 from daisy_runtime.apps.cli import main
 from daisy_runtime.apps.scenarios import load_config, load_scenario
 from daisy_runtime.config import ConfigError
-from daisy_runtime.config.names import DANGER_FIELD_NAMES, GAIT_NAMES
+from daisy_runtime.config.names import GAIT_NAMES, SHIPPED_DANGER_FIELDS
 
 from .conftest import CONFIGS
 
@@ -351,4 +351,4 @@ def test_the_schemas_names_are_the_algorithms():
     from daisy_runtime.planning.potential_field import DANGER_FIELDS
 
     assert set(GAIT_NAMES) == set(GAIT_LAGS)
-    assert set(DANGER_FIELDS) <= DANGER_FIELD_NAMES and {"gradient", "height"} <= set(DANGER_FIELDS)
+    assert set(SHIPPED_DANGER_FIELDS) <= set(DANGER_FIELDS)  # each shipped name has its field

@@ -95,8 +95,6 @@ def test_layers_import_only_what_their_folder_rules_allow():
                 module.startswith(a + ".") for a in allowed
             ):
                 continue
-            if "." not in module and f"{layer}" == top:
-                continue
             offenders.append(f"{path.relative_to(REPO)} ({layer}) imports {module}")
     assert not offenders, "\n".join(sorted(set(offenders)))
 

@@ -5,9 +5,9 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from daisy_runtime.config import ConfigError, Robot, Scenario, load_robot
+from daisy_runtime.config import Robot, Scenario
+from daisy_runtime.config import load_config as load_any
 from daisy_runtime.config import load_scenario as load_unchecked
-from daisy_runtime.config.loading import _read_yaml
 from daisy_runtime.core.robot_model import fit_problems
 
 CHECKS = (fit_problems,)
@@ -19,16 +19,5 @@ def load_scenario(path: str | Path) -> Scenario:
 
 
 def load_config(path: str | Path) -> Scenario | Robot:
-    """A scenario file (it has a `robot:` key) or a robot file (it has `geometry:`)."""
-    path = Path(path)
-    data = _read_yaml(path)
-    if "robot" in data:
-        return load_scenario(path)
-    if "geometry" in data:
-        return load_robot(path)
-    raise ConfigError(
-        [
-            f"{path}: (top level): neither a scenario file (needs key 'robot', the robot file) "
-            "nor a robot file (needs key 'geometry')"
-        ]
-    )
+    """A scenario file, checked, or a robot file; raises ConfigError."""
+    return load_any(path, checks=CHECKS)

@@ -159,12 +159,15 @@ def _placeholder_robot() -> Robot:
     return Robot.model_construct()
 
 
-def load_config(path: str | Path) -> Scenario | Robot:
-    """Load a scenario file (it has a `robot:` key) or a robot file (it has `geometry:`)."""
+def load_config(
+    path: str | Path, checks: tuple[Callable[[Scenario], list[str]], ...] = ()
+) -> Scenario | Robot:
+    """Load a scenario file (it has a `robot:` key; `checks` as `load_scenario`'s) or a robot
+    file (it has `geometry:`)."""
     path = Path(path)
     data = _read_yaml(path)
     if "robot" in data:
-        return load_scenario(path)
+        return load_scenario(path, checks)
     if "geometry" in data:
         return load_robot(path)
     raise ConfigError(

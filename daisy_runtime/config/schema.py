@@ -24,7 +24,7 @@ from pydantic import (
     model_validator,
 )
 
-from daisy_runtime.config.names import DANGER_FIELD_NAMES, GAIT_NAMES
+from daisy_runtime.config.names import GAIT_NAMES, danger_field_names
 from daisy_runtime.config.robot import (  # noqa: F401 (moved there)
     JOINTS_PER_LEG,
     N_LEGS,
@@ -197,8 +197,8 @@ class Controller(Model):
     @field_validator("field")
     @classmethod
     def _registered(cls, name: str) -> str:
-        if name not in DANGER_FIELD_NAMES:
-            known = sorted(DANGER_FIELD_NAMES)
+        if name not in danger_field_names():
+            known = sorted(danger_field_names())
             raise ValueError(f"unknown field {name!r}; registered fields: {known}")
         return name
 

@@ -70,7 +70,7 @@ def _has_returns(frame: DepthFrame | None) -> bool:
 class ElevationMapper:
     """The map task: `update(t_s, period_s, inputs)` at the map rate."""
 
-    reads = ("odometry", "depth")
+    reads = ("odometry",)  # and a depth frame when `wants_depth` says (the runtime reads it)
 
     def __init__(self, scenario: Scenario, model: RobotModel, adaptive: bool):
         self.scenario = scenario

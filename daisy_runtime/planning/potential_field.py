@@ -36,11 +36,10 @@ import numpy as np
 from numba import njit
 from scipy.ndimage import distance_transform_edt
 
-from daisy_runtime.config.names import DANGER_FIELD_NAMES
+from daisy_runtime.config.names import DANGER_FIELDS
 from daisy_runtime.perception.elevation_map import bilinear_at
 
 DangerField = Callable[[np.ndarray, float, "FieldSpec", "float | None"], np.ndarray]
-DANGER_FIELDS: dict[str, DangerField] = {}
 _EXP_FLOOR = 60.0
 _TAIL = float(np.exp(-_EXP_FLOOR))
 GROUND_PERCENTILE = 20.0  # height field's ground level when `ground_m` is not given
@@ -56,8 +55,7 @@ def register_danger_field(name: str) -> Callable[[DangerField], DangerField]:
     def decorate(fn: DangerField) -> DangerField:
         if name in DANGER_FIELDS:
             raise ValueError(f"danger field {name!r} is already registered")
-        DANGER_FIELDS[name] = fn
-        DANGER_FIELD_NAMES.add(name)  # the schema accepts it from now on
+        DANGER_FIELDS[name] = fn  # the config's registry: the schema accepts it from now on
         return fn
 
     return decorate

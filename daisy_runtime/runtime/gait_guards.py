@@ -143,7 +143,6 @@ class GaitGuards:
         velocity = self.gate.velocity(velocity, t_s)
         nan = np.full(18, np.nan)
         self._legs_q = np.where(on, safe, np.nan)
-        self._gate_counts()
         self._last_q = safe
         self._last_cmd = ActuatorCommand(self._legs_q, np.where(on, velocity, np.nan), nan)
         self._last_sent_s = t_s

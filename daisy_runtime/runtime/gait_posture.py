@@ -125,7 +125,6 @@ class GaitPosture:
         feed-forward, or None for the full one (ramped in after standing)."""
         safe = self.gate.check(q, t_s)
         if safe is None:
-            self._gate_counts()
             return
         if effort is None or np.ndim(effort) == 0:
             scale = self._ramp(t_s) if effort is None else float(effort)

@@ -288,14 +288,11 @@ class GaitTask(GaitOffsets, GaitPosture, GaitModulation, GaitGuards):
         if safe is not None:
             self._send(safe, self.gate.accept_velocity(velocity, safe_velocity, clamped, t_s),
                        effort)  # fmt: skip
-        else:
-            self._gate_counts()
         return q
 
 
     def _send(self, safe: np.ndarray, velocity: np.ndarray, effort: np.ndarray) -> None:
         """Send a gated command (rad, rad/s, N m; (18,) each)."""
-        self._gate_counts()
         self._last_q = safe
         self._last_cmd = ActuatorCommand(safe, velocity, effort)
         self._last_sent_s = self._now_s
@@ -465,8 +462,6 @@ class GaitTask(GaitOffsets, GaitPosture, GaitModulation, GaitGuards):
 
 
 
-    def _gate_counts(self) -> None:
-        """The gate's counts reach the listeners through every snapshot."""
 
 
     def _enter(self, phase: Phase, t_s: float, q: np.ndarray) -> None:

@@ -264,8 +264,11 @@ class Runtime(RunReport):
     # --- tasks: read -> update -> write ---
 
     def _inputs(self, t_s: float, reads: tuple[str, ...]) -> Inputs:
-        return Inputs(t_s, **self.reader.read(t_s, reads), gait=self.gait_snapshot,
-                      targets=self.targets, perception=self.mapper.perception)  # fmt: skip
+        samples = self.reader.read(t_s, reads)
+        if self.estimator is None and "odometry" in samples:  # the driver's pose is the port's
+            self.odometry = samples["odometry"]
+        return Inputs(t_s, **samples, gait=self.gait_snapshot, targets=self.targets,
+                      perception=self.mapper.perception)  # fmt: skip
 
     def _gait_tick(self, t_s: float) -> None:
         snap = self.gait.update(t_s, self._period_s, self._inputs(t_s, GaitTask.reads))
@@ -302,16 +305,12 @@ class Runtime(RunReport):
 
     def _foothold_tick(self, t_s: float) -> None:
         inputs = self._inputs(t_s, FootholdPlanner.reads)
-        if self.estimator is None:
-            self.odometry = inputs.odometry
         targets = self.planner.update(t_s, 1.0 / self.scenario.rates.foothold_rate_hz, inputs)
         if targets is not None:
             self.targets = targets
 
     def _map_tick(self, t_s: float) -> None:
-        inputs = self._inputs(t_s, ("odometry",))
-        if self.estimator is None:
-            self.odometry = inputs.odometry
+        inputs = self._inputs(t_s, ElevationMapper.reads)
         if self.mapper.wants_depth(inputs):  # a frame is taken only when it can be used
             inputs = replace(inputs, depth=self.reader.read(t_s, ("depth",))["depth"])
         self.mapper.update(t_s, 1.0 / self.scenario.rates.map_rate_hz, inputs)
@@ -341,8 +340,6 @@ class Runtime(RunReport):
                 if self.gait.phase is not Phase.DONE:
                     self.request_stop(f"fault {fault.device}/{fault.code}")
         inputs = self._inputs(t_s, ("odometry", "imu", "status"))
-        if self.estimator is None:
-            self.odometry = inputs.odometry
         self.supervisor_inputs = inputs
         self._watch_sensors(t_s)
         if self.gait.phase is Phase.WALK:
@@ -359,7 +356,7 @@ class Runtime(RunReport):
 
     def _teleop(self, t_s: float) -> None:
         """The operator's newest command into the gait; an expired one holds (teleop.py)."""
-        cmd = self.teleop.latest(t_s)
+        cmd = self.reader.read(t_s, ("teleop",))["teleop"]
         if cmd is not None and self.teleop_first_s is None:
             self.teleop_first_s = t_s
         eff, expired = effective(cmd, t_s, self.scenario.teleop.expiry_s)
