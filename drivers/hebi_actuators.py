@@ -42,6 +42,7 @@ from daisy_runtime.config import Hebi as HebiConfig
 from daisy_runtime.config import Safety
 from daisy_runtime.core.command_stream import CommandStream
 from daisy_runtime.drivers import hebi_conventions as conv
+from daisy_runtime.drivers.hebi_startup_checks import feedback_checks, module_names
 from daisy_runtime.drivers.interface import (
     LED_STATES,
     N_JOINTS,
@@ -55,13 +56,9 @@ from daisy_runtime.drivers.interface import (
 
 log = logging.getLogger(__name__)
 
-BASE_JOINTS = np.arange(0, N_JOINTS, 3)  # L1_J1_base, L2_J1_base, ...
-BASE_LIMIT_RAD = np.pi / 2  # the kit refuses to start with a base joint outside +-pi/2
 FIRST_FEEDBACK_TIMEOUT_S = 1.0
 GAINS_ACK_TIMEOUT_MS = 4000  # HEBI's C++ Daisy kit
 GAINS_TRIES = 2  # the kit sends the gains twice when the first is not acknowledged
-LOCK_CAUSE = ("another program is commanding them: HEBI's Daisy demo service or HEBI Scope; "
-              "stop it (docs/robot.md, step 1)")  # fmt: skip
 
 
 def describe_lookup(entries, family: str, names: list[str]) -> tuple[list[str], list[str]]:
@@ -71,10 +68,6 @@ def describe_lookup(entries, family: str, names: list[str]) -> tuple[list[str], 
     found = sorted(f"{f}/{n}" for f, n in have)
     missing = [n for n in names if (family, n) not in have]
     return found, missing
-
-
-def _names(names: list[str], mask: np.ndarray) -> str:
-    return ", ".join(names[i] for i in np.flatnonzero(mask))
 
 
 class HebiActuators(Actuators):
@@ -150,8 +143,11 @@ class HebiActuators(Actuators):
             try:
                 path = group.start_log(str(self.hebilog.parent), self.hebilog.name, mkdirs=True)
             except OSError as exc:  # hebi raises IOError when it cannot log
-                return self._check("lookup", False, f"--hebilog {self.hebilog}: HEBI could not "
-                                   f"start its log ({exc})")  # fmt: skip
+                return self._check(
+                    "lookup",
+                    False,
+                    f"--hebilog {self.hebilog}: HEBI could not start its log ({exc})",
+                )
             log.info("HEBI log: %s", path)
         group.feedback_frequency = float(self.cfg.feedback_rate_hz)
         group.command_lifetime = int(round(self.cfg.command_lifetime_s * 1000.0))  # ms
@@ -160,8 +156,8 @@ class HebiActuators(Actuators):
             return False
         with self._lock:
             f = {k: v.copy() for k, v in self._fbk.items()}
-        ok = all([self._check_mstop(f), self._check_lock(f), self._check_heat(f),
-                  self._check_voltage(f), self._check_base(f), self._check_zeroing(f)])  # fmt: skip
+        checks = feedback_checks(f, self.names, self.safety, self.rest_q)
+        ok = all([self._check(name, passed, detail) for name, passed, detail in checks])
         if self.monitor:  # the checks are reported, never acted on: a monitor sends nothing
             self.faults()
             return True
@@ -177,12 +173,13 @@ class HebiActuators(Actuators):
             return group
         found, missing = describe_lookup(lookup.entrylist or [], fam, self.names)
         self._check(
-            "lookup", False,
+            "lookup",
+            False,
             f"HEBI lookup found no group of family {fam!r} with all 18 modules within "
             f"{self.cfg.lookup_timeout_s:g} s; missing from {fam!r} ({len(missing)}): "
             f"{', '.join(missing)}; on the network: "
             f"{', '.join(found) if found else 'no modules at all'}",
-        )  # fmt: skip
+        )
         return None
 
     def _wait_first_feedback(self) -> bool:
@@ -194,63 +191,10 @@ class HebiActuators(Actuators):
             time.sleep(0.005)
         with self._lock:
             pos = self._fbk.get("position", np.full(N_JOINTS, np.nan))
-        silent = _names(self.names, ~np.isfinite(pos))
-        return self._check("feedback", False, f"no feedback within "
-                           f"{FIRST_FEEDBACK_TIMEOUT_S:g} s from {silent}")  # fmt: skip
-
-    def _check_mstop(self, f) -> bool:
-        pressed = f["mstop_state"] == conv.MSTOP_TRIGGERED
-        return self._check("mstop", not pressed.any(), "released" if not pressed.any() else
-                           f"M-stop pressed (reported by {_names(self.names, pressed)}): "
-                           "release it before starting")  # fmt: skip
-
-    def _check_lock(self, f) -> bool:
-        other = f["command_lifetime_state"] == conv.LIFETIME_LOCKED_BY_OTHER
-        return self._check("lifetime_lock", not other.any(), "no other program holds the "
-                           "modules" if not other.any() else f"modules locked by another "
-                           f"program ({_names(self.names, other)}): {LOCK_CAUSE}")  # fmt: skip
-
-    def _check_heat(self, f) -> bool:
-        limited = f["temperature_state"] != conv.TEMPERATURE_NORMAL
-        hot = ~(f["motor_winding_temperature"] <= self.safety.max_winding_temp_c)
-        if not (limited | hot).any():
-            top = float(np.nanmax(f["motor_winding_temperature"]))
-            return self._check("temperature", True, f"windings at most {top:.0f} C")
-        detail = "; ".join(
-            [f"in their thermal limit: {_names(self.names, limited)}"] * bool(limited.any())
-            + [f"windings above {self.safety.max_winding_temp_c:g} C (safety."
-               f"max_winding_temp_c): {_names(self.names, hot)}"] * bool(hot.any()))  # fmt: skip
-        return self._check("temperature", False, detail + "; let them cool")
-
-    def _check_voltage(self, f) -> bool:
-        v = f["voltage"]
-        low = ~(v >= self.safety.min_voltage_v)
-        return self._check("voltage", not low.any(), f"supply {float(np.nanmin(v)):.1f} V"
-                           if not low.any() else f"supply below {self.safety.min_voltage_v:g} V "
-                           f"(safety.min_voltage_v) at {_names(self.names, low)} "
-                           f"(lowest {float(np.nanmin(v)):.1f} V): charge or change the "
-                           "battery")  # fmt: skip
-
-    def _check_base(self, f) -> bool:
-        base = f["position"][BASE_JOINTS]
-        out = np.flatnonzero(~(np.abs(base) <= BASE_LIMIT_RAD))
-        detail = ", ".join(f"{self.names[BASE_JOINTS[i]]} {base[i]:+.2f} rad" for i in out)
-        return self._check("base_range", out.size == 0, "every base joint within +-pi/2" if
-                           not out.size else f"base joints outside +-pi/2: {detail}; move the "
-                           "legs by hand before starting")  # fmt: skip
-
-    def _check_zeroing(self, f) -> bool:
-        err = f["position"] - self.rest_q
-        bad = np.flatnonzero(~(np.abs(err) <= self.safety.zeroing_tolerance_rad))
-        if bad.size == 0:
-            return self._check("zeroing", True, f"every joint within "
-                               f"{float(np.abs(err).max()):.2f} rad of the rest pose")  # fmt: skip
-        detail = ", ".join(f"{self.names[i]} reads {f['position'][i]:+.2f} rad, expected "
-                           f"{self.rest_q[i]:+.2f}" for i in bad)  # fmt: skip
-        return self._check("zeroing", False, f"not in the rest pose within "
-                           f"{self.safety.zeroing_tolerance_rad:g} rad (safety."
-                           f"zeroing_tolerance_rad): {detail}; set the robot down in its rest "
-                           "pose, or check the modules' zero")  # fmt: skip
+        silent = module_names(self.names, ~np.isfinite(pos))
+        return self._check(
+            "feedback", False, f"no feedback within {FIRST_FEEDBACK_TIMEOUT_S:g} s from {silent}"
+        )
 
     def _gains_command(self, hebi):
         gains = hebi.GroupCommand(N_JOINTS)
@@ -262,7 +206,7 @@ class HebiActuators(Actuators):
             cap = np.tile(np.asarray(self.cfg.torque_cap_nm, float), 6)
             on = np.zeros(N_JOINTS, dtype=bool)
             for leg in self.legs:
-                on[3 * (leg - 1): 3 * leg] = True
+                on[3 * (leg - 1) : 3 * leg] = True
             limit = np.where(on, cap, limit)
             gains.position_min_output = np.where(on, -cap, gains.position_min_output)
             gains.position_max_output = np.where(on, cap, gains.position_max_output)
@@ -273,17 +217,26 @@ class HebiActuators(Actuators):
         try:
             gains = self._gains_command(hebi)
         except Exception as exc:  # hebi raises plain exceptions for unreadable XML
-            return self._check("gains_ack", False, f"{self.cfg.gains_file}: not a HEBI gains "
-                               f"file for 18 modules ({exc})")  # fmt: skip
+            return self._check(
+                "gains_ack",
+                False,
+                f"{self.cfg.gains_file}: not a HEBI gains file for 18 modules ({exc})",
+            )
         for _ in range(GAINS_TRIES):
             self._sent += 1
-            if self._group.send_command_with_acknowledgement(gains,
-                                                             timeout_ms=GAINS_ACK_TIMEOUT_MS):
-                return self._check("gains_ack", True, f"{Path(self.cfg.gains_file).name} "
-                                   "acknowledged")  # fmt: skip
-        return self._check("gains_ack", False, f"the modules did not acknowledge the gains of "
-                           f"{self.cfg.gains_file} within {GAINS_ACK_TIMEOUT_MS} ms, "
-                           f"{GAINS_TRIES} tries")  # fmt: skip
+            if self._group.send_command_with_acknowledgement(
+                gains, timeout_ms=GAINS_ACK_TIMEOUT_MS
+            ):
+                return self._check(
+                    "gains_ack", True, f"{Path(self.cfg.gains_file).name} acknowledged"
+                )
+        return self._check(
+            "gains_ack",
+            False,
+            f"the modules did not acknowledge the gains of "
+            f"{self.cfg.gains_file} within {GAINS_ACK_TIMEOUT_MS} ms, "
+            f"{GAINS_TRIES} tries",
+        )
 
     def _on_activate(self) -> bool:
         return not self.monitor  # a monitor never commands
@@ -302,9 +255,20 @@ class HebiActuators(Actuators):
 
     # --- feedback (the SDK's thread) ---
 
-    FIELDS = ("position", "velocity", "effort", "orientation", "gyro", "accelerometer",
-              "mstop_state", "temperature_state", "command_lifetime_state",
-              "position_limit_state", "motor_winding_temperature", "voltage")  # fmt: skip
+    FIELDS = (
+        "position",
+        "velocity",
+        "effort",
+        "orientation",
+        "gyro",
+        "accelerometer",
+        "mstop_state",
+        "temperature_state",
+        "command_lifetime_state",
+        "position_limit_state",
+        "motor_winding_temperature",
+        "voltage",
+    )
 
     def _on_feedback(self, fbk) -> None:
         """Copy the message out (hebi frees it when the handler returns), then send the
@@ -331,21 +295,34 @@ class HebiActuators(Actuators):
         except Exception as exc:  # the SDK's thread must survive; the runtime must know
             self._failed = True  # nothing more is streamed: the modules let go on the lifetime
             self._stream.clear()
-            self._queue(now, "feedback_handler", f"{type(exc).__name__}: {exc}",
-                        FaultSeverity.ERROR)  # fmt: skip
+            self._queue(
+                now, "feedback_handler", f"{type(exc).__name__}: {exc}", FaultSeverity.ERROR
+            )
 
     def _report(self, now: float) -> None:
         """Module faults from one message: each (kind, module) once, again after it cleared.
         The M-stop, the lock and the supply are the watchdogs' (safety.py): warnings here."""
         f = self._fbk
         for code, bad, what, severity in (
-            ("mstop", f["mstop_state"] == conv.MSTOP_TRIGGERED, "M-stop pressed",
-             FaultSeverity.WARNING),
-            ("over_temperature", f["temperature_state"] != conv.TEMPERATURE_NORMAL,
-             "in its thermal limit", FaultSeverity.ERROR),
-            ("module_silent", ~np.isfinite(f["position"]), "missing from the feedback",
-             FaultSeverity.ERROR),
-        ):  # fmt: skip
+            (
+                "mstop",
+                f["mstop_state"] == conv.MSTOP_TRIGGERED,
+                "M-stop pressed",
+                FaultSeverity.WARNING,
+            ),
+            (
+                "over_temperature",
+                f["temperature_state"] != conv.TEMPERATURE_NORMAL,
+                "in its thermal limit",
+                FaultSeverity.ERROR,
+            ),
+            (
+                "module_silent",
+                ~np.isfinite(f["position"]),
+                "missing from the feedback",
+                FaultSeverity.ERROR,
+            ),
+        ):
             raised = self._raised.setdefault(code, np.zeros(N_JOINTS, dtype=bool))
             for i in np.flatnonzero(bad & ~raised):
                 self._queue(now, code, f"{self.names[i]}: {what}", severity)
@@ -360,8 +337,11 @@ class HebiActuators(Actuators):
             if stamp is not None:
                 f = self._fbk
                 pos, vel, eff = f["position"].copy(), f["velocity"].copy(), f["effort"].copy()
-                healthy = (np.isfinite(pos) & (f["mstop_state"] != conv.MSTOP_TRIGGERED)
-                           & (f["temperature_state"] == conv.TEMPERATURE_NORMAL))  # fmt: skip
+                healthy = (
+                    np.isfinite(pos)
+                    & (f["mstop_state"] != conv.MSTOP_TRIGGERED)
+                    & (f["temperature_state"] == conv.TEMPERATURE_NORMAL)
+                )
         if stamp is None:
             return None  # before the first message (configure() waits for it)
         return ActuatorFeedback(pos, vel, eff, healthy, stamp)
@@ -373,7 +353,8 @@ class HebiActuators(Actuators):
             f = self._fbk
             limit = f["position_limit_state"]
             return ModuleStatus(
-                orientation_wxyz=f["orientation"].copy(), gyro_rad_s=f["gyro"].copy(),
+                orientation_wxyz=f["orientation"].copy(),
+                gyro_rad_s=f["gyro"].copy(),
                 accel_mps2=f["accelerometer"].copy(),
                 mstop_pressed=f["mstop_state"] == conv.MSTOP_TRIGGERED,
                 thermal_limited=f["temperature_state"] != conv.TEMPERATURE_NORMAL,
@@ -383,7 +364,7 @@ class HebiActuators(Actuators):
                 held_by_us=f["command_lifetime_state"] == conv.LIFETIME_LOCKED_BY_SENDER,
                 outside_limits=(limit == conv.POSITION_BELOW) | (limit == conv.POSITION_ABOVE),
                 stamp_s=self._stamp,
-            )  # fmt: skip
+            )
 
     @property
     def feedback_messages(self) -> int:
@@ -411,8 +392,9 @@ class HebiActuators(Actuators):
         cmd.effort = command.effort_nm
         self._sent += 1
         if not self._group.send_command(cmd):
-            self._queue(self.clock(), "send_failed", "the group refused the command",
-                        FaultSeverity.ERROR)  # fmt: skip
+            self._queue(
+                self.clock(), "send_failed", "the group refused the command", FaultSeverity.ERROR
+            )
 
     def set_led(self, state: str) -> None:
         """The run state on every module's LED (once per change; never in monitor mode)."""

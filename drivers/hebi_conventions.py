@@ -8,6 +8,8 @@ enum field, which is NOT "all clear": 0 is a pressed M-stop.
 
 from __future__ import annotations
 
+import numpy as np
+
 # mstop_state
 MSTOP_TRIGGERED = 0  # the M-stop is pressed
 MSTOP_NOT_TRIGGERED = 1
@@ -41,3 +43,6 @@ DOCUMENTED = (
     ("position_limit_state", "AtUpper", POSITION_AT_UPPER),
     ("position_limit_state", "Above", POSITION_ABOVE),
 )
+
+# the kit names the modules leg by leg, base joint first: L1_J1_base, L2_J1_base, ... L6_J1_base
+BASE_JOINTS = np.arange(0, 18, 3)

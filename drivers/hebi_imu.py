@@ -31,9 +31,8 @@ from daisy_runtime.core.body_attitude import (
     tilt_from_modules,
     valid_orientations,
 )
-from daisy_runtime.drivers.interface import N_JOINTS, FaultSeverity, Imu, ImuSample
-
-BASE_JOINTS = np.arange(0, N_JOINTS, 3)  # L1_J1_base, L2_J1_base, ... L6_J1_base
+from daisy_runtime.drivers import hebi_conventions as conv
+from daisy_runtime.drivers.interface import FaultSeverity, Imu, ImuSample
 
 
 class HebiBaseImu(Imu):
@@ -61,8 +60,8 @@ class HebiBaseImu(Imu):
         self.status = status
         self.clock = clock
         mount = np.asarray(mount_angle_rad, dtype=float).reshape(-1)
-        if mount.shape != (len(BASE_JOINTS),):
-            raise ValueError(f"need {len(BASE_JOINTS)} mount angles, got {mount.shape}")
+        if mount.shape != (len(conv.BASE_JOINTS),):
+            raise ValueError(f"need {len(conv.BASE_JOINTS)} mount angles, got {mount.shape}")
         self._body_from_module = base_module_to_body(mount)
         self.yaw = YawIntegrator(max_gap_s=max_gap_s)
 
@@ -71,15 +70,15 @@ class HebiBaseImu(Imu):
         if st is None:
             self.fault(self.clock(), "no_sample", "no module feedback yet", FaultSeverity.WARNING)
             return None
-        q = np.asarray(st.orientation_wxyz, dtype=float)[BASE_JOINTS]
+        q = np.asarray(st.orientation_wxyz, dtype=float)[conv.BASE_JOINTS]
         ok = valid_orientations(q)
         if not ok.any():
             self.fault(self.clock(), "nan", "no base module reports an orientation")
             return None
         to_body = self._body_from_module[ok]
         roll, pitch, _ = tilt_from_modules(q[ok], to_body)
-        gyro = gyro_to_body(np.asarray(st.gyro_rad_s, dtype=float)[BASE_JOINTS][ok], to_body)
-        acc = accel_to_body(np.asarray(st.accel_mps2, dtype=float)[BASE_JOINTS][ok], to_body)
+        gyro = gyro_to_body(np.asarray(st.gyro_rad_s, dtype=float)[conv.BASE_JOINTS][ok], to_body)
+        acc = accel_to_body(np.asarray(st.accel_mps2, dtype=float)[conv.BASE_JOINTS][ok], to_body)
         stamp = float(st.stamp_s)
         yaw = self.yaw.update(gyro, roll, pitch, stamp)
         return ImuSample(body_quaternion(roll, pitch, yaw), gyro, acc, stamp)

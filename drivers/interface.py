@@ -42,7 +42,6 @@ class LifecycleState(enum.Enum):
     FINALIZED = "finalized"
 
 
-
 # --- drivers -------------------------------------------------------------------------------------
 
 

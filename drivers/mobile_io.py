@@ -58,8 +58,10 @@ class MobileIoTeleop:
                 if self.device is None:
                     time.sleep(0.2)
             if self.device is None:
-                return (f"no Mobile IO '{self.cfg.family}/{self.cfg.name}' found within "
-                        f"{self.cfg.lookup_timeout_s:g} s (teleop.mobile_io)")  # fmt: skip
+                return (
+                    f"no Mobile IO '{self.cfg.family}/{self.cfg.name}' found within "
+                    f"{self.cfg.lookup_timeout_s:g} s (teleop.mobile_io)"
+                )
         d = self.device
         d.resetUI()
         d.set_button_mode(B_WALK, BUTTON_TOGGLE)
@@ -95,9 +97,14 @@ class MobileIoTeleop:
         speed = (d.get_axis_state(A_SPEED) + 1.0) / 2.0 * SPEED_MAX
         turn = -d.get_axis_state(A_TURN) * HEADING_RATE_MAX  # stick right: turn right
         height = d.get_axis_state(A_HEIGHT) * BODY_HEIGHT_RANGE_M
-        cmd = TeleopCommand(stamp_s=self.clock(), walk=bool(walk), speed=speed,
-                            heading_rate_rad_s=turn, gait=self._gait,
-                            body_height_m=height)  # fmt: skip
+        cmd = TeleopCommand(
+            stamp_s=self.clock(),
+            walk=bool(walk),
+            speed=speed,
+            heading_rate_rad_s=turn,
+            gait=self._gait,
+            body_height_m=height,
+        )
         with self._lock:
             self._latest = cmd
         return True

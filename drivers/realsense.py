@@ -402,10 +402,6 @@ def _depth_scale(rs: Any, sensor: Any) -> float | None:
     return None
 
 
-
-
-
-
 # the T265 lives in its own module, which builds on this one's helpers
 from daisy_runtime.drivers.realsense_depth import D435iDepthCamera  # noqa: E402, F401
 from daisy_runtime.drivers.realsense_imu import D435iImu  # noqa: E402, F401

@@ -49,13 +49,16 @@ def sdk_problems(robot: Robot, controller: str | None = None) -> list[str]:
     install = "install it with pip install -e '.[robot]'"
     if sensors.odometry == "t265":
         if version is None:
-            problems.append(f"sensors.odometry: t265 needs pyrealsense2 2.53.1, which is not "
-                            f"installed: {install} on Python 3.10, or use odometry: legs")
+            problems.append(
+                f"sensors.odometry: t265 needs pyrealsense2 2.53.1, which is not "
+                f"installed: {install} on Python 3.10, or use odometry: legs"
+            )
         elif not t265_supported(version):
             problems.append(f"sensors.odometry: {t265_unsupported_message(version)}")
     if needs_camera(robot, controller) and version is None:
-        problems.append(f"sensors.depth_camera: the D435i needs pyrealsense2, which is not "
-                        f"installed: {install}")
+        problems.append(
+            f"sensors.depth_camera: the D435i needs pyrealsense2, which is not installed: {install}"
+        )
     return problems
 
 
@@ -96,10 +99,17 @@ def make_robot(
     robot = scenario.robot
     sensors = robot.sensors
     actuators = HebiActuators(
-        robot.hebi, scenario.safety, robot.rest_q(), 1.0 / scenario.rates.base_rate_hz,
-        np.tile(robot.joint_limits.effort_max_nm, 6), clock=clock, lookup=lookup, legs=legs,
-        monitor=monitor, hebilog=hebilog,
-    )  # fmt: skip
+        robot.hebi,
+        scenario.safety,
+        robot.rest_q(),
+        1.0 / scenario.rates.base_rate_hz,
+        np.tile(robot.joint_limits.effort_max_nm, 6),
+        clock=clock,
+        lookup=lookup,
+        legs=legs,
+        monitor=monitor,
+        hebilog=hebilog,
+    )
     mounts = np.radians(robot.geometry.mount_angle_deg)
     if sensors.depth_camera.use_imu:
         imu = D435iImu(sensors.depth_camera, clock=clock, device=camera_device)
@@ -110,7 +120,8 @@ def make_robot(
         odometry = T265Odometry(sensors.tracking_camera, clock=clock)
     camera = None
     if needs_camera(robot, controller) and not monitor:
-        camera = D435iDepthCamera(sensors.depth_camera, clock=clock, bag_path=depth_recording,
-                                  device=camera_device)  # fmt: skip
+        camera = D435iDepthCamera(
+            sensors.depth_camera, clock=clock, bag_path=depth_recording, device=camera_device
+        )
     drivers = DriverSet(actuators=actuators, imu=imu, odometry=odometry, depth_camera=camera)
     return RobotBackend(drivers)

@@ -52,13 +52,16 @@ if TYPE_CHECKING:
     from daisy_runtime import config
     from daisy_runtime.sim.world import SimWorld
 
+
 def _sdk():
     """pyrealsense2, or an ImportError that says how to install it."""
     try:
         import pyrealsense2 as rs
     except ImportError as exc:
-        raise ImportError("the simulated D435i needs the RealSense SDK's Python package "
-                          "`pyrealsense2`: pip install 'daisy-runtime[realsense]'") from exc
+        raise ImportError(
+            "the simulated D435i needs the RealSense SDK's Python package "
+            "`pyrealsense2`: pip install 'daisy-runtime[realsense]'"
+        ) from exc
     return rs
 
 
@@ -81,8 +84,9 @@ def pinhole(width: int, height: int, fov_deg: tuple[float, float]) -> CameraIntr
     return CameraIntrinsics(width, height, fx, fy, (width - 1) / 2, (height - 1) / 2)
 
 
-def nearest_indices(dst: int, dst_f: float, dst_c: float, src: int, src_f: float,
-                    src_c: float) -> np.ndarray:  # fmt: skip
+def nearest_indices(
+    dst: int, dst_f: float, dst_c: float, src: int, src_f: float, src_c: float
+) -> np.ndarray:
     """(dst,) index of the nearest source pixel along one axis for each destination pixel of
     two pinholes sharing an optical axis (focal lengths f, principal points c, px); -1 where
     the destination pixel's ray falls outside the source image."""

@@ -177,9 +177,19 @@ class RayCastDepth:
         vec = (self._dirs @ rot.T).ravel()
         pnt = np.array(data.cam_xpos[cid], dtype=np.float64)
         mujoco.mj_multiRay(
-            self.model, data, pnt, vec, GEOM_GROUPS, 1, self._exclude,
-            self._geomid, self._dist, None, self._zcomp.size, self._cutoff,
-        )  # fmt: skip
+            self.model,
+            data,
+            pnt,
+            vec,
+            GEOM_GROUPS,
+            1,
+            self._exclude,
+            self._geomid,
+            self._dist,
+            None,
+            self._zcomp.size,
+            self._cutoff,
+        )
         depth = np.where(self._geomid >= 0, self._dist * self._zcomp, 0.0)
         self.geomid = self._geomid.reshape(self.spec.height, self.spec.width).copy()
         return _finish(depth.reshape(self.spec.height, self.spec.width), self.spec, rng)

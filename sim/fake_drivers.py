@@ -62,8 +62,11 @@ class SimActuators(Actuators):
 
     def _on_configure(self) -> bool:
         if self.world.faults.active("module_missing", self.world.time_s) is not None:
-            self.fault(self.world.time_s, "lookup", "1 of 18 modules not found: L3_J2_shoulder "
-                       "(family Daisy)")  # fmt: skip
+            self.fault(
+                self.world.time_s,
+                "lookup",
+                "1 of 18 modules not found: L3_J2_shoulder (family Daisy)",
+            )
             return False
         return True
 
@@ -101,9 +104,10 @@ class SimActuators(Actuators):
     def _module_faults(self, now: float, healthy: np.ndarray) -> np.ndarray:
         """M-stop and over-temperature as the HEBI driver reports them: an error fault once
         per kind until it clears, the modules concerned unhealthy."""
-        for code, module, what in (("mstop", slice(None), "M-stop triggered"),
-                                   ("over_temperature", SILENT, "L3_J2_shoulder: in its "
-                                    "thermal limit")):  # fmt: skip
+        for code, module, what in (
+            ("mstop", slice(None), "M-stop triggered"),
+            ("over_temperature", SILENT, "L3_J2_shoulder: in its thermal limit"),
+        ):
             on = self.world.faults.active(code, now) is not None
             if on and code not in self._raised:  # the M-stop is its watchdog's (safety.py)
                 severity = FaultSeverity.WARNING if code == "mstop" else FaultSeverity.ERROR
@@ -124,12 +128,18 @@ class SimActuators(Actuators):
         winding = w.health.winding_c()
         full = lambda v: np.full(18, v, dtype=bool)  # noqa: E731
         return ModuleStatus(
-            orientation_wxyz=quat, gyro_rad_s=gyro, accel_mps2=acc, mstop_pressed=full(on("mstop")),
-            thermal_limited=winding >= CRITICAL_C, winding_temperature_c=winding,
-            voltage_v=w.health.voltage_v(), locked_by_other=full(on("lifetime_locked")),
-            held_by_us=full(not w.lifetime_expired(w.time_s)), outside_limits=full(False),
+            orientation_wxyz=quat,
+            gyro_rad_s=gyro,
+            accel_mps2=acc,
+            mstop_pressed=full(on("mstop")),
+            thermal_limited=winding >= CRITICAL_C,
+            winding_temperature_c=winding,
+            voltage_v=w.health.voltage_v(),
+            locked_by_other=full(on("lifetime_locked")),
+            held_by_us=full(not w.lifetime_expired(w.time_s)),
+            outside_limits=full(False),
             stamp_s=w.time_s,
-        )  # fmt: skip
+        )
 
     def _send(self, command: ActuatorCommand) -> bool:
         """Into the world as the modules receive it: at the feedback rate, interpolated

@@ -74,8 +74,12 @@ class SimFeedbackState:
     def nominal(cls, n: int) -> SimFeedbackState:
         """Modules powered, released M-stop, nobody holding them, cool, inside their limits."""
         full = lambda v: np.full(n, v, dtype=np.int32)  # noqa: E731
-        return cls(full(conv.MSTOP_NOT_TRIGGERED), full(conv.LIFETIME_UNLOCKED),
-                   full(conv.TEMPERATURE_NORMAL), full(conv.POSITION_INSIDE))  # fmt: skip
+        return cls(
+            full(conv.MSTOP_NOT_TRIGGERED),
+            full(conv.LIFETIME_UNLOCKED),
+            full(conv.TEMPERATURE_NORMAL),
+            full(conv.POSITION_INSIDE),
+        )
 
 
 class SimGroupFeedback:
@@ -116,15 +120,19 @@ class SimLookup:
         g = self.group
         return _EntryList(
             _Entry(g.family, name, f"02:00:00:00:00:{i:02X}")
-            for i, name in enumerate(g.names) if self.present[i]
-        )  # fmt: skip
+            for i, name in enumerate(g.names)
+            if self.present[i]
+        )
 
     def get_group_from_names(self, families, names, timeout_ms=None) -> SimGroup | None:
         self.asked += 1
         family = families[0] if isinstance(families, list | tuple) else families
         have = {n for n, p in zip(self.group.names, self.present, strict=True) if p}
-        if family == self.group.family and list(names) == self.group.names and all(
-                n in have for n in names):  # fmt: skip
+        if (
+            family == self.group.family
+            and list(names) == self.group.names
+            and all(n in have for n in names)
+        ):
             self.group.start()
             return self.group
         time.sleep((500 if timeout_ms is None else timeout_ms) / 1000.0)  # hebi waits it out
@@ -248,8 +256,12 @@ class SimGroup:
         turned = np.empty_like(quat)
         for i in range(self.size):  # each module's world has its own yaw reference
             a, b = self._world_turn[i], quat[i]
-            turned[i] = (a[0] * b[0] - a[3] * b[3], a[0] * b[1] - a[3] * b[2],
-                         a[0] * b[2] + a[3] * b[1], a[0] * b[3] + a[3] * b[0])  # fmt: skip
+            turned[i] = (
+                a[0] * b[0] - a[3] * b[3],
+                a[0] * b[1] - a[3] * b[2],
+                a[0] * b[2] + a[3] * b[1],
+                a[0] * b[3] + a[3] * b[0],
+            )
         state = SimFeedbackState.nominal(self.size)
         if w.faults and w.faults.active("mstop", t_fault) is not None:
             state.mstop_state[:] = conv.MSTOP_TRIGGERED
@@ -263,18 +275,23 @@ class SimGroup:
         state.position_limit_state[pos > self._q_max] = conv.POSITION_ABOVE
         f32 = lambda a: np.asarray(a, dtype=np.float32)  # noqa: E731 - hebi's dtypes
         return SimGroupFeedback(
-            self.size, position=np.asarray(pos, np.float64), velocity=f32(vel), effort=f32(eff),
-            orientation=f32(turned), gyro=f32(gyro), accelerometer=f32(acc),
-            motor_winding_temperature=f32(winding), voltage=f32(w.health.voltage_v()),
+            self.size,
+            position=np.asarray(pos, np.float64),
+            velocity=f32(vel),
+            effort=f32(eff),
+            orientation=f32(turned),
+            gyro=f32(gyro),
+            accelerometer=f32(acc),
+            motor_winding_temperature=f32(winding),
+            voltage=f32(w.health.voltage_v()),
             **{f.name: getattr(state, f.name) for f in fields(state)},
-        )  # fmt: skip
+        )
 
     # --- the group's feedback thread ---
 
     def start(self) -> None:
         if self._thread is None:
-            self._thread = threading.Thread(target=self._run, name="sim-hebi-feedback",
-                                            daemon=True)  # fmt: skip
+            self._thread = threading.Thread(target=self._run, name="sim-hebi-feedback", daemon=True)
             self._thread.start()
 
     def close(self) -> None:
@@ -307,4 +324,3 @@ def simulated_network(world: SimWorld, seed: int, missing: list[str] = ()) -> Si
     """The lookup of a simulated network holding Daisy's modules but `missing`."""
     group = SimGroup(world, seed)
     return SimLookup(group, [name not in missing for name in group.names])
-

@@ -66,8 +66,9 @@ def depth_spec(scenario: Scenario) -> DepthCameraSpec:
     )
 
 
-def make_world(scenario: Scenario, seed: int, depth_camera: bool = True,
-               gains: ServoGains | None = None) -> SimWorld:  # fmt: skip
+def make_world(
+    scenario: Scenario, seed: int, depth_camera: bool = True, gains: ServoGains | None = None
+) -> SimWorld:
     """The simulated world of a scenario: its terrain (the box field drawn from `seed`), the
     robot in its rest pose, the depth camera's ray caster when asked for; `gains`: the servos'
     to start with (default: the robot's gains file)."""
@@ -83,8 +84,9 @@ def make_world(scenario: Scenario, seed: int, depth_camera: bool = True,
     return world
 
 
-def make_sim(scenario: Scenario, seed: int, depth_camera: bool = True,
-             on_stand: bool = False) -> SimBackend:  # fmt: skip
+def make_sim(
+    scenario: Scenario, seed: int, depth_camera: bool = True, on_stand: bool = False
+) -> SimBackend:
     """The simulated robot on the scenario's terrain (the box field is drawn from `seed`);
     on_stand: the chassis held in the air (`--legs`)."""
     world = make_world(scenario, seed, depth_camera)
@@ -121,10 +123,13 @@ def draw_footholds(scn, predicted_xy_m, corrected_xy_m, perception) -> int:
         z = float(height_at(np.array([xy[0]]), np.array([xy[1]]))[0]) if height_at else 0.0
         z = 0.0 if not np.isfinite(z) else z
         mujoco.mjv_initGeom(
-            scn.geoms[scn.ngeom], mujoco.mjtGeom.mjGEOM_SPHERE,
-            np.full(3, FOOTHOLD_RADIUS_M), np.array([xy[0], xy[1], z + FOOTHOLD_RADIUS_M]),
-            np.eye(3).ravel(), np.array(FOOTHOLD_RGBA[kind], dtype=np.float32),
-        )  # fmt: skip
+            scn.geoms[scn.ngeom],
+            mujoco.mjtGeom.mjGEOM_SPHERE,
+            np.full(3, FOOTHOLD_RADIUS_M),
+            np.array([xy[0], xy[1], z + FOOTHOLD_RADIUS_M]),
+            np.eye(3).ravel(),
+            np.array(FOOTHOLD_RGBA[kind], dtype=np.float32),
+        )
         scn.ngeom += 1
     return scn.ngeom
 
@@ -164,10 +169,12 @@ def run_realtime(runtime, backend: SimBackend, duration_s: float, viewer: bool =
                     else:
                         with handle.lock():
                             pred = runtime.planner.prediction
-                            draw_footholds(handle.user_scn,
-                                           None if pred is None else pred.foothold_xy_m,
-                                           runtime.planner.corrected_xy_m,
-                                           runtime.mapper.perception)  # fmt: skip
+                            draw_footholds(
+                                handle.user_scn,
+                                None if pred is None else pred.foothold_xy_m,
+                                runtime.planner.corrected_xy_m,
+                                runtime.mapper.perception,
+                            )
                         handle.sync()
                 stop.wait(0.002)
             if handle is not None:

@@ -43,8 +43,9 @@ class Rehearsal:
     def start(self, hand: bool = False) -> None:
         """Physics on the wall clock from now (hand: move leg 1 as an operator would)."""
         self._stop = threading.Event()
-        self._thread = threading.Thread(target=self._physics, args=(hand,), name="physics",
-                                        daemon=True)  # fmt: skip
+        self._thread = threading.Thread(
+            target=self._physics, args=(hand,), name="physics", daemon=True
+        )
         self._thread.start()
         if self.camera_device is not None:
             self.camera_device.start()
@@ -54,11 +55,16 @@ class Rehearsal:
         the summary's `network`."""
         g = self.lookup.group
         names = g.names
-        return {"messages": g.messages, "motion_messages": g.motion_messages,
-                "gains_messages": g.gains_messages, "led_messages": g.led_messages,
-                "ignored_messages": g.ignored_messages,
-                "position_commanded": [n for n, on in zip(names, g.position_commanded,
-                                                          strict=True) if on]}  # fmt: skip
+        return {
+            "messages": g.messages,
+            "motion_messages": g.motion_messages,
+            "gains_messages": g.gains_messages,
+            "led_messages": g.led_messages,
+            "ignored_messages": g.ignored_messages,
+            "position_commanded": [
+                n for n, on in zip(names, g.position_commanded, strict=True) if on
+            ],
+        }
 
     def close(self) -> None:
         if self.camera_device is not None:
@@ -77,7 +83,8 @@ class Rehearsal:
                     with world.lock:
                         phase = 2.0 * 3.141592653589793 * world.time_s / HAND_PERIOD_S
                         world.data.qfrc_applied[world.joint_dof(0)] = HAND_TORQUE_NM * (
-                            1.0 if (phase // 3.141592653589793) % 2 == 0 else -1.0)  # fmt: skip
+                            1.0 if (phase // 3.141592653589793) % 2 == 0 else -1.0
+                        )
                 world.step_to(time.perf_counter() - start)
                 self._stop.wait(0.001)
         except BaseException as exc:  # reported by the caller
@@ -85,8 +92,13 @@ class Rehearsal:
             self._stop.set()
 
 
-def make_rehearsal(scenario: Scenario, seed: int, runtime_clock: Callable[[], float],
-                   camera: bool, on_stand: bool = False) -> Rehearsal:  # fmt: skip
+def make_rehearsal(
+    scenario: Scenario,
+    seed: int,
+    runtime_clock: Callable[[], float],
+    camera: bool,
+    on_stand: bool = False,
+) -> Rehearsal:
     """The simulated robot on the scenario's terrain, sitting in its rest pose, its modules
     with no gains until the driver sends them. `runtime_clock`: the time faults are scheduled
     on; camera: feed a software_device D435i from the world (the adaptive controller's)."""

@@ -67,8 +67,9 @@ class ServoGains:
         for loop in ("position", "velocity", "effort"):
             ki = np.asarray(getattr(cmd, f"{loop}_ki"), float)
             if np.any(np.nan_to_num(ki) != 0.0):
-                raise ValueError(f"{where}: {loop} ki is set; the simulated servo has no "
-                                 "integral term")  # fmt: skip
+                raise ValueError(
+                    f"{where}: {loop} ki is set; the simulated servo has no integral term"
+                )
         new = {}
         for f in fields(self):
             value = np.asarray(getattr(cmd, f.name), float)
@@ -79,8 +80,13 @@ class ServoGains:
 class Strategy4:
     """The 18 simulated servos: torque from targets and the measured state."""
 
-    def __init__(self, gains: ServoGains, stall_torque_nm: np.ndarray,
-                 no_load_speed_rad_s: np.ndarray, peak_nm: np.ndarray):  # fmt: skip
+    def __init__(
+        self,
+        gains: ServoGains,
+        stall_torque_nm: np.ndarray,
+        no_load_speed_rad_s: np.ndarray,
+        peak_nm: np.ndarray,
+    ):
         self.gains = gains
         self.stall = np.asarray(stall_torque_nm, float)
         self.w_nl = np.asarray(no_load_speed_rad_s, float)
@@ -94,13 +100,26 @@ class Strategy4:
         v_ref = np.where(has_v, v_target, 0.0)
         e_q = np.where(has_q, q_target - q, 0.0)
         # d on error: the error's rate is the commanded speed minus the measured one
-        out_p = np.clip(g.position_kp * e_q + g.position_kd * (v_ref - v) * has_q,
-                        g.position_min_output, g.position_max_output) * has_q  # fmt: skip
-        tau_star = np.clip(np.where(has_e, tau_target, 0.0) + out_p, g.effort_min_target,
-                           g.effort_max_target)  # fmt: skip
+        out_p = (
+            np.clip(
+                g.position_kp * e_q + g.position_kd * (v_ref - v) * has_q,
+                g.position_min_output,
+                g.position_max_output,
+            )
+            * has_q
+        )
+        tau_star = np.clip(
+            np.where(has_e, tau_target, 0.0) + out_p, g.effort_min_target, g.effort_max_target
+        )
         effort_on = has_q | has_e
-        pwm_v = np.clip(g.velocity_feed_forward * v_ref / self.w_nl + g.velocity_kp * (v_ref - v),
-                        g.velocity_min_output, g.velocity_max_output) * has_v  # fmt: skip
+        pwm_v = (
+            np.clip(
+                g.velocity_feed_forward * v_ref / self.w_nl + g.velocity_kp * (v_ref - v),
+                g.velocity_min_output,
+                g.velocity_max_output,
+            )
+            * has_v
+        )
         back_emf = v / self.w_nl
         # pwm_e depends on the torque it makes: solve tau = stall (pwm_e + pwm_v - back_emf)
         ff = g.effort_feed_forward * tau_star / stall

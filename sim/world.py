@@ -93,8 +93,14 @@ def _place(data: mujoco.MjData, sim, seed: int) -> tuple[float, float, float]:
 class SimWorld:
     """Physics, servos and measurement channels for one scenario on one terrain."""
 
-    def __init__(self, scenario: Scenario, terrain, seed: int, depth_renderer_factory=None,
-                 gains: ServoGains | None = None):  # fmt: skip
+    def __init__(
+        self,
+        scenario: Scenario,
+        terrain,
+        seed: int,
+        depth_renderer_factory=None,
+        gains: ServoGains | None = None,
+    ):
         """gains: the servos' gains to start with (default: the robot's gains file, as the
         driver would have sent them; the rehearsal's modules start with none and take the
         driver's)."""
@@ -123,11 +129,13 @@ class SimWorld:
         tile = lambda v: np.tile(np.asarray(v, dtype=float), 6)  # noqa: E731 - per joint kind
         self.servo = Strategy4(
             ServoGains.read(robot.hebi.gains_file) if gains is None else gains,
-            tile(robot.hebi.stall_torque_nm), tile(robot.hebi.no_load_speed_rad_s),
+            tile(robot.hebi.stall_torque_nm),
+            tile(robot.hebi.no_load_speed_rad_s),
             tile(robot.joint_limits.effort_max_nm),
-        )  # fmt: skip
-        self.health = ModuleHealth(tile(robot.hebi.stall_torque_nm), self.faults,
-                                   lambda: self.fault_clock())  # fmt: skip
+        )
+        self.health = ModuleHealth(
+            tile(robot.hebi.stall_torque_nm), self.faults, lambda: self.fault_clock()
+        )
         self.effort_limit = np.full(18, np.inf)  # the modules' effort safety limit (N m)
         self.on_stand = False  # another program holds the modules: our commands are ignored
         self.command_lifetime_s = robot.hebi.command_lifetime_s
@@ -378,8 +386,7 @@ class SimWorld:
             d.qpos[2] = STAND_HEIGHT_M
             d.qpos[3:7] = (1.0, 0.0, 0.0, 0.0)
             # weld data: anchor (3), the world's pose in the body's frame (3 + 4), torque scale
-            m.eq_data[stand, :10] = (0, 0, 0, -d.qpos[0], -d.qpos[1], -STAND_HEIGHT_M,
-                                     1, 0, 0, 0)  # fmt: skip
+            m.eq_data[stand, :10] = (0, 0, 0, -d.qpos[0], -d.qpos[1], -STAND_HEIGHT_M, 1, 0, 0, 0)
             d.eq_active[stand] = 1
             mujoco.mj_forward(m, d)
             self.on_stand = True
@@ -405,10 +412,13 @@ class SimWorld:
         axes."""
         d, bodies = self.data, self._module_ids
         a, b = d.xquat[bodies], self._module_turn
-        quat = np.stack([
-            a[:, 0] * b[:, 0] - np.einsum("ki,ki->k", a[:, 1:], b[:, 1:]),
-            *(a[:, :1] * b[:, 1:] + b[:, :1] * a[:, 1:] + np.cross(a[:, 1:], b[:, 1:])).T,
-        ], axis=1)  # fmt: skip
+        quat = np.stack(
+            [
+                a[:, 0] * b[:, 0] - np.einsum("ki,ki->k", a[:, 1:], b[:, 1:]),
+                *(a[:, :1] * b[:, 1:] + b[:, :1] * a[:, 1:] + np.cross(a[:, 1:], b[:, 1:])).T,
+            ],
+            axis=1,
+        )
         rot = d.xmat[bodies].reshape(18, 3, 3) @ self._module_turn_mat
         gyro = np.einsum("kji,kj->ki", rot, d.cvel[bodies, :3])
         acc = np.einsum("kji,j->ki", rot, -np.asarray(self.model.opt.gravity, float))

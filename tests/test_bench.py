@@ -58,14 +58,23 @@ def test_the_reference_is_eq7_built_the_paper_s_way():
         ("cpg_tick_us", {"cpg_tick_us": {"p99": 150.0}}, True),
         ("cpg_tick_us", {"cpg_tick_us": {"p99": 250.0}}, False),
         ("sim_real_time_factor", {"sim_real_time_factor": {"value": 25.0}}, True),
-        ("scheduler_lateness_ms",
-         {"scheduler_lateness_ms": {"p99": 0.1, "max": 3.0, "missed_ticks": 0}}, False),
-        ("scheduler_lateness_ms",
-         {"scheduler_lateness_ms": {"p99": 0.1, "max": 1.0, "missed_ticks": 1}}, False),
-        ("scheduler_lateness_ms",
-         {"scheduler_lateness_ms": {"p99": 0.1, "max": 1.0, "missed_ticks": 0}}, True),
+        (
+            "scheduler_lateness_ms",
+            {"scheduler_lateness_ms": {"p99": 0.1, "max": 3.0, "missed_ticks": 0}},
+            False,
+        ),
+        (
+            "scheduler_lateness_ms",
+            {"scheduler_lateness_ms": {"p99": 0.1, "max": 1.0, "missed_ticks": 1}},
+            False,
+        ),
+        (
+            "scheduler_lateness_ms",
+            {"scheduler_lateness_ms": {"p99": 0.1, "max": 1.0, "missed_ticks": 0}},
+            True,
+        ),
     ],
-)  # fmt: skip
+)
 def test_verdicts_compare_the_right_statistic(key, figures, met):
     assert benchmarks.verdict(key, figures)[2] is met
 

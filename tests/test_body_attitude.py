@@ -20,7 +20,8 @@ from daisy_runtime.core.body_attitude import (
     gyro_to_body,
     tilt_from_modules,
 )
-from daisy_runtime.drivers.hebi_imu import BASE_JOINTS, HebiBaseImu
+from daisy_runtime.drivers.hebi_conventions import BASE_JOINTS
+from daisy_runtime.drivers.hebi_imu import HebiBaseImu
 from daisy_runtime.drivers.interface import FaultSeverity
 
 MOUNT = np.radians([30.0, -30.0, 90.0, -90.0, 150.0, -150.0])

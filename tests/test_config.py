@@ -29,7 +29,9 @@ def write_pair(tmp: Path, scenario: dict, robot: dict | None = None) -> Path:
     """A scenario and its robot file (and the gains file it names) in tmp; returns the
     scenario path."""
     (tmp / "gains").mkdir(exist_ok=True)
-    (tmp / "gains" / "daisy_gains.xml").write_text((CONFIGS / "gains" / "daisy_gains.xml").read_text())
+    (tmp / "gains" / "daisy_gains.xml").write_text(
+        (CONFIGS / "gains" / "daisy_gains.xml").read_text()
+    )
     (tmp / "daisy.yaml").write_text(
         yaml.safe_dump(robot if robot is not None else read("daisy.yaml"))
     )
@@ -257,7 +259,9 @@ def test_duplicate_keys_are_rejected(tmp_path):
     path = tmp_path / "dup.yaml"
     (tmp_path / "daisy.yaml").write_text((CONFIGS / "daisy.yaml").read_text())
     (tmp_path / "gains").mkdir()
-    (tmp_path / "gains" / "daisy_gains.xml").write_text((CONFIGS / "gains" / "daisy_gains.xml").read_text())
+    (tmp_path / "gains" / "daisy_gains.xml").write_text(
+        (CONFIGS / "gains" / "daisy_gains.xml").read_text()
+    )
     path.write_text(text)
     with pytest.raises(ConfigError) as info:
         load_scenario(path)
@@ -280,7 +284,13 @@ def leaf_paths(d, prefix=()):
 
 
 RESOLVED = load_scenario(CONFIGS / "stairs.yaml").model_dump(mode="json")
-NULLABLE_KEYS = {"serial", "gains_file", "estop_key", "fifo_priority", "directory"}  # null: "none" / "any"
+NULLABLE_KEYS = {
+    "serial",
+    "gains_file",
+    "estop_key",
+    "fifo_priority",
+    "directory",
+}  # null: "none" / "any"
 ROBOT_LEAVES = sorted(leaf_paths(RESOLVED["robot"]))
 SCENARIO_LEAVES = sorted(
     p for p in leaf_paths({k: v for k, v in RESOLVED.items() if k not in ("robot", "robot_file")})

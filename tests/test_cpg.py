@@ -278,18 +278,21 @@ def eq1_rate(x, p, gains):
     h = nx**2 + ny**2
     psi = np.mod(np.arctan2(ny, nx), 2 * np.pi)
     duty = gains.duty  # the locking phase of cpg.py's docstring, written out
-    phi = np.where(psi < np.pi, 2 * (1 - duty) * psi,
-                   2 * np.pi * (1 - duty) + 2 * duty * (psi - np.pi))  # fmt: skip
+    phi = np.where(
+        psi < np.pi, 2 * (1 - duty) * psi, 2 * np.pi * (1 - duty) + 2 * duty * (psi - np.pi)
+    )
     slope = np.where(psi < np.pi, 2 * (1 - duty), 2 * duty)
     omega = 2 * (1 - duty) * gains.omega0_rad_s / slope + gains.coupling * np.sin(
         phi[None, :] - phi[:, None] - gains.phase_matrix
     ).sum(axis=1)
     excess = 2.0 * (gains.mu**2 - h)
     return np.stack(
-        [-a * b * omega * ny / b + gains.alpha * excess * nx / a,
-         a * b * omega * nx / a + gains.beta * excess * ny / b],
+        [
+            -a * b * omega * ny / b + gains.alpha * excess * nx / a,
+            a * b * omega * nx / a + gains.beta * excess * ny / b,
+        ],
         axis=1,
-    )  # fmt: skip
+    )
 
 
 @pytest.mark.parametrize("comoving, gait", [(False, "tripod"), (True, "tripod"), (False, "wave")])
@@ -312,8 +315,13 @@ def test_compiled_rk4_equals_eq1_integrated_plainly(comoving, gait):
         p_next = p + blend * (pt - p)
         p_mid = 0.5 * (p + p_next)
         if comoving:
-            x = np.stack([p_next[2] + p_next[0] * (x[:, 0] - p[2]) / p[0],
-                          p_next[3] + p_next[1] * (x[:, 1] - p[3]) / p[1]], axis=1)  # fmt: skip
+            x = np.stack(
+                [
+                    p_next[2] + p_next[0] * (x[:, 0] - p[2]) / p[0],
+                    p_next[3] + p_next[1] * (x[:, 1] - p[3]) / p[1],
+                ],
+                axis=1,
+            )
             p = p_mid = p_next
         k1 = eq1_rate(x, p, gains)
         k2 = eq1_rate(x + 0.5 * h * k1, p_mid, gains)
@@ -341,8 +349,9 @@ def test_compiled_joint_command_is_the_ik_and_mapping_it_names(stairs, geom, lev
     track = geom.base_xy_m[:, 1] + geom.side * rng.uniform(0.15, 0.3, 6)
     dz = stance_foot_dz(stairs.robot, stairs.cpg) if level else None
     cmd = joint_command(geom, out, track, params.c_x if level else None, dz)
-    theta2 = out.theta2 + (level_ground_offset(geom, out.theta1, params.c_x, track, dz)
-                           if level else 0.0)  # fmt: skip
+    theta2 = out.theta2 + (
+        level_ground_offset(geom, out.theta1, params.c_x, track, dz) if level else 0.0
+    )
     ik = elbow_ik(geom, out.theta1, theta2, track)
     np.testing.assert_allclose(cmd.theta[:, 1], theta2, atol=1e-12)
     np.testing.assert_allclose(cmd.theta[:, 2], ik.theta3, atol=1e-12)
@@ -378,11 +387,36 @@ def test_walk_command_is_the_functions_it_composes(stairs, geom):
     q_meas = actuator_from_paper(geom, np.stack([out.theta1, out.theta2, np.full(6, 2.0)], 1))
     theta2_raw = np.ascontiguousarray(state.theta[:, 1])
     got = walk_command(
-        out.theta1, out.theta2, out.phase, theta2_raw, params.c_x, params.c_y, lift, land, True,
-        dz, True, quat, True, 0.05, offset, att.rate_per_s, att.restore_per_s, att.limit_rad,
-        0.02, 0.1, q_meas, 0.01, -0.02, 200.0, 0.5, 0.3, geom.mount_angle_rad, geom.joint_signs,
+        out.theta1,
+        out.theta2,
+        out.phase,
+        theta2_raw,
+        params.c_x,
+        params.c_y,
+        lift,
+        land,
+        True,
+        dz,
+        True,
+        quat,
+        True,
+        0.05,
+        offset,
+        att.rate_per_s,
+        att.restore_per_s,
+        att.limit_rad,
+        0.02,
+        0.1,
+        q_meas,
+        0.01,
+        -0.02,
+        200.0,
+        0.5,
+        0.3,
+        geom.mount_angle_rad,
+        geom.joint_signs,
         *geom.kernel_args,
-    )  # fmt: skip
+    )
     psi = np.minimum(np.mod(out.phase, 2 * np.pi), np.pi)  # swings move, grounded feet stay
     track = lift + (land - lift) * 0.5 * (1.0 - np.cos(psi))
     cmd = joint_command(geom, out, track, params.c_x, dz)

@@ -11,14 +11,26 @@ from daisy_runtime.apps import experiment
 
 def _trial(controller, seed, success, failed, stages, acc_peak, goal=None, cut=0):
     return {
-        "experiment": "stairs", "controller": controller, "seed": seed, "sweep": None,
-        "summary": {"time_to_goal_s": goal, "success": success, "fell": False,
-                    "failed_footholds": failed, "touchdowns": 100, "control_hz": 50.0,
-                    "stage_times_s": stages, "body_acc_mean_mps2": 0.1,
-                    "body_acc_std_mps2": 0.02, "body_acc_peak_mps2": acc_peak,
-                    "step_limited": cut, "velocity_limited": 2 * cut},
+        "experiment": "stairs",
+        "controller": controller,
+        "seed": seed,
+        "sweep": None,
+        "summary": {
+            "time_to_goal_s": goal,
+            "success": success,
+            "fell": False,
+            "failed_footholds": failed,
+            "touchdowns": 100,
+            "control_hz": 50.0,
+            "stage_times_s": stages,
+            "body_acc_mean_mps2": 0.1,
+            "body_acc_std_mps2": 0.02,
+            "body_acc_peak_mps2": acc_peak,
+            "step_limited": cut,
+            "velocity_limited": 2 * cut,
+        },
         "trace": {"body_acc_mps2_50hz": [0.1] * 99 + [acc_peak]},
-    }  # fmt: skip
+    }
 
 
 def test_aggregate_gives_table_iii_figures():
@@ -81,8 +93,11 @@ def test_sweep_overrides_name_what_is_wrong(stairs):
     assert key == "controller.zeta_m4" and values == [1e-4, 2.5e-4]
     changed = experiment.with_override(stairs, key, 2.5e-4)
     assert changed.controller.zeta_m4 == 2.5e-4 and stairs.controller.zeta_m4 != 2.5e-4
-    with pytest.raises(ValueError, match=r"no key 'zeta' in controller \(did you mean "
-                       r"controller.zeta_m4\?\)"):  # fmt: skip
+    with pytest.raises(
+        ValueError,
+        match=r"no key 'zeta' in controller \(did you mean "
+        r"controller.zeta_m4\?\)",
+    ):
         experiment.with_override(stairs, "controller.zeta", 0.25)  # the issue's example
     with pytest.raises(ValueError, match="no key 'zetta' in controller"):
         experiment.with_override(stairs, "controller.zetta", 1.0)
@@ -93,8 +108,17 @@ def test_sweep_overrides_name_what_is_wrong(stairs):
 
 
 def test_bad_sweep_exits_2_before_any_trial(tmp_path, capsys):
-    code = experiment.main(["obstacles", "--trials", "1", "--out", str(tmp_path / "x"),
-                            "--sweep", "controller.nope=1,2"])  # fmt: skip
+    code = experiment.main(
+        [
+            "obstacles",
+            "--trials",
+            "1",
+            "--out",
+            str(tmp_path / "x"),
+            "--sweep",
+            "controller.nope=1,2",
+        ]
+    )
     assert code == 2
     assert "no key 'nope' in controller" in capsys.readouterr().err
     assert not (tmp_path / "x").exists()
@@ -115,7 +139,11 @@ def test_two_trial_run_is_reproducible_and_writes_everything(tmp_path):
     a = json.loads((tmp_path / "a" / "results.json").read_text())
     b = json.loads((tmp_path / "b" / "results.json").read_text())
     assert [(t["controller"], t["seed"]) for t in a["results"]] == [
-        ("open-loop", 3), ("open-loop", 4), ("adaptive", 3), ("adaptive", 4)]  # fmt: skip
+        ("open-loop", 3),
+        ("open-loop", 4),
+        ("adaptive", 3),
+        ("adaptive", 4),
+    ]
     assert all("wall_time_s" in t["timing"] for t in a["results"])
     assert _strip_timing(a) == _strip_timing(b)
     trace = a["results"][0]["trace"]
@@ -132,8 +160,15 @@ def test_sweep_on_ray_gives_what_the_pool_gives(tmp_path):
     """--ray (a local instance) and --sweep end to end: one value per row, the same trials as
     the process pool. Needs the `ray` extra (not installed in CI: skipped there)."""
     pytest.importorskip("ray")
-    args = ["obstacles", "--trials", "1", "--duration", "6",
-            "--sweep", "controller.max_step_m=0.01,0.03"]  # fmt: skip
+    args = [
+        "obstacles",
+        "--trials",
+        "1",
+        "--duration",
+        "6",
+        "--sweep",
+        "controller.max_step_m=0.01,0.03",
+    ]
     assert experiment.main([*args, "--out", str(tmp_path / "ray"), "--ray"]) == 0
     assert experiment.main([*args, "--out", str(tmp_path / "pool"), "--workers", "2"]) == 0
     a = json.loads((tmp_path / "ray" / "results.json").read_text())

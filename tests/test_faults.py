@@ -21,13 +21,18 @@ from .conftest import CONFIGS
 T0 = 10.0  # walking since the stand-up's end (8 s): the fault comes mid-walk
 
 
-def run_with(*faults: FaultSpec, duration_s: float = 15.0, controller: str = "adaptive",
-             odometry: str = "legs"):  # fmt: skip
+def run_with(
+    *faults: FaultSpec,
+    duration_s: float = 15.0,
+    controller: str = "adaptive",
+    odometry: str = "legs",
+):
     """A stepped adaptive run on the box field with these faults; (summary, runtime, audit).
     odometry: the robot file's (`t265` for the tracking camera's faults)."""
     scenario = load_scenario(CONFIGS / "obstacles.yaml")
-    robot = scenario.robot.model_copy(update={"sensors": scenario.robot.sensors.model_copy(
-        update={"odometry": odometry})})  # fmt: skip
+    robot = scenario.robot.model_copy(
+        update={"sensors": scenario.robot.sensors.model_copy(update={"odometry": odometry})}
+    )
     scenario = scenario.model_copy(update={"faults": list(faults), "robot": robot})
     backend = make_sim(scenario, 1)
     audit = CommandAudit(backend.drivers.actuators, scenario)
@@ -213,10 +218,17 @@ def test_every_kind_is_in_the_matrix_and_the_docs():
     readme = (REPO / "docs" / "faults.md").read_text()  # the reaction matrix
     # teleop_loss: tests/test_teleop.py (a run with a teleop source)
     # the robot's own faults: tests/test_rehearsal.py and test_module_watchdogs below
-    tested = {s.kind for s, _ in STOPS + VISION} | {"depth_nan", "cpu_stall", "shove",
-                                                   "teleop_loss", "mstop", "tracking_error",
-                                                   "low_voltage", "winding_hot",
-                                                   "lifetime_locked"}
+    tested = {s.kind for s, _ in STOPS + VISION} | {
+        "depth_nan",
+        "cpu_stall",
+        "shove",
+        "teleop_loss",
+        "mstop",
+        "tracking_error",
+        "low_voltage",
+        "winding_hot",
+        "lifetime_locked",
+    }
     assert tested == set(REACTIONS)
     for kind in REACTIONS:
         assert f"| `{kind}` |" in readme, kind
@@ -321,8 +333,9 @@ MODULE_WATCHDOGS = [
 ]
 
 
-@pytest.mark.parametrize("spec,watchdog", MODULE_WATCHDOGS,
-                         ids=[s.kind for s, _ in MODULE_WATCHDOGS])  # fmt: skip
+@pytest.mark.parametrize(
+    "spec,watchdog", MODULE_WATCHDOGS, ids=[s.kind for s, _ in MODULE_WATCHDOGS]
+)
 def test_module_watchdogs_stop_the_walk_in_time_and_sit_down(spec, watchdog):
     summary, runtime, _ = run_with(spec, controller="open-loop")
     entry = the_fault(summary)
@@ -333,8 +346,9 @@ def test_module_watchdogs_stop_the_walk_in_time_and_sit_down(spec, watchdog):
 
 
 def test_a_lifetime_lock_taken_mid_walk_stops_at_once():
-    summary, runtime, audit = run_with(fault("lifetime_locked", duration=5.0),
-                                       controller="open-loop")  # fmt: skip
+    summary, runtime, audit = run_with(
+        fault("lifetime_locked", duration=5.0), controller="open-loop"
+    )
     entry = the_fault(summary)
     assert entry["handled"] is True and trips(runtime, "lifetime_lock")[0].tripped
     assert summary["sim_time_s"] < T0 + 0.2, "nothing more to do: nothing reaches the modules"
@@ -347,19 +361,29 @@ def test_after_an_mstop_the_walk_command_given_anew_stands_it_up_and_it_walks():
     from daisy_runtime.config import RouteStep
     from daisy_runtime.runtime.teleop import ScriptedRoute
 
-    scenario = load_scenario(CONFIGS / "flat.yaml").model_copy(update={"faults": [
-        fault("mstop", start=12.0, duration=1.0)]})  # fmt: skip
+    scenario = load_scenario(CONFIGS / "flat.yaml").model_copy(
+        update={"faults": [fault("mstop", start=12.0, duration=1.0)]}
+    )
     backend = make_sim(scenario, 0, depth_camera=False)
     route = ScriptedRoute([RouteStep(at_s=0), RouteStep(at_s=20, walk=False), RouteStep(at_s=30)])
     audit = CommandAudit(backend.drivers.actuators, scenario)
-    runtime = Runtime(scenario, backend.drivers, backend.observer, "open-loop", 0,
-                      progress=False, teleop=route)  # fmt: skip
+    runtime = Runtime(
+        scenario, backend.drivers, backend.observer, "open-loop", 0, progress=False, teleop=route
+    )
     runtime.judge = judge(scenario)
     summary = runtime.run_stepped(50.0, backend.world.step_to)
     phases = [(p["time_s"], p["phase"]) for p in summary["phases"]]
     names = [p for _, p in phases]
-    assert names[:8] == ["stand_up", "standing", "walk", "limp", "resync", "sit_down", "sitting",
-                         "stand_up"], phases  # fmt: skip
+    assert names[:8] == [
+        "stand_up",
+        "standing",
+        "walk",
+        "limp",
+        "resync",
+        "sit_down",
+        "sitting",
+        "stand_up",
+    ], phases
     assert 30.0 <= phases[7][0] < 30.2, "stood up on the new walk command, not before"
     assert names[8:10] == ["standing", "walk"] and not summary["fell"]
     assert summary["tracking_max_rad"]["walk"] < 0.15, "the second walk starts clean"
@@ -370,12 +394,12 @@ def test_a_short_feedback_loss_sits_down_from_where_the_joints_are():
     """A loss just past the feedback timeout, within the command lifetime: once feedback is
     back the sit-down starts from the measured pose (no old trajectory replayed) and ends on
     the ground, nothing for the gate to cut."""
-    scenario = load_scenario(CONFIGS / "flat.yaml").model_copy(update={"faults": [
-        fault("feedback_loss", start=10.0, duration=0.12)]})  # fmt: skip
+    scenario = load_scenario(CONFIGS / "flat.yaml").model_copy(
+        update={"faults": [fault("feedback_loss", start=10.0, duration=0.12)]}
+    )
     backend = make_sim(scenario, 0, depth_camera=False)
     audit = CommandAudit(backend.drivers.actuators, scenario)
-    runtime = Runtime(scenario, backend.drivers, backend.observer, "open-loop", 0,
-                      progress=False)  # fmt: skip
+    runtime = Runtime(scenario, backend.drivers, backend.observer, "open-loop", 0, progress=False)
     runtime.judge = judge(scenario)
     summary = runtime.run_stepped(20.0, backend.world.step_to)
     after = [p["phase"] for p in summary["phases"] if p["time_s"] >= 10.0]

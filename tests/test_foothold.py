@@ -49,10 +49,21 @@ def test_prediction_over_flat_ground_lands_where_forward_kinematics_says(stairs,
     h = stairs.cpg.body_height_m
     position = np.array([1.0, -0.5, h])
     pred = predict_footholds(
-        tiled_legs(geom, SAMPLES), params, psi, omega, swing, np.asarray(stairs.cpg.track_y_m),
-        np.asarray(stairs.cpg.track_y_m), stance_foot_dz(stairs.robot, stairs.cpg), position, np.eye(3),
-        np.array([speed, 0.0, 0.0]), flat, stairs.robot.geometry.foot_radius_m, samples=SAMPLES,
-    )  # fmt: skip
+        tiled_legs(geom, SAMPLES),
+        params,
+        psi,
+        omega,
+        swing,
+        np.asarray(stairs.cpg.track_y_m),
+        np.asarray(stairs.cpg.track_y_m),
+        stance_foot_dz(stairs.robot, stairs.cpg),
+        position,
+        np.eye(3),
+        np.array([speed, 0.0, 0.0]),
+        flat,
+        stairs.robot.geometry.foot_radius_m,
+        samples=SAMPLES,
+    )
     assert np.all(np.isnan(pred.foothold_xy_m[~swing]))
     end = swing_end_feet(stairs, geom, params)
     t_remaining = (np.pi - psi) / omega
@@ -69,9 +80,18 @@ def test_prediction_meets_a_raised_step_early(stairs, geom):
     swing = psi < np.pi
     position = np.array([0.0, 0.0, stairs.cpg.body_height_m])
     args = (
-        tiled_legs(geom, SAMPLES), params, psi, np.ones(6), swing, np.asarray(stairs.cpg.track_y_m),
-        np.asarray(stairs.cpg.track_y_m), stance_foot_dz(stairs.robot, stairs.cpg), position, np.eye(3), np.zeros(3),
-    )  # fmt: skip
+        tiled_legs(geom, SAMPLES),
+        params,
+        psi,
+        np.ones(6),
+        swing,
+        np.asarray(stairs.cpg.track_y_m),
+        np.asarray(stairs.cpg.track_y_m),
+        stance_foot_dz(stairs.robot, stairs.cpg),
+        position,
+        np.eye(3),
+        np.zeros(3),
+    )
     low = predict_footholds(*args, flat, 0.025, samples=SAMPLES)
     step = predict_footholds(*args, lambda x, y: np.full(np.shape(x), 0.10), 0.025, samples=SAMPLES)
     assert np.all(step.on_map[swing])

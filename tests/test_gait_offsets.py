@@ -101,15 +101,17 @@ def test_a_swing_goes_from_the_stroke_it_lifted_off_to_the_corrected_one(gait):
 
     def target_at(psi):
         phase = np.where(stance, 4.0, psi)
-        gait.last_output = CpgOutput(*(np.zeros(6),) * 2, phase, np.ones(6), stance,
-                                     np.zeros(6), np.ones(6), substeps=1)  # fmt: skip
+        gait.last_output = CpgOutput(
+            *(np.zeros(6),) * 2, phase, np.ones(6), stance, np.zeros(6), np.ones(6), substeps=1
+        )
         return gait._stroke_now(0.0).copy()
 
     np.testing.assert_allclose(target_at(0.0)[:, 0], stood[:, 0])  # a, b, c_x, c_y at lift-off
     np.testing.assert_allclose(target_at(np.pi)[:, 0], corrected[:, 0])  # at touchdown
     halfway = target_at(np.pi / 2)
-    mid = landing_stack(gait.snapshot(0.0), gait.geom, np.array([-0.025, 0, 0, 0, 0, 0.0]),
-                        np.zeros(6))  # fmt: skip
+    mid = landing_stack(
+        gait.snapshot(0.0), gait.geom, np.array([-0.025, 0, 0, 0, 0, 0.0]), np.zeros(6)
+    )
     np.testing.assert_allclose(halfway, mid)
     np.testing.assert_allclose(halfway[:, 1:], stood[:, 1:])  # grounded legs untouched
     landing = landing_params(gait.snapshot(0.0), gait.geom)
@@ -141,8 +143,13 @@ def test_the_level_stance_never_straightens_the_leg(gait):
     for t1 in sweep:
         theta1 = out.theta1.copy()
         theta1[0] = t1
-        cmd = joint_command(g, replace(out, theta1=theta1, theta2=p.c_y.copy()),
-                            gait.nominal.track_y_m, p.c_x, gait.foot_dz)  # fmt: skip
+        cmd = joint_command(
+            g,
+            replace(out, theta1=theta1, theta2=p.c_y.copy()),
+            gait.nominal.track_y_m,
+            p.c_x,
+            gait.foot_dz,
+        )
         shoulder.append(cmd.theta[0, 1])
         reach.append(cmd.reachable[0])
         rho = (v - f * np.sin(t1)) / np.cos(t1)

@@ -34,7 +34,10 @@ def test_the_docstrings_parse_as_the_facts_file_says():
     # an independent read of the same docstrings: the parser itself finds what HEBI wrote
     assert documented("mstop_state") == {"Triggered": 0, "NotTriggered": 1}
     assert documented("command_lifetime_state") == {
-        "Unlocked": 0, "LockedByOther": 1, "LockedBySender": 2}  # fmt: skip
+        "Unlocked": 0,
+        "LockedByOther": 1,
+        "LockedBySender": 2,
+    }
     assert documented("temperature_state")["Normal"] == 0
 
 
@@ -42,8 +45,12 @@ def test_the_simulated_modules_report_only_documented_values():
     from daisy_runtime.sim.hebi_group import SimFeedbackState
 
     state = SimFeedbackState.nominal(18)
-    for field in ("mstop_state", "command_lifetime_state", "temperature_state",
-                  "position_limit_state"):  # fmt: skip
+    for field in (
+        "mstop_state",
+        "command_lifetime_state",
+        "temperature_state",
+        "position_limit_state",
+    ):
         allowed = set(documented(field).values())
         assert set(getattr(state, field).tolist()) <= allowed, field
 

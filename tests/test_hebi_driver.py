@@ -11,11 +11,11 @@ import pytest
 
 from daisy_runtime.config import FaultSpec
 from daisy_runtime.drivers.hebi_actuators import (
-    BASE_JOINTS,
     GAINS_TRIES,
     HebiActuators,
     describe_lookup,
 )
+from daisy_runtime.drivers.hebi_conventions import BASE_JOINTS
 from daisy_runtime.drivers.hebi_imu import HebiBaseImu
 from daisy_runtime.drivers.interface import ActuatorCommand
 from daisy_runtime.runtime.safety import tilt_deg
@@ -38,8 +38,15 @@ def peak(scenario) -> np.ndarray:
 
 
 def driver(scenario, lookup, **kw) -> HebiActuators:
-    return HebiActuators(scenario.robot.hebi, scenario.safety, scenario.robot.rest_q(), 0.02,
-                         peak(scenario), lookup=lookup, **kw)  # fmt: skip
+    return HebiActuators(
+        scenario.robot.hebi,
+        scenario.safety,
+        scenario.robot.rest_q(),
+        0.02,
+        peak(scenario),
+        lookup=lookup,
+        **kw,
+    )
 
 
 def checks(act) -> dict[str, bool]:
@@ -68,8 +75,17 @@ def started(flat):
 
 def test_start_up_checks_all_pass_then_the_gains_are_acknowledged(started, flat):
     world, group, act = started
-    assert list(checks(act)) == ["lookup", "feedback", "mstop", "lifetime_lock", "temperature",
-                                 "voltage", "base_range", "zeroing", "gains_ack"]  # fmt: skip
+    assert list(checks(act)) == [
+        "lookup",
+        "feedback",
+        "mstop",
+        "lifetime_lock",
+        "temperature",
+        "voltage",
+        "base_range",
+        "zeroing",
+        "gains_ack",
+    ]
     assert all(checks(act).values())
     assert group.feedback_frequency == pytest.approx(200.0)
     assert group.command_lifetime == 100  # ms: the modules let go 0.1 s after the last command
@@ -113,12 +129,15 @@ def test_nothing_is_commanded_before_activation(flat):
     lookup.group.close()
 
 
-@pytest.mark.parametrize(("fault", "check", "words"), [
-    ("mstop", "mstop", ["M-stop pressed"]),
-    ("lifetime_locked", "lifetime_lock", ["another program", "HEBI Scope", "L6_J3_elbow"]),
-    ("low_voltage", "voltage", ["18.0 V", "safety.min_voltage_v"]),
-    ("winding_hot", "temperature", ["L3_J2_shoulder", "safety.max_winding_temp_c"]),
-])  # fmt: skip
+@pytest.mark.parametrize(
+    ("fault", "check", "words"),
+    [
+        ("mstop", "mstop", ["M-stop pressed"]),
+        ("lifetime_locked", "lifetime_lock", ["another program", "HEBI Scope", "L6_J3_elbow"]),
+        ("low_voltage", "voltage", ["18.0 V", "safety.min_voltage_v"]),
+        ("winding_hot", "temperature", ["L3_J2_shoulder", "safety.max_winding_temp_c"]),
+    ],
+)
 def test_a_refused_start_up_sends_no_gains_and_no_motion(flat, fault, check, words):
     world, lookup = network(flat, [{"kind": fault, "start_s": 0.0, "duration_s": 60.0}])
     act = driver(flat, lookup)
@@ -265,8 +284,7 @@ def test_led_messages_are_counted_apart(started):
 
 def test_faults_while_running_are_reported_once_per_module(flat):
     t = [0.0]
-    world, lookup = network(flat, [{"kind": "module_missing", "start_s": 1.0}],
-                            clock=lambda: t[0])  # fmt: skip
+    world, lookup = network(flat, [{"kind": "module_missing", "start_s": 1.0}], clock=lambda: t[0])
     act = driver(flat, lookup)
     assert act.configure() and act.activate()
     act.faults()

@@ -47,8 +47,10 @@ def test_feet_in_the_air_or_just_landed_say_nothing():
 def test_leg_odometry_follows_the_simulated_robot(tmp_path):
     from daisy_runtime.sim.launch import make_sim
 
-    robot = (CONFIGS / "daisy.yaml").read_text().replace(
-        "gains_file: gains/", f"gains_file: {CONFIGS}/gains/"
+    robot = (
+        (CONFIGS / "daisy.yaml")
+        .read_text()
+        .replace("gains_file: gains/", f"gains_file: {CONFIGS}/gains/")
     )
     assert "odometry: legs" in robot  # the shipped robot file's odometry
     (tmp_path / "daisy.yaml").write_text(robot)

@@ -229,9 +229,7 @@ def test_sample_is_bilinear_and_zero_outside():
     iy, ix = np.mgrid[0:8, 0:10]
     linear = 1.0 + 2.0 * ix - 3.0 * iy
     values = rng.normal(size=(8, 10))
-    field = PotentialField(
-        ORIGIN, RES, values, linear, -linear, np.zeros((8, 10))
-    )
+    field = PotentialField(ORIGIN, RES, values, linear, -linear, np.zeros((8, 10)))
     p, dx, dy = field.sample(centre(ix), centre(iy))
     np.testing.assert_allclose(p, values, rtol=0, atol=1e-12)  # float rounding of the centres
     fx, fy = rng.uniform(0, 9, 50), rng.uniform(0, 7, 50)  # anywhere between centres

@@ -28,10 +28,25 @@ def rehearse(tmp_path: Path, *args: str, timeout: float = 150.0, config: str = S
     summary, log = tmp_path / "s.json", tmp_path / "run.mcap"
     env = {**os.environ, "XDG_STATE_HOME": str(tmp_path / "state"), "MUJOCO_GL": "egl"}
     proc = subprocess.run(
-        [sys.executable, "-m", "daisy_runtime.apps.cli", "--config", config, "--rehearse",
-         "--summary", str(summary), "--log", str(log), *args],
-        capture_output=True, text=True, timeout=timeout, cwd=REPO, env=env,
-    )  # fmt: skip
+        [
+            sys.executable,
+            "-m",
+            "daisy_runtime.apps.cli",
+            "--config",
+            config,
+            "--rehearse",
+            "--summary",
+            str(summary),
+            "--log",
+            str(log),
+            *args,
+        ],
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+        cwd=REPO,
+        env=env,
+    )
     data = json.loads(summary.read_text()) if summary.exists() else None
     return proc.returncode, data, proc.stdout, proc.stderr, log
 
@@ -40,8 +55,18 @@ def check_names(summary) -> dict[str, bool]:
     return {c["name"]: c["ok"] for c in summary["startup_checks"]}
 
 
-REQUIRED_CHECKS = {"lookup", "feedback", "mstop", "lifetime_lock", "temperature", "voltage",
-                   "base_range", "zeroing", "gains_ack", "sensors"}  # fmt: skip
+REQUIRED_CHECKS = {
+    "lookup",
+    "feedback",
+    "mstop",
+    "lifetime_lock",
+    "temperature",
+    "voltage",
+    "base_range",
+    "zeroing",
+    "gains_ack",
+    "sensors",
+}
 
 
 def joints(log: Path, topic: str) -> tuple[np.ndarray, np.ndarray]:
@@ -84,8 +109,7 @@ def test_the_lifetime_lock_of_another_program_refuses_naming_modules_and_cause(t
 
 
 def test_an_mstop_mid_walk_stops_and_resyncs_slowly_and_waits_for_go(tmp_path):
-    code, s, _, err, log = rehearse(tmp_path, "--go", "--duration", "23", "--fault",
-                                    "mstop@15:3")  # fmt: skip
+    code, s, _, err, log = rehearse(tmp_path, "--go", "--duration", "23", "--fault", "mstop@15:3")
     assert code == 0, err[-3000:]
     trips = [e for e in s["safety_events"] if e["watchdog"] == "mstop"]
     assert trips[0]["tripped"] and 15.0 <= trips[0]["time_s"] <= 15.15
@@ -109,10 +133,14 @@ def test_an_mstop_mid_walk_stops_and_resyncs_slowly_and_waits_for_go(tmp_path):
 
 def test_a_cpu_stall_lets_the_modules_go_and_the_runtime_resyncs(tmp_path, stairs):
     faults = tmp_path / "stall.yaml"
-    text = (CONFIGS / "stairs.yaml").read_text().replace("robot: daisy.yaml",
-                                                         f"robot: {CONFIGS / 'daisy.yaml'}")
-    faults.write_text(text + "\nfaults:\n  - {kind: cpu_stall, start_s: 12.0, "
-                      "params: {stall_s: 0.3}}\n")  # fmt: skip
+    text = (
+        (CONFIGS / "stairs.yaml")
+        .read_text()
+        .replace("robot: daisy.yaml", f"robot: {CONFIGS / 'daisy.yaml'}")
+    )
+    faults.write_text(
+        text + "\nfaults:\n  - {kind: cpu_stall, start_s: 12.0, params: {stall_s: 0.3}}\n"
+    )
     code, s, _, err, log = rehearse(tmp_path, "--go", "--duration", "18", config=str(faults))
     assert code == 0, err[-3000:]
     assert "the modules let go" in err and "fell" in s
@@ -159,11 +187,17 @@ def test_one_leg_moves_and_the_others_get_no_position(tmp_path):
     assert moved[3::3].max() < 0.05, "the other legs' base joints are not driven"
 
 
-@pytest.mark.parametrize("args", [["--sim", "--hebilog", "x.hebilog"],
-                                  ["--rehearse", "--hebilog", "x.hebilog"]])  # fmt: skip
+@pytest.mark.parametrize(
+    "args", [["--sim", "--hebilog", "x.hebilog"], ["--rehearse", "--hebilog", "x.hebilog"]]
+)
 def test_hebilog_needs_the_robot(args):
-    proc = subprocess.run([sys.executable, "-m", "daisy_runtime.apps.cli", *args],
-                          capture_output=True, text=True, timeout=60, cwd=REPO)  # fmt: skip
+    proc = subprocess.run(
+        [sys.executable, "-m", "daisy_runtime.apps.cli", *args],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        cwd=REPO,
+    )
     assert proc.returncode == 2 and "--hebilog" in proc.stderr
 
 
@@ -178,7 +212,11 @@ def test_hebilog_paths_are_checked(tmp_path):
 
 
 def test_faults_are_refused_on_the_robot():
-    proc = subprocess.run([sys.executable, "-m", "daisy_runtime.apps.cli", "--config", STAIRS,
-                           "--fault", "mstop@1"], capture_output=True, text=True, timeout=60,
-                          cwd=REPO)  # fmt: skip
+    proc = subprocess.run(
+        [sys.executable, "-m", "daisy_runtime.apps.cli", "--config", STAIRS, "--fault", "mstop@1"],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        cwd=REPO,
+    )
     assert proc.returncode == 2 and "--rehearse" in proc.stderr

@@ -47,12 +47,35 @@ LAYER_RULES = {
     "planning": {"config", "messages", "ports", "core", "perception"},
     "drivers": {"drivers", "messages", "config", "core"},
     "sim": {"drivers.interface", "drivers.hebi_conventions", "messages", "config", "core"},
-    "runtime": {"config", "messages", "ports", "core", "perception", "planning", "telemetry",
-                "drivers.interface"},
-    "telemetry": {"config", "messages", "ports", "core", "perception", "planning",
-                  "drivers.interface"},
-    "testing": {"config", "messages", "ports", "core", "perception", "planning", "runtime",
-                "drivers.interface"},
+    "runtime": {
+        "config",
+        "messages",
+        "ports",
+        "core",
+        "perception",
+        "planning",
+        "telemetry",
+        "drivers.interface",
+    },
+    "telemetry": {
+        "config",
+        "messages",
+        "ports",
+        "core",
+        "perception",
+        "planning",
+        "drivers.interface",
+    },
+    "testing": {
+        "config",
+        "messages",
+        "ports",
+        "core",
+        "perception",
+        "planning",
+        "runtime",
+        "drivers.interface",
+    },
     "apps": None,  # the entry points wire everything together
 }
 
@@ -79,8 +102,11 @@ def project_modules(path):
 
 
 def test_layers_import_only_what_their_folder_rules_allow():
-    files = [*(REPO / "daisy_runtime").rglob("*.py"), *(REPO / "drivers").glob("*.py"),
-             *(REPO / "sim").glob("*.py")]
+    files = [
+        *(REPO / "daisy_runtime").rglob("*.py"),
+        *(REPO / "drivers").glob("*.py"),
+        *(REPO / "sim").glob("*.py"),
+    ]
     offenders = []
     for path in files:
         if path.name == "__init__.py" and path.parent.name == "daisy_runtime":
@@ -91,8 +117,11 @@ def test_layers_import_only_what_their_folder_rules_allow():
             continue
         for module in project_modules(path):
             top = module.split(".")[0]
-            if top == layer or module in allowed or top in allowed or any(
-                module.startswith(a + ".") for a in allowed
+            if (
+                top == layer
+                or module in allowed
+                or top in allowed
+                or any(module.startswith(a + ".") for a in allowed)
             ):
                 continue
             offenders.append(f"{path.relative_to(REPO)} ({layer}) imports {module}")
@@ -101,13 +130,22 @@ def test_layers_import_only_what_their_folder_rules_allow():
 
 def test_every_module_is_in_a_layer_and_none_is_long():
     """Folders show the layers (no loose module but the leaves), no module over 500 lines."""
-    loose = {p.stem for p in (REPO / "daisy_runtime").glob("*.py")} - {"__init__", "messages",
-                                                                      "ports"}
+    loose = {p.stem for p in (REPO / "daisy_runtime").glob("*.py")} - {
+        "__init__",
+        "messages",
+        "ports",
+    }
     assert not loose, loose
-    long = [f"{p.relative_to(REPO)}: {n}" for p in
-            [*(REPO / "daisy_runtime").rglob("*.py"), *(REPO / "drivers").glob("*.py"),
-             *(REPO / "sim").glob("*.py"), *(REPO / "tools").glob("*.py")]
-            if (n := len(p.read_text().splitlines())) > 500]
+    long = [
+        f"{p.relative_to(REPO)}: {n}"
+        for p in [
+            *(REPO / "daisy_runtime").rglob("*.py"),
+            *(REPO / "drivers").glob("*.py"),
+            *(REPO / "sim").glob("*.py"),
+            *(REPO / "tools").glob("*.py"),
+        ]
+        if (n := len(p.read_text().splitlines())) > 500
+    ]
     assert not long, long
 
 
@@ -139,8 +177,13 @@ def test_wheel_installs_only_the_project_namespace(tmp_path):
     names = zipfile.ZipFile(wheel).namelist()
     assert "daisy_runtime/drivers/__init__.py" in names and "daisy_runtime/sim/__init__.py" in names
     # the shipped configs are package data: `daisy-run --sim` runs from a wheel, anywhere
-    for shipped in ("flat.yaml", "obstacles.yaml", "stairs.yaml", "daisy.yaml",
-                    "gains/daisy_gains.xml"):
+    for shipped in (
+        "flat.yaml",
+        "obstacles.yaml",
+        "stairs.yaml",
+        "daisy.yaml",
+        "gains/daisy_gains.xml",
+    ):
         assert f"daisy_runtime/configs/{shipped}" in names, shipped
 
 

@@ -11,7 +11,7 @@ import time
 
 import pytest
 
-from daisy_runtime.apps.cli import stop_controls
+from daisy_runtime.apps.cli_teleop import stop_controls
 from daisy_runtime.drivers.hebi_actuators import HebiActuators
 from daisy_runtime.drivers.hebi_imu import HebiBaseImu
 from daisy_runtime.drivers.realsense import D435iDepthCamera, D435iImu, T265Odometry
@@ -26,8 +26,11 @@ def test_no_robot_exits_non_zero_within_15_s_naming_the_family_and_missing_modul
     t0 = time.monotonic()
     proc = subprocess.run(
         [sys.executable, "-m", "daisy_runtime.apps.cli", "--config", str(CONFIGS / "stairs.yaml")],
-        capture_output=True, text=True, timeout=30, cwd=REPO,
-    )  # fmt: skip
+        capture_output=True,
+        text=True,
+        timeout=30,
+        cwd=REPO,
+    )
     elapsed = time.monotonic() - t0
     assert proc.returncode != 0 and elapsed < 15.0, (proc.returncode, elapsed)
     err = proc.stderr
@@ -79,8 +82,7 @@ def test_first_signal_sits_down_the_second_stops_at_once(flat, sig):
     assert summary["sim_time_s"] < 6.1
 
 
-def test_check_config_names_a_sensor_the_installed_sdk_cannot_drive(monkeypatch, capsys,
-                                                                     tmp_path):  # fmt: skip
+def test_check_config_names_a_sensor_the_installed_sdk_cannot_drive(monkeypatch, capsys, tmp_path):
     import daisy_runtime.drivers.realsense as realsense
     from daisy_runtime.apps.cli import main
 
@@ -89,15 +91,21 @@ def test_check_config_names_a_sensor_the_installed_sdk_cannot_drive(monkeypatch,
     assert main(["--check-config", str(CONFIGS / "daisy.yaml")]) == 0, "legs: nothing to drive"
     capsys.readouterr()
     path = tmp_path / "t265-robot.yaml"
-    path.write_text(robot.replace("odometry: legs", "odometry: t265").replace(
-        "gains_file: gains/", f"gains_file: {CONFIGS}/gains/"))  # fmt: skip
+    path.write_text(
+        robot.replace("odometry: legs", "odometry: t265").replace(
+            "gains_file: gains/", f"gains_file: {CONFIGS}/gains/"
+        )
+    )
     assert main(["--check-config", str(path)]) == 2
     err = capsys.readouterr().err
     assert "sensors.odometry" in err and "2.53.1" in err and "odometry: legs" in err
     monkeypatch.setattr(realsense, "installed_sdk_version", lambda: None)  # no pyrealsense2
     assert main(["--check-config", str(CONFIGS / "daisy.yaml")]) == 0, "the open loop's needs"
-    path.write_text(robot.replace("    model: D435i", "    model: D435i\n    use_imu: true").replace(
-        "gains_file: gains/", f"gains_file: {CONFIGS}/gains/"))  # the D435i as the IMU
+    path.write_text(
+        robot.replace("    model: D435i", "    model: D435i\n    use_imu: true").replace(
+            "gains_file: gains/", f"gains_file: {CONFIGS}/gains/"
+        )
+    )  # the D435i as the IMU
     capsys.readouterr()
     assert main(["--check-config", str(path)]) == 2
     err = capsys.readouterr().err

@@ -14,11 +14,15 @@ from daisy_runtime.runtime.safety import RECOVER_S, Watchdogs, tilt_deg
 
 
 def odo(t, position=(0.0, 0.0, 0.3), confidence=1.0):
-    return OdometrySample(np.array(position, float), np.array([1.0, 0, 0, 0]), np.eye(6), confidence, t)
+    return OdometrySample(
+        np.array(position, float), np.array([1.0, 0, 0, 0]), np.eye(6), confidence, t
+    )
 
 
 def imu(t, roll=0.0):
-    return ImuSample(np.array([np.cos(roll / 2), np.sin(roll / 2), 0, 0]), np.zeros(3), np.zeros(3), t)
+    return ImuSample(
+        np.array([np.cos(roll / 2), np.sin(roll / 2), 0, 0]), np.zeros(3), np.zeros(3), t
+    )
 
 
 def test_tilt_of_a_quaternion():
@@ -94,8 +98,15 @@ def run_with(scenario_fixture, seconds, wrap, controller="adaptive"):
     try:
         for _ in range(int(seconds * 10)):
             rt.scheduler.run_stepped(5, advance=backend.world.step_to)
-            trace.append((backend.world.time_s, rt.gait.phase, rt.fallback,
-                          rt.planner.stats.corrections, rt.mapper.stats.map_updates))  # fmt: skip
+            trace.append(
+                (
+                    backend.world.time_s,
+                    rt.gait.phase,
+                    rt.fallback,
+                    rt.planner.stats.corrections,
+                    rt.mapper.stats.map_updates,
+                )
+            )
     finally:
         rt.shutdown()
     return rt, trace

@@ -154,10 +154,18 @@ def test_stats_as_dict_is_json_ready():
     sched.run_stepped(10)
     d = sched.stats()[0].as_dict()
     assert set(d) == {
-        "rate_hz", "ticks", "overruns", "skipped",
-        "lateness_p50_ms", "lateness_p99_ms", "lateness_max_ms",
-        "exec_p50_ms", "exec_p99_ms", "exec_max_ms", "exec_total_s",
-    }  # fmt: skip
+        "rate_hz",
+        "ticks",
+        "overruns",
+        "skipped",
+        "lateness_p50_ms",
+        "lateness_p99_ms",
+        "lateness_max_ms",
+        "exec_p50_ms",
+        "exec_p99_ms",
+        "exec_max_ms",
+        "exec_total_s",
+    }
     assert json.loads(json.dumps(d)) == d
     assert d["ticks"] == 2 and d["rate_hz"] == 10.0
     assert 0.0 <= d["exec_total_s"] <= 2 * d["exec_max_ms"] / 1e3 + 1e-12

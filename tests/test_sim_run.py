@@ -173,8 +173,9 @@ def test_sensor_noise_is_per_sample_not_per_read():
 
     def imu_and_odometry(extra_reads: int):
         scenario = load_scenario(CONFIGS / "flat.yaml")
-        robot = scenario.robot.model_copy(update={"sensors": scenario.robot.sensors.model_copy(
-            update={"odometry": "t265"})})  # the simulated tracker  # fmt: skip
+        robot = scenario.robot.model_copy(
+            update={"sensors": scenario.robot.sensors.model_copy(update={"odometry": "t265"})}
+        )  # the simulated tracker
         scenario = scenario.model_copy(update={"robot": robot})
         backend = make_sim(scenario, 3, depth_camera=False)
         d = backend.drivers
@@ -284,9 +285,10 @@ def test_start_jitter_places_the_robot_from_the_seed_within_its_bounds():
     base = load_scenario(CONFIGS / "flat.yaml")
     assert base.sim.start_jitter_m == 0.0
     jittered = base.model_copy(
-        update={"sim": base.sim.model_copy(update={"start_jitter_m": 0.05,
-                                                    "start_jitter_yaw_deg": 3.0})}
-    )  # fmt: skip
+        update={
+            "sim": base.sim.model_copy(update={"start_jitter_m": 0.05, "start_jitter_yaw_deg": 3.0})
+        }
+    )
     still = make_sim(base, 1, depth_camera=False).world
     pos0, quat0 = still.body_pose()
     assert still.start_offset == (0.0, 0.0, 0.0)

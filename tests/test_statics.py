@@ -39,8 +39,9 @@ def test_efforts_are_virtual_work_of_the_foot_forces(geom):
     """tau = dV/dq - J^T f: with massless links, tau . dq equals the work of the ground
     reaction over the foot displacement of a small joint motion dq (finite differences)."""
     rng = np.random.default_rng(1)
-    theta = np.stack([rng.uniform(-0.3, 0.3, 6), rng.uniform(-0.3, 0.1, 6),
-                      rng.uniform(1.6, 2.2, 6)], axis=1)  # fmt: skip
+    theta = np.stack(
+        [rng.uniform(-0.3, 0.3, 6), rng.uniform(-0.3, 0.1, 6), rng.uniform(1.6, 2.2, 6)], axis=1
+    )
     forces = rng.uniform(10.0, 60.0, 6)
     down = np.array([0.1, -0.05, -1.0]) / np.linalg.norm([0.1, -0.05, -1.0])
     tau = feed_forward_efforts(geom, theta, forces, 0.0, 0.0, down_b=down)
@@ -55,6 +56,4 @@ def test_efforts_are_virtual_work_of_the_foot_forces(geom):
     # the links' own weight: a horizontal upper link with the shin hanging needs L2 m g / 2
     flat = np.tile([0.0, 0.0, np.pi / 2], (6, 1))
     t = feed_forward_efforts(geom, flat, np.zeros(6), 1.0, 0.0)
-    np.testing.assert_allclose(
-        np.abs(t[:, 1]), 0.5 * geom.upper_link_m * GRAVITY_MPS2, rtol=1e-9
-    )
+    np.testing.assert_allclose(np.abs(t[:, 1]), 0.5 * geom.upper_link_m * GRAVITY_MPS2, rtol=1e-9)

@@ -47,9 +47,22 @@ def logged(tmp_path_factory):
     """A 20 s adaptive run on the box field, logged; its summary."""
     out = tmp_path_factory.mktemp("log")
     path, summary = out / "run.mcap", out / "summary.json"
-    args = ["--sim", "--headless", "--config", str(CONFIGS / "obstacles.yaml"), "--duration",
-            "20", "--controller", "adaptive", "--seed", "1", "--log", str(path), "--summary",
-            str(summary)]  # fmt: skip
+    args = [
+        "--sim",
+        "--headless",
+        "--config",
+        str(CONFIGS / "obstacles.yaml"),
+        "--duration",
+        "20",
+        "--controller",
+        "adaptive",
+        "--seed",
+        "1",
+        "--log",
+        str(path),
+        "--summary",
+        str(summary),
+    ]
     assert main(args) == 0
     return path, json.loads(summary.read_text())
 
@@ -93,8 +106,10 @@ def test_replay_summarises_the_run_and_plots_it(logged, tmp_path, capsys):
     assert s["scenario"] == "obstacles"
     assert s["duration_s"] == pytest.approx(summary["sim_time_s"], abs=0.1)
     assert s["topics"]["/cpg"]["rate_hz"] == pytest.approx(50.0, rel=0.01)
-    gate = {k: summary[k] for k in ("nan_commands", "limit_violations", "step_limited",
-                                    "velocity_limited")}  # fmt: skip
+    gate = {
+        k: summary[k]
+        for k in ("nan_commands", "limit_violations", "step_limited", "velocity_limited")
+    }
     assert s["gate"] == gate  # the log's last gate record is the run's count
     printed = capsys.readouterr().out
     assert "/joints/command" in printed and "watchdog events: 0" in printed
@@ -108,10 +123,23 @@ def test_a_log_survives_kill_9_to_within_a_second(tmp_path):
     path = tmp_path / "killed.mcap"
     env = dict(os.environ, MUJOCO_GL="egl")
     proc = subprocess.Popen(
-        [sys.executable, "-m", "daisy_runtime.apps.cli", "--sim", "--realtime", "--duration", "60",
-         "--config", str(CONFIGS / "flat.yaml"), "--log", str(path)],
-        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env,
-    )  # fmt: skip
+        [
+            sys.executable,
+            "-m",
+            "daisy_runtime.apps.cli",
+            "--sim",
+            "--realtime",
+            "--duration",
+            "60",
+            "--config",
+            str(CONFIGS / "flat.yaml"),
+            "--log",
+            str(path),
+        ],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        env=env,
+    )
     try:
         deadline = time.monotonic() + 120
         while time.monotonic() < deadline:  # until the log holds 3 s of 50 Hz ticks
@@ -204,8 +232,18 @@ def _listening_on(port: int) -> set[str]:
 def test_logs_are_never_overwritten(tmp_path, capsys):
     path = tmp_path / "exists.mcap"
     path.write_bytes(b"x")
-    code = main(["--sim", "--headless", "--config", str(CONFIGS / "flat.yaml"), "--duration",
-                 "1", "--log", str(path)])  # fmt: skip
+    code = main(
+        [
+            "--sim",
+            "--headless",
+            "--config",
+            str(CONFIGS / "flat.yaml"),
+            "--duration",
+            "1",
+            "--log",
+            str(path),
+        ]
+    )
     assert code == 2
     assert "the file exists" in capsys.readouterr().err and path.read_bytes() == b"x"
 
@@ -213,11 +251,14 @@ def test_logs_are_never_overwritten(tmp_path, capsys):
 def test_the_config_directory_gives_timestamped_logs(tmp_path):
     import argparse
 
-    from daisy_runtime.apps.cli import log_path
+    from daisy_runtime.apps.cli_outputs import log_path
 
     scenario = load_scenario(CONFIGS / "flat.yaml")
-    scenario = scenario.model_copy(update={"telemetry": scenario.telemetry.model_copy(
-        update={"directory": str(tmp_path / "logs")})})  # fmt: skip
+    scenario = scenario.model_copy(
+        update={
+            "telemetry": scenario.telemetry.model_copy(update={"directory": str(tmp_path / "logs")})
+        }
+    )
     path = log_path(argparse.Namespace(log=None), scenario)
     assert path.parent == tmp_path / "logs"
     assert path.name.startswith("daisy-flat-") and path.suffix == ".mcap"
@@ -241,16 +282,22 @@ def test_the_viewer_draws_predicted_and_corrected_footholds():
     from daisy_runtime.sim.launch import FOOTHOLD_RADIUS_M, draw_footholds
 
     snap = ElevationMap(MapSpec()).snapshot(0.0)
-    snap = type(snap)(snap.origin_xy_m, snap.resolution_m, np.full_like(snap.height_m, 0.1),
-                      np.full_like(snap.height_m, 1e-4), 0.0)  # fmt: skip
+    snap = type(snap)(
+        snap.origin_xy_m,
+        snap.resolution_m,
+        np.full_like(snap.height_m, 0.1),
+        np.full_like(snap.height_m, 1e-4),
+        0.0,
+    )
     nan = [np.nan, np.nan]
     predicted = np.array([[0.5, 0.2], nan, [0.4, -0.2], nan, nan, nan])
     perception = Perception(snapshot=snap, field=None, stamp_s=0.0)
     scn = mujoco.MjvScene(mujoco.MjModel.from_xml_string("<mujoco/>"), maxgeom=50)
     assert draw_footholds(scn, predicted, predicted + [0.03, 0.0], perception) == 4
     pos = np.array([scn.geoms[i].pos for i in range(4)])
-    np.testing.assert_allclose(pos[:, :2], [[0.5, 0.2], [0.4, -0.2], [0.53, 0.2], [0.43, -0.2]],
-                               atol=1e-6)  # fmt: skip
+    np.testing.assert_allclose(
+        pos[:, :2], [[0.5, 0.2], [0.4, -0.2], [0.53, 0.2], [0.43, -0.2]], atol=1e-6
+    )
     np.testing.assert_allclose(pos[:, 2], 0.1 + FOOTHOLD_RADIUS_M, atol=1e-6)
     assert scn.geoms[0].rgba[0] > 0.5 and scn.geoms[2].rgba[1] > 0.5  # red, then green
     assert draw_footholds(scn, None, None, perception) == 0  # nothing left from the last frame

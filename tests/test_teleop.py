@@ -36,7 +36,8 @@ def drive(route, duration_s, faults=(), gait=None):
     scenario = scenario.model_copy(update={"faults": list(faults)})
     if gait is not None:
         scenario = scenario.model_copy(
-            update={"cpg": scenario.cpg.model_copy(update={"gait": gait})})
+            update={"cpg": scenario.cpg.model_copy(update={"gait": gait})}
+        )
     backend = make_sim(scenario, 0)
     audit = CommandAudit(backend.drivers.actuators, scenario)
     trace = []
@@ -47,9 +48,16 @@ def drive(route, duration_s, faults=(), gait=None):
         trace.append((t_s, pos[0], pos[1], yaw_of(quat), pos[2], feet))
 
     source = backend.world.faults.wrap_teleop(ScriptedRoute(route), lambda: backend.world.time_s)
-    runtime = Runtime(scenario, backend.drivers, backend.observer, "open-loop", 0,
-                      progress=False, wrap_task=after_task("supervisor", sample),
-                      teleop=source)  # fmt: skip
+    runtime = Runtime(
+        scenario,
+        backend.drivers,
+        backend.observer,
+        "open-loop",
+        0,
+        progress=False,
+        wrap_task=after_task("supervisor", sample),
+        teleop=source,
+    )
     runtime.judge = judge(runtime.scenario)
     summary = runtime.run_stepped(duration_s, backend.world.step_to)
     assert audit.counts.unsafe == 0
@@ -68,9 +76,13 @@ def test_a_scripted_route_with_turns_is_followed():
     STRIDE_SPLIT_MAX), straight segments within 3 deg of their heading (measured <= 1.8), no
     fall, no command-gate intervention."""
     rate = 0.015
-    route = [RouteStep(at_s=0), RouteStep(at_s=6 + S, heading_rate_rad_s=rate),
-             RouteStep(at_s=21 + S), RouteStep(at_s=27 + S, heading_rate_rad_s=-rate),
-             RouteStep(at_s=42 + S)]  # fmt: skip
+    route = [
+        RouteStep(at_s=0),
+        RouteStep(at_s=6 + S, heading_rate_rad_s=rate),
+        RouteStep(at_s=21 + S),
+        RouteStep(at_s=27 + S, heading_rate_rad_s=-rate),
+        RouteStep(at_s=42 + S),
+    ]
     trace, runtime, summary = drive(route, 48.0 + S)
     left = at(trace, 21 + S, 3) - at(trace, 6 + S, 3)
     right = at(trace, 42 + S, 3) - at(trace, 27 + S, 3)
@@ -132,8 +144,9 @@ def test_speed_scales_the_cpg_frequency():
     assert fast_d > 1.5 * slow_d  # 1.5 against 0.75 of the nominal speed
 
 
-@pytest.mark.parametrize("start, gait", [("tripod", "tetrapod"), ("tripod", "wave"),
-                                         ("wave", "tripod")])  # fmt: skip
+@pytest.mark.parametrize(
+    "start, gait", [("tripod", "tetrapod"), ("tripod", "wave"), ("wave", "tripod")]
+)
 def test_a_gait_switch_mid_walk_locks_to_the_new_gait_smoothly(start, gait):
     """`start` -> `gait` at 13 s: the lags and the duty factor ramp from the next touchdown; by
     the end the oscillators hold the new gait's phase differences and the robot stands on the
@@ -142,8 +155,9 @@ def test_a_gait_switch_mid_walk_locks_to_the_new_gait_smoothly(start, gait):
     from daisy_runtime.core.cpg import phase_error
     from daisy_runtime.core.gaits import duty_factor, phase_matrix
 
-    trace, runtime, summary = drive([RouteStep(at_s=0), RouteStep(at_s=8 + S, gait=gait)],
-                                    30.0 + S, gait=start)  # fmt: skip
+    trace, runtime, summary = drive(
+        [RouteStep(at_s=0), RouteStep(at_s=8 + S, gait=gait)], 30.0 + S, gait=start
+    )
     gait_task = runtime.gait
     assert gait_task.gait_name == gait and gait_task._gait_ramp is None
     assert gait_task.gains.duty == duty_factor(gait)
@@ -221,8 +235,9 @@ def test_mobile_io_not_found_is_a_clear_start_up_failure(monkeypatch):
     from daisy_runtime.drivers.mobile_io import MobileIoTeleop
 
     monkeypatch.setattr(hebi.util, "create_mobile_io", lambda lookup, family, name: None)
-    mobile = MobileIoTeleop(MobileIoConfig(family="Daisy", name="phone", lookup_timeout_s=0.3),
-                            clock=lambda: 0.0)  # fmt: skip
+    mobile = MobileIoTeleop(
+        MobileIoConfig(family="Daisy", name="phone", lookup_timeout_s=0.3), clock=lambda: 0.0
+    )
     assert "no Mobile IO 'Daisy/phone' found within 0.3 s" in mobile.connect()
 
 
@@ -251,28 +266,72 @@ def test_the_command_line_takes_a_teleop_source(tmp_path, capsys):
 
     from daisy_runtime.apps.cli import main
 
-    code = main(["--sim", "--headless", "--config", str(CONFIGS / "flat.yaml"), "--teleop",
-                 "keyboard", "--duration", "1"])  # fmt: skip
+    code = main(
+        [
+            "--sim",
+            "--headless",
+            "--config",
+            str(CONFIGS / "flat.yaml"),
+            "--teleop",
+            "keyboard",
+            "--duration",
+            "1",
+        ]
+    )
     assert code == 2 and "needs a terminal" in capsys.readouterr().err  # pytest's stdin
-    text = (CONFIGS / "flat.yaml").read_text().replace("robot: daisy.yaml",
-                                                     f"robot: {CONFIGS / 'daisy.yaml'}")  # fmt: skip
+    text = (
+        (CONFIGS / "flat.yaml")
+        .read_text()
+        .replace("robot: daisy.yaml", f"robot: {CONFIGS / 'daisy.yaml'}")
+    )
     text += "\nteleop:\n  source: scripted\n  route:\n    - {at_s: 0, speed: 1.5}\n"
     config = tmp_path / "route.yaml"
     config.write_text(text)
     summary = tmp_path / "s.json"
-    assert main(["--sim", "--headless", "--config", str(config), "--duration", "10",
-                 "--summary", str(summary)]) == 0  # fmt: skip
+    assert (
+        main(
+            [
+                "--sim",
+                "--headless",
+                "--config",
+                str(config),
+                "--duration",
+                "10",
+                "--summary",
+                str(summary),
+            ]
+        )
+        == 0
+    )
     fast = json.loads(summary.read_text())["distance_m"]
-    assert main(["--sim", "--headless", "--config", str(config), "--duration", "10",
-                 "--teleop", "none", "--summary", str(summary)]) == 0  # fmt: skip
+    assert (
+        main(
+            [
+                "--sim",
+                "--headless",
+                "--config",
+                str(config),
+                "--duration",
+                "10",
+                "--teleop",
+                "none",
+                "--summary",
+                str(summary),
+            ]
+        )
+        == 0
+    )
     assert fast > 1.3 * json.loads(summary.read_text())["distance_m"]  # 1.5 x the speed
 
 
 def test_body_height_follows_the_command_at_its_rate():
     """-4 cm from 11 s (ramped at 2 cm/s), back at 17 s: the body's height above the ground
     follows within 1 cm once it got there, and nothing falls or is cut by the gate."""
-    route = [RouteStep(at_s=0), RouteStep(at_s=6 + S, body_height_m=-0.04),
-             RouteStep(at_s=12 + S, body_height_m=0.0)]  # fmt: skip
+    route = [
+        RouteStep(at_s=0),
+        RouteStep(at_s=6 + S, body_height_m=-0.04),
+        RouteStep(at_s=12 + S, body_height_m=0.0),
+    ]
     h, _, summary = drive(route, 17.0 + S)
     z = lambda t0, t1: h[(h[:, 0] >= t0 + S) & (h[:, 0] <= t1 + S), 4].mean()  # noqa: E731
     before, low, back = z(4, 6), z(9, 12), z(15, 17)
@@ -296,10 +355,24 @@ def test_keyboard_teleop_in_a_terminal(tmp_path):
     pid, fd = pty.fork()
     if pid == 0:  # the child: daisy-run in the terminal
         os.environ["MUJOCO_GL"] = "egl"
-        os.execv(sys.executable, [sys.executable, "-m", "daisy_runtime.apps.cli", "--sim",
-                                  "--realtime", "--duration", "60", "--teleop", "keyboard",
-                                  "--config", str(CONFIGS / "flat.yaml"), "--summary",
-                                  str(summary)])  # fmt: skip
+        os.execv(
+            sys.executable,
+            [
+                sys.executable,
+                "-m",
+                "daisy_runtime.apps.cli",
+                "--sim",
+                "--realtime",
+                "--duration",
+                "60",
+                "--teleop",
+                "keyboard",
+                "--config",
+                str(CONFIGS / "flat.yaml"),
+                "--summary",
+                str(summary),
+            ],
+        )
     out = b""
 
     def pump(seconds):

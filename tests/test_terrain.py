@@ -78,11 +78,19 @@ def test_height_matches_mujoco_rays(terrains, name):
     hits = np.array(
         [
             top
-            - mujoco.mj_ray(model, data, np.array([px, py, top]), np.array([0.0, 0.0, -1.0]),
-                            None, 1, -1, np.zeros(1, np.int32))
+            - mujoco.mj_ray(
+                model,
+                data,
+                np.array([px, py, top]),
+                np.array([0.0, 0.0, -1.0]),
+                None,
+                1,
+                -1,
+                np.zeros(1, np.int32),
+            )
             for px, py in zip(x, y, strict=True)
         ]
-    )  # fmt: skip
+    )
     expected = terrain.height(x, y)
     bad = ~near_edge & (np.abs(hits - expected) > 1e-6)
     assert not bad.any(), np.stack([x, y, hits, expected])[:, bad][:, :5]

@@ -107,8 +107,12 @@ def test_cloud_to_world_is_deprojection_self_filter_and_transform(obstacle_run):
         frame = backend.drivers.depth_camera.read()
     odo = runtime.odometry  # the leg odometry's estimate
     g = scenario.robot.geometry
-    seg = leg_segments_body(runtime.model.geom, backend.drivers.actuators.read().position_rad,
-                            g.mount_height_m, g.shoulder_height_m)  # fmt: skip
+    seg = leg_segments_body(
+        runtime.model.geom,
+        backend.drivers.actuators.read().position_rad,
+        g.mount_height_m,
+        g.shoulder_height_m,
+    )
     a, b = seg[:, :2].reshape(-1, 3), seg[:, 1:].reshape(-1, 3)
     reach = SELF_FILTER_M + g.foot_radius_m
     body = camera_points(frame) @ frame.body_from_camera[:3, :3].T + frame.body_from_camera[:3, 3]
@@ -122,9 +126,19 @@ def test_cloud_to_world_is_deprojection_self_filter_and_transform(obstacle_run):
     rot = quat_to_matrix(odo.orientation_wxyz)
     expect = body[dist > reach] @ rot.T + odo.position_m
     k = frame.intrinsics
-    got = cloud_to_world(frame.depth_m, k.fx, k.fy, k.cx, k.cy, frame.body_from_camera, rot,
-                         odo.position_m, np.ascontiguousarray(a), np.ascontiguousarray(b),
-                         reach)  # fmt: skip
+    got = cloud_to_world(
+        frame.depth_m,
+        k.fx,
+        k.fy,
+        k.cx,
+        k.cy,
+        frame.body_from_camera,
+        rot,
+        odo.position_m,
+        np.ascontiguousarray(a),
+        np.ascontiguousarray(b),
+        reach,
+    )
     assert len(expect) < len(body), "the moved segment hides some points"
     np.testing.assert_allclose(got, expect, atol=1e-9)
 
@@ -161,8 +175,9 @@ def test_on_stairs_only_footholds_near_an_edge_descend():
 
         return recorded
 
-    runtime = Runtime(scenario, backend.drivers, backend.observer, "adaptive", 3,
-                      progress=False, wrap_task=wrap)  # fmt: skip
+    runtime = Runtime(
+        scenario, backend.drivers, backend.observer, "adaptive", 3, progress=False, wrap_task=wrap
+    )
     runtime.start()
     runtime.scheduler.run_stepped(
         int(30 * scenario.rates.base_rate_hz), advance=backend.world.step_to
@@ -176,8 +191,9 @@ def test_on_stairs_only_footholds_near_an_edge_descend():
     # the field's dangerous cells are the edges: within two cells of a riser's x
     field, snap = runtime.mapper.perception.field, runtime.mapper.perception.snapshot
     x, _ = snap.cell_centres()
-    edges = np.array(sorted({round(b.center_xy[0] - b.size_xyz[0] / 2, 6)
-                             for b in backend.terrain.boxes}))  # fmt: skip
+    edges = np.array(
+        sorted({round(b.center_xy[0] - b.size_xyz[0] / 2, 6) for b in backend.terrain.boxes})
+    )
     to_edge = np.abs(x[..., None] - edges).min(axis=-1)
     danger = (field.danger > 0) & snap.known()
     assert danger.sum() > 50

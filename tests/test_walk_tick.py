@@ -34,13 +34,16 @@ def _walking_gait(stairs, rng):
     targets = GaitTargets(
         dx_m=np.where(swing, rng.uniform(-0.04, 0.04, 6), 0.0),
         dy_m=np.where(swing, rng.uniform(-0.02, 0.02, 6), 0.0),
-        swing_id=gait.swing_id.copy(), body_shift_m=0.01, pitch_target_rad=0.05,
-    )  # fmt: skip
+        swing_id=gait.swing_id.copy(),
+        body_shift_m=0.01,
+        pitch_target_rad=0.05,
+    )
     gait.set_targets(targets)
     quat = np.array([0.995, 0.03, -0.08, 0.01])
     imu = ImuSample(quat / np.linalg.norm(quat), np.zeros(3), np.zeros(3), 0.1)
-    fb = ActuatorFeedback(q + rng.normal(0.0, 0.02, 18), np.zeros(18), np.zeros(18),
-                          np.ones(18, bool), 0.1)  # fmt: skip
+    fb = ActuatorFeedback(
+        q + rng.normal(0.0, 0.02, 18), np.zeros(18), np.zeros(18), np.ones(18, bool), 0.1
+    )
     return gait, Inputs(0.1, feedback=fb, imu=imu, targets=targets)
 
 
@@ -52,8 +55,9 @@ def _sent(snap):
 @pytest.mark.parametrize("max_rate", [50.0, 0.1])  # 0.1 rad/s: the gate cuts steps
 def test_walk_tick_is_its_parts_one_by_one(stairs, max_rate):
     rng = np.random.default_rng(4)
-    stairs = stairs.model_copy(update={"safety": stairs.safety.model_copy(
-        update={"max_target_rate_rad_s": max_rate})})  # fmt: skip
+    stairs = stairs.model_copy(
+        update={"safety": stairs.safety.model_copy(update={"max_target_rate_rad_s": max_rate})}
+    )
     gait, inputs = _walking_gait(stairs, rng)
     ref = copy.deepcopy(gait)  # the same state, stepped by hand below
     fb, imu = inputs.feedback, inputs.imu
@@ -64,13 +68,36 @@ def test_walk_tick_is_its_parts_one_by_one(stairs, max_rate):
     ref._offsets(out.stance)
     g, a, p = ref.geom, ref.attitude_gains, ref.state.params
     _, q6, _, offset, _, _, effort = walk_command(
-        out.theta1, out.theta2, out.phase, np.ascontiguousarray(ref.state.theta[:, 1]), p.c_x,
-        p.c_y, ref.track_lift, ref.track_land, True, float(ref.foot_dz), True,
-        imu.orientation_wxyz, True, 0.05, ref.c_y_offset, a.rate_per_s, a.restore_per_s,
-        a.limit_rad, ref.dt, LOAD_BAND_RAD, fb.position_rad.reshape(6, 3), float(ref.com_xy[0]),
-        float(ref.com_xy[1]), ref.weight_n, ref.thigh_kg, ref.shin_kg, g.mount_angle_rad,
-        g.joint_signs, *g.kernel_args,
-    )  # fmt: skip
+        out.theta1,
+        out.theta2,
+        out.phase,
+        np.ascontiguousarray(ref.state.theta[:, 1]),
+        p.c_x,
+        p.c_y,
+        ref.track_lift,
+        ref.track_land,
+        True,
+        float(ref.foot_dz),
+        True,
+        imu.orientation_wxyz,
+        True,
+        0.05,
+        ref.c_y_offset,
+        a.rate_per_s,
+        a.restore_per_s,
+        a.limit_rad,
+        ref.dt,
+        LOAD_BAND_RAD,
+        fb.position_rad.reshape(6, 3),
+        float(ref.com_xy[0]),
+        float(ref.com_xy[1]),
+        ref.weight_n,
+        ref.thigh_kg,
+        ref.shin_kg,
+        g.mount_angle_rad,
+        g.joint_signs,
+        *g.kernel_args,
+    )
     gate: CommandGate = ref.gate
     safe = gate.check(q6.reshape(-1), 0.1)
     velocity = gate.velocity((safe - ref._last_q) / ref.dt, 0.1)

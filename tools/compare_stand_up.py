@@ -30,16 +30,20 @@ def main() -> None:
         for mode in ("after_standing", "with_load"):
             for seed in args.seeds:
                 sc = load_scenario(CONFIGS / f"{name}.yaml")
-                sc = sc.model_copy(update={"startup": sc.startup.model_copy(
-                    update={"feed_forward": mode})})  # fmt: skip
+                sc = sc.model_copy(
+                    update={"startup": sc.startup.model_copy(update={"feed_forward": mode})}
+                )
                 backend = make_sim(sc, seed, depth_camera=False)
-                rt = Runtime(sc, backend.drivers, backend.observer, "open-loop", seed,
-                             progress=False)  # fmt: skip
+                rt = Runtime(
+                    sc, backend.drivers, backend.observer, "open-loop", seed, progress=False
+                )
                 s = rt.run_stepped(args.duration, backend.world.step_to)
                 height = s["standing_height_m"]
                 trips = sum(e["tripped"] for e in s["safety_events"] if e["watchdog"] == "tracking")
-                print(f"{name:9s} {mode:15s} {seed:4d}  {s['tracking_max_rad']['stand_up']:24.3f}"
-                      f"  {'did not stand' if height is None else f'{height:.3f}':>19s}  {trips}")
+                print(
+                    f"{name:9s} {mode:15s} {seed:4d}  {s['tracking_max_rad']['stand_up']:24.3f}"
+                    f"  {'did not stand' if height is None else f'{height:.3f}':>19s}  {trips}"
+                )
 
 
 if __name__ == "__main__":

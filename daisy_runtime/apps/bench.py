@@ -26,9 +26,8 @@ import sys
 import time
 from pathlib import Path
 
-from daisy_runtime.apps.cli import DEFAULT_CONFIG
 from daisy_runtime.apps.scenarios import load_scenario
-from daisy_runtime.config import ConfigError
+from daisy_runtime.config import DEFAULT_CONFIG, SHIPPED_CONFIGS, ConfigError
 from daisy_runtime.runtime.runtime import Runtime
 
 
@@ -97,7 +96,7 @@ def pin_to_one_core() -> str:
     return "not pinned (no sched_setaffinity here)"
 
 
-STAIRS = DEFAULT_CONFIG.parent / "stairs.yaml"
+STAIRS = SHIPPED_CONFIGS / "stairs.yaml"
 FIFO_PRIORITY = 80
 
 
@@ -108,19 +107,28 @@ def suite(quick: bool, progress=print) -> dict:
     machine = {"cpus": os.cpu_count(), "python": sys.version.split()[0]}
     out: dict = {"quick": quick, "machine": machine}
     steps = [
-        ("the 50 Hz tick, the foothold step, the stepped sim (stairs, adaptive, camera on)",
-         lambda: b.bench_loops(STAIRS, 20.0 if quick else 60.0)),
-        ("the potential field against the paper's method",
-         lambda: b.bench_field(200 if quick else 2000, 5 if quick else 30)),
-        ("the map update (one full-resolution frame)",
-         lambda: b.bench_map_update(STAIRS, 20 if quick else 200)),
-        ("the real-time scheduler (stairs, adaptive, camera on)",
-         lambda: b.bench_scheduler(STAIRS, 10.0 if quick else 60.0, FIFO_PRIORITY)),
-        ("telemetry: a logged stepped run (stairs, adaptive)",
-         lambda: b.bench_telemetry(STAIRS, 20.0 if quick else 60.0)),
-        ("peak memory of a headless sim run",
-         lambda: b.bench_rss(STAIRS, 20.0 if quick else 60.0)),
-    ]  # fmt: skip
+        (
+            "the 50 Hz tick, the foothold step, the stepped sim (stairs, adaptive, camera on)",
+            lambda: b.bench_loops(STAIRS, 20.0 if quick else 60.0),
+        ),
+        (
+            "the potential field against the paper's method",
+            lambda: b.bench_field(200 if quick else 2000, 5 if quick else 30),
+        ),
+        (
+            "the map update (one full-resolution frame)",
+            lambda: b.bench_map_update(STAIRS, 20 if quick else 200),
+        ),
+        (
+            "the real-time scheduler (stairs, adaptive, camera on)",
+            lambda: b.bench_scheduler(STAIRS, 10.0 if quick else 60.0, FIFO_PRIORITY),
+        ),
+        (
+            "telemetry: a logged stepped run (stairs, adaptive)",
+            lambda: b.bench_telemetry(STAIRS, 20.0 if quick else 60.0),
+        ),
+        ("peak memory of a headless sim run", lambda: b.bench_rss(STAIRS, 20.0 if quick else 60.0)),
+    ]
     for what, run in steps:
         progress(f"  ... {what}")
         out.update(run())
@@ -147,27 +155,39 @@ def print_table(figures: dict, out=None) -> None:
         print(f"{key:24s} {text}   {bound}: {flag}", file=out)
     tick, in_run = figures["cpg_tick_us"], figures["cpg_tick_in_run_us"]
     paced = figures["cpg_tick_paced_us"]
-    print(f"  cpg_tick_us: {tick['passes']} replays of the run's {tick['ticks_per_pass']} ticks, "
-          f"each sending the run's very commands; in the run itself, between physics steps "
-          f"(cpg_tick_in_run_us): p50 {in_run['p50']:.1f}, p99 {in_run['p99']:.1f} us; each "
-          f"after a 20 ms sleep (cpg_tick_paced_us): p50 {paced['p50']:.1f}, p99 "
-          f"{paced['p99']:.1f} us", file=out)  # fmt: skip
+    print(
+        f"  cpg_tick_us: {tick['passes']} replays of the run's {tick['ticks_per_pass']} ticks, "
+        f"each sending the run's very commands; in the run itself, between physics steps "
+        f"(cpg_tick_in_run_us): p50 {in_run['p50']:.1f}, p99 {in_run['p99']:.1f} us; each "
+        f"after a 20 ms sleep (cpg_tick_paced_us): p50 {paced['p50']:.1f}, p99 "
+        f"{paced['p99']:.1f} us",
+        file=out,
+    )
     ref = figures["field_build_reference_ms"]
     sched = figures["scheduler_lateness_ms"]
     hand = figures["handover_us"]
-    print(f"  field_build_reference_ms p50 {ref['p50']:.2f}, p99 {ref['p99']:.2f} (the paper's "
-          f"method); map update of {figures['map_update_ms']['points']} points "
-          f"({figures['map_update_ms']['image']})", file=out)  # fmt: skip
+    print(
+        f"  field_build_reference_ms p50 {ref['p50']:.2f}, p99 {ref['p99']:.2f} (the paper's "
+        f"method); map update of {figures['map_update_ms']['points']} points "
+        f"({figures['map_update_ms']['image']})",
+        file=out,
+    )
     tel, log = figures["telemetry_tick_us"], figures["telemetry_log"]
-    print(f"  telemetry_tick_us (the 50 Hz task's cost of logging): p50 {tel['p50']:.1f}, p99 "
-          f"{tel['p99']:.1f} us; {log['written']} records written, {log['dropped']} dropped, "
-          f"{log['mb_per_min']:.1f} MB per simulated minute, the logged run at "
-          f"{log['real_time_factor']:.1f}x real time", file=out)  # fmt: skip
-    print(f"  scheduler: {sched['ticks']} ticks in {sched['duration_s']:.1f} s, missed "
-          f"{sched['missed_ticks']}, overruns {sched['overruns']}, max {sched['max']:.3f} ms "
-          f"(target <= 2), SCHED_FIFO {'used' if sched['sched_fifo'] else 'not used'} "
-          f"{sched['sched_fifo_status']}; hand-over to the 50 Hz task p99 {hand['p99']:.1f} us, "
-          f"max {hand['max']:.1f} us", file=out)  # fmt: skip
+    print(
+        f"  telemetry_tick_us (the 50 Hz task's cost of logging): p50 {tel['p50']:.1f}, p99 "
+        f"{tel['p99']:.1f} us; {log['written']} records written, {log['dropped']} dropped, "
+        f"{log['mb_per_min']:.1f} MB per simulated minute, the logged run at "
+        f"{log['real_time_factor']:.1f}x real time",
+        file=out,
+    )
+    print(
+        f"  scheduler: {sched['ticks']} ticks in {sched['duration_s']:.1f} s, missed "
+        f"{sched['missed_ticks']}, overruns {sched['overruns']}, max {sched['max']:.3f} ms "
+        f"(target <= 2), SCHED_FIFO {'used' if sched['sched_fifo'] else 'not used'} "
+        f"{sched['sched_fifo_status']}; hand-over to the 50 Hz task p99 {hand['p99']:.1f} us, "
+        f"max {hand['max']:.1f} us",
+        file=out,
+    )
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -179,8 +199,9 @@ def main(argv: list[str] | None = None) -> int:
 
 def main_suite(argv: list[str]) -> int:
     parser = argparse.ArgumentParser(prog="daisy-bench", description=__doc__.splitlines()[0])
-    parser.add_argument("--json", type=Path, default=None, metavar="PATH",
-                        help="write every figure as JSON")  # fmt: skip
+    parser.add_argument(
+        "--json", type=Path, default=None, metavar="PATH", help="write every figure as JSON"
+    )
     parser.add_argument("--quick", action="store_true", help="short runs (a first look, tests)")
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.ERROR)

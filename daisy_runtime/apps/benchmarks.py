@@ -116,8 +116,13 @@ def replay_ticks(
     samples: list[float] = []
     model = RobotModel.of(scenario.robot)
     for k in range(passes):
-        gait = GaitTask(scenario, model, Watchdogs(scenario.safety), adaptive=True,
-                        carrying=scenario.robot.sensors.odometry == "legs")  # fmt: skip
+        gait = GaitTask(
+            scenario,
+            model,
+            Watchdogs(scenario.safety),
+            adaptive=True,
+            carrying=scenario.robot.sensors.odometry == "legs",
+        )
         gait.request_go()  # as the recorded --sim run's
         gait.warm_up()
         for rec in records:
@@ -139,9 +144,14 @@ def replay_ticks(
 def _same_command(a: ActuatorCommand | None, b: ActuatorCommand | None) -> bool:
     if a is None or b is None:
         return a is b
-    return all(np.array_equal(x, y) for x, y in zip(
-        (a.position_rad, a.velocity_rad_s, a.effort_nm),
-        (b.position_rad, b.velocity_rad_s, b.effort_nm), strict=True))  # fmt: skip
+    return all(
+        np.array_equal(x, y)
+        for x, y in zip(
+            (a.position_rad, a.velocity_rad_s, a.effort_nm),
+            (b.position_rad, b.velocity_rad_s, b.effort_nm),
+            strict=True,
+        )
+    )
 
 
 @dataclass
@@ -186,8 +196,15 @@ def record_run(config: Path, duration_s: float, seed: int = 1) -> RecordedRun:
             return _timed(foothold, fn, keep=lambda: holder[0].gait.walking)
         return fn
 
-    runtime = Runtime(scenario, backend.drivers, backend.observer, "adaptive", seed,
-                      progress=False, wrap_task=wrap)  # fmt: skip
+    runtime = Runtime(
+        scenario,
+        backend.drivers,
+        backend.observer,
+        "adaptive",
+        seed,
+        progress=False,
+        wrap_task=wrap,
+    )
     holder.append(runtime)
     runtime.gait.update = recorded(runtime.gait.update)
     summary = runtime.run_stepped(duration_s, backend.world.step_to)
@@ -241,10 +258,19 @@ def bench_telemetry(config: Path, duration_s: float, seed: int = 1) -> dict:
     backend = launch.make_sim(scenario, seed)
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / "bench.mcap"
-        telemetry = Telemetry(FoxgloveSink(scenario, "adaptive", seed, path=path),
-                              queue_size=scenario.telemetry.queue_size)  # fmt: skip
-        runtime = Runtime(scenario, backend.drivers, backend.observer, "adaptive", seed,
-                          progress=False, telemetry=telemetry)  # fmt: skip
+        telemetry = Telemetry(
+            FoxgloveSink(scenario, "adaptive", seed, path=path),
+            queue_size=scenario.telemetry.queue_size,
+        )
+        runtime = Runtime(
+            scenario,
+            backend.drivers,
+            backend.observer,
+            "adaptive",
+            seed,
+            progress=False,
+            telemetry=telemetry,
+        )
         taps: list[float] = []
         runtime.tap._after_cpg = _timed(taps, runtime.tap._after_cpg)
         summary = runtime.run_stepped(duration_s, backend.world.step_to)
@@ -285,8 +311,9 @@ def paper_reference_field(height_m, resolution_m: float, spec: FieldSpec, ground
     cost = np.zeros((ny, nx))
     for iy, ix in zip(*np.nonzero(danger), strict=True):
         var = spec.eta_m2 / danger[iy, ix] / resolution_m**2  # cells^2
-        rows, cols = np.meshgrid(np.linspace(0, ny - 1, ny), np.linspace(0, nx - 1, nx),
-                                 indexing="ij")  # fmt: skip
+        rows, cols = np.meshgrid(
+            np.linspace(0, ny - 1, ny), np.linspace(0, nx - 1, nx), indexing="ij"
+        )
         sx = sy = math.sqrt(var)
         r = 0.0  # correlation
         coeff = 1.0 / (2 * math.pi * sx * sy * math.sqrt(1 - r * r))
@@ -339,8 +366,9 @@ def _bench_field(reps: int, ref_reps: int) -> dict:
 
 
 def _with_depth_rows(scenario: Scenario, rows: int) -> Scenario:
-    return scenario.model_copy(update={"sim": scenario.sim.model_copy(
-        update={"depth_height_px": rows})})  # fmt: skip
+    return scenario.model_copy(
+        update={"sim": scenario.sim.model_copy(update={"depth_height_px": rows})}
+    )
 
 
 def bench_map_update(config: Path, reps: int, seed: int = 1) -> dict:
@@ -348,8 +376,7 @@ def bench_map_update(config: Path, reps: int, seed: int = 1) -> dict:
     launch = _sim()
     scenario = _with_depth_rows(load_scenario(config), 240)
     backend = launch.make_sim(scenario, seed)
-    runtime = Runtime(scenario, backend.drivers, backend.observer, "adaptive", seed,
-                      progress=False)  # fmt: skip
+    runtime = Runtime(scenario, backend.drivers, backend.observer, "adaptive", seed, progress=False)
     runtime.start()
     try:
         runtime.scheduler.run_stepped(50, advance=backend.world.step_to)  # standing, fed back
@@ -388,13 +415,13 @@ def bench_scheduler(config: Path, duration_s: float, fifo_priority: int | None, 
     launch = _sim()
     scenario = load_scenario(config)
     if fifo_priority is not None:
-        scenario = scenario.model_copy(update={"rates": scenario.rates.model_copy(
-            update={"fifo_priority": fifo_priority})})  # fmt: skip
+        scenario = scenario.model_copy(
+            update={"rates": scenario.rates.model_copy(update={"fifo_priority": fifo_priority})}
+        )
     # with the scenario's rates.spin_ms (the default 0.5 ms: the last half millisecond before
     # each 50 Hz deadline is polled, not slept)
     backend = launch.make_sim(scenario, seed)
-    runtime = Runtime(scenario, backend.drivers, backend.observer, "adaptive", seed,
-                      progress=False)  # fmt: skip
+    runtime = Runtime(scenario, backend.drivers, backend.observer, "adaptive", seed, progress=False)
     handover: list[float] = []
     runtime.planner.update = _timed(handover, runtime.planner.update)
     summary = launch.run_realtime(runtime, backend, duration_s)
@@ -423,7 +450,7 @@ def bench_scheduler(config: Path, duration_s: float, fifo_priority: int | None, 
                 }
                 for n, s in loops.items()
                 if n != "cpg"
-            },  # fmt: skip
+            },
         },
         "handover_us": stats(handover, 1e6),
     }
@@ -432,8 +459,21 @@ def bench_scheduler(config: Path, duration_s: float, fifo_priority: int | None, 
 def bench_rss(config: Path, duration_s: float) -> dict:
     """Peak RSS (MB) of `daisy-run --sim --headless` for `duration_s` in a child process."""
     code = "import sys; from daisy_runtime.apps.cli import main; sys.exit(main(sys.argv[1:]))"
-    cmd = [sys.executable, "-c", code, "--sim", "--headless", "--config", str(config),
-           "--controller", "adaptive", "--seed", "1", "--duration", str(duration_s)]  # fmt: skip
+    cmd = [
+        sys.executable,
+        "-c",
+        code,
+        "--sim",
+        "--headless",
+        "--config",
+        str(config),
+        "--controller",
+        "adaptive",
+        "--seed",
+        "1",
+        "--duration",
+        str(duration_s),
+    ]
     env = {**os.environ, "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}
     before = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
     done = subprocess.run(cmd, env=env, capture_output=True, text=True, check=False)
@@ -442,8 +482,9 @@ def bench_rss(config: Path, duration_s: float) -> dict:
     peak_kb = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
     if peak_kb <= before:
         raise RuntimeError("rss_mb: the child's peak is hidden by an earlier, larger child")
-    return {"rss_mb": {"peak": peak_kb / 1024.0, "duration_s": duration_s,
-                       "run": " ".join(cmd[3:])}}  # fmt: skip
+    return {
+        "rss_mb": {"peak": peak_kb / 1024.0, "duration_s": duration_s, "run": " ".join(cmd[3:])}
+    }
 
 
 def verdict(key: str, figures: dict) -> tuple[float | None, float, bool | None]:

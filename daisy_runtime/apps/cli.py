@@ -19,39 +19,31 @@ import threading
 import time
 from pathlib import Path
 
-import yaml
-
-from daisy_runtime.apps.cli_parser import (  # noqa: F401 (moved there)
-    DEFAULT_CONFIG,
-    build_parser,
+from daisy_runtime.apps.cli_outputs import (
+    make_telemetry,
+    report,
+    resolved_yaml,
+    robot_log_path,
+    write_summary,
 )
-from daisy_runtime.apps.cli_teleop import (  # noqa: F401 (moved there)
-    _read_teleop_keys,
-    _stop_on_signal,
-    _watch_key,
-    make_teleop,
-    stop_controls,
-)
+from daisy_runtime.apps.cli_parser import build_parser
+from daisy_runtime.apps.cli_teleop import _stop_on_signal, make_teleop, stop_controls
 from daisy_runtime.apps.dry_run import dry_run, format_report, report_ok
-from daisy_runtime.apps.exit_codes import EXIT_BAD_CONFIG, EXIT_CHECK_FAILED, EXIT_OK  # noqa: F401
+from daisy_runtime.apps.exit_codes import EXIT_BAD_CONFIG, EXIT_CHECK_FAILED, EXIT_OK
 from daisy_runtime.apps.faults import judge, parse_fault_arg
 from daisy_runtime.apps.scenarios import load_config, load_scenario
-from daisy_runtime.config import ConfigError, Robot, Scenario
+from daisy_runtime.config import DEFAULT_CONFIG, ConfigError, Scenario
 from daisy_runtime.runtime.runtime import Runtime, StartupError
 from daisy_runtime.runtime.teleop import KeyboardTeleop
 
 
 def _print_problems(exc: ConfigError) -> None:
     n = len(exc.problems)
-    print(f"daisy-run: configuration rejected ({n} problem{'s' if n != 1 else ''}):",
-          file=sys.stderr)  # fmt: skip
+    print(
+        f"daisy-run: configuration rejected ({n} problem{'s' if n != 1 else ''}):", file=sys.stderr
+    )
     for line in exc.problems:
         print(f"  {line}", file=sys.stderr)
-
-
-def resolved_yaml(cfg: Scenario | Robot) -> str:
-    """The whole configuration after validation and defaults, as YAML."""
-    return yaml.safe_dump(cfg.model_dump(mode="json"), sort_keys=False, default_flow_style=None)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -74,8 +66,10 @@ def main(argv: list[str] | None = None) -> int:
 
         problems = sdk_problems(cfg.robot if isinstance(cfg, Scenario) else cfg)
         if problems:
-            print(f"daisy-run: {args.check_config}: the installed SDKs cannot run it:",
-                  file=sys.stderr)  # fmt: skip
+            print(
+                f"daisy-run: {args.check_config}: the installed SDKs cannot run it:",
+                file=sys.stderr,
+            )
             for line in problems:
                 print(f"  {line}", file=sys.stderr)
             return EXIT_BAD_CONFIG
@@ -100,8 +94,11 @@ def main(argv: list[str] | None = None) -> int:
             parser.error(str(exc))
         scenario = scenario.model_copy(update={"faults": [*scenario.faults, *added]})
     if scenario.faults and not simulated:
-        print(f"daisy-run: {config_path}: faults: injected faults are for --sim and --rehearse "
-              "only; remove them to run the robot", file=sys.stderr)  # fmt: skip
+        print(
+            f"daisy-run: {config_path}: faults: injected faults are for --sim and --rehearse "
+            "only; remove them to run the robot",
+            file=sys.stderr,
+        )
         return EXIT_BAD_CONFIG
     problem = _mode_problem(args)
     if problem is not None:
@@ -131,11 +128,15 @@ def _mode_problem(args: argparse.Namespace) -> str | None:
     if args.monitor and (args.legs is not None or args.go or args.hebilog is not None):
         return "--monitor sends nothing: no --legs, --go or --hebilog with it"
     if args.hebilog is not None and (args.sim or args.rehearse):
-        return ("--hebilog: HEBI's log is written by the SDK from the real modules; it "
-                "cannot run in --sim or --rehearse")
+        return (
+            "--hebilog: HEBI's log is written by the SDK from the real modules; it "
+            "cannot run in --sim or --rehearse"
+        )
     if args.rehearse and args.teleop == "mobile-io":
-        return ("--teleop mobile-io looks up a real Mobile IO, which --rehearse never does; "
-                "use keyboard or scripted")
+        return (
+            "--teleop mobile-io looks up a real Mobile IO, which --rehearse never does; "
+            "use keyboard or scripted"
+        )
     if args.legs is not None and (args.go or args.teleop not in (None, "none")):
         return "--legs tests legs in the air: no walking, so no --go or --teleop"
     if args.hebilog is not None:
@@ -185,18 +186,29 @@ def run_sim(parser: argparse.ArgumentParser, args: argparse.Namespace, scenario:
         return telemetry
     backend = make_sim(scenario, seed, on_stand=args.legs is not None)
     holder: list[Runtime] = []
-    teleop = make_teleop(args, scenario, lambda: holder[0].scheduler.now_s if holder else 0.0,
-                         lambda why: holder[0].request_stop(why) if holder else None)  # fmt: skip
+    teleop = make_teleop(
+        args,
+        scenario,
+        lambda: holder[0].scheduler.now_s if holder else 0.0,
+        lambda why: holder[0].request_stop(why) if holder else None,
+    )
     if isinstance(teleop, int):
         return teleop
     keys_taken = isinstance(teleop, KeyboardTeleop)  # its reader watches the e-stop key too
     if teleop is not None:
         teleop = backend.world.faults.wrap_teleop(teleop, lambda: backend.world.time_s)
     runtime = Runtime(
-        scenario, backend.drivers, backend.observer, args.controller, seed,
-        wrap_task=backend.wrap_task, telemetry=telemetry, teleop=teleop, mode="sim",
+        scenario,
+        backend.drivers,
+        backend.observer,
+        args.controller,
+        seed,
+        wrap_task=backend.wrap_task,
+        telemetry=telemetry,
+        teleop=teleop,
+        mode="sim",
         legs=args.legs,
-    )  # fmt: skip
+    )
     runtime.judge = judge(scenario)
     holder.append(runtime)
     print(_banner("sim", scenario, args), file=sys.stderr)
@@ -213,14 +225,16 @@ def run_sim(parser: argparse.ArgumentParser, args: argparse.Namespace, scenario:
         if args.summary is not None:
             args.summary.write_text(json.dumps(runtime.failed_start_summary(str(exc)), indent=2))
         return EXIT_CHECK_FAILED
-    _report(args, summary, "simulated")
+    report(args, summary, "simulated")
     return EXIT_OK
 
 
 def _banner(mode: str, scenario: Scenario, args: argparse.Namespace) -> str:
-    where = {"sim": "SIMULATION (MuJoCo, no robot)",
-             "rehearsal": "REHEARSAL (the robot path against a simulated HEBI network, no robot)",
-             "robot": "ROBOT (the real Daisy: M-stop in hand)"}[mode]  # fmt: skip
+    where = {
+        "sim": "SIMULATION (MuJoCo, no robot)",
+        "rehearsal": "REHEARSAL (the robot path against a simulated HEBI network, no robot)",
+        "robot": "ROBOT (the real Daisy: M-stop in hand)",
+    }[mode]
     what = f"legs {','.join(map(str, args.legs))} in the air" if args.legs else args.controller
     return f"daisy-run: {where}: {scenario.scenario.name}, {what}"
 
@@ -239,8 +253,9 @@ def run_robot(args: argparse.Namespace, scenario: Scenario) -> int:
     if args.depth_recording is not None:
         problem = recording_problem(scenario, args.depth_recording)
         if problem is not None:
-            print(f"daisy-run: --depth-recording {args.depth_recording}: {problem}",
-                  file=sys.stderr)  # fmt: skip
+            print(
+                f"daisy-run: --depth-recording {args.depth_recording}: {problem}", file=sys.stderr
+            )
             return EXIT_BAD_CONFIG
     seed = 0 if args.seed is None else args.seed
     log_file = robot_log_path(args, scenario, mode)
@@ -253,23 +268,38 @@ def run_robot(args: argparse.Namespace, scenario: Scenario) -> int:
     clock = lambda: holder[0].scheduler.now_s if holder else 0.0  # noqa: E731
     rehearsal = _rehearsal(args, scenario, seed, clock) if args.rehearse else None
     backend = make_robot(
-        scenario, clock=clock, controller=args.controller, depth_recording=args.depth_recording,
+        scenario,
+        clock=clock,
+        controller=args.controller,
+        depth_recording=args.depth_recording,
         lookup=rehearsal.lookup if rehearsal else None,
-        camera_device=rehearsal.camera_device.device if rehearsal and rehearsal.camera_device
-        else None, legs=args.legs, hebilog=args.hebilog,
-    )  # fmt: skip
+        camera_device=rehearsal.camera_device.device
+        if rehearsal and rehearsal.camera_device
+        else None,
+        legs=args.legs,
+        hebilog=args.hebilog,
+    )
     observer = rehearsal.observer if rehearsal else None  # the robot: the odometry's pose
-    teleop = make_teleop(args, scenario, clock,
-                         lambda why: holder[0].request_stop(why) if holder else None)  # fmt: skip
+    teleop = make_teleop(
+        args, scenario, clock, lambda why: holder[0].request_stop(why) if holder else None
+    )
     if isinstance(teleop, int):
         return teleop
     if rehearsal is not None and teleop is not None:
         teleop = rehearsal.world.faults.wrap_teleop(teleop, clock)
     runtime = Runtime(
-        scenario, backend.drivers, observer, args.controller, seed, telemetry=telemetry,
-        teleop=teleop, mode=mode, go=args.go, legs=args.legs,
+        scenario,
+        backend.drivers,
+        observer,
+        args.controller,
+        seed,
+        telemetry=telemetry,
+        teleop=teleop,
+        mode=mode,
+        go=args.go,
+        legs=args.legs,
         wrap_task=rehearsal.wrap_task if rehearsal else None,
-    )  # fmt: skip
+    )
     runtime.judge = judge(scenario)
     holder.append(runtime)
     duration = float("inf") if args.duration is None else args.duration
@@ -278,8 +308,10 @@ def run_robot(args: argparse.Namespace, scenario: Scenario) -> int:
         stop = "Ctrl-C releases the legs at once (they go limp)"
     else:
         wait = "" if args.go else "; once standing it waits for the walk command"
-        stop = (f"Ctrl-C or '{scenario.safety.estop_key}' stops walking and sits down, a second "
-                f"Ctrl-C stops at once{wait}")  # fmt: skip
+        stop = (
+            f"Ctrl-C or '{scenario.safety.estop_key}' stops walking and sits down, a second "
+            f"Ctrl-C stops at once{wait}"
+        )
     print(f"daisy-run: {stop}", file=sys.stderr)
     try:
         keys_taken = isinstance(teleop, KeyboardTeleop)  # its reader watches the e-stop key
@@ -290,7 +322,7 @@ def run_robot(args: argparse.Namespace, scenario: Scenario) -> int:
         summary = runtime.failed_start_summary(str(exc))
         if rehearsal is not None:
             summary["network"] = rehearsal.received()
-        _write_summary(args, summary, scenario, log_file)
+        write_summary(args, summary, scenario, log_file)
         return EXIT_CHECK_FAILED
     finally:
         if rehearsal is not None:
@@ -299,8 +331,8 @@ def run_robot(args: argparse.Namespace, scenario: Scenario) -> int:
         raise RuntimeError(f"the rehearsal's physics failed: {rehearsal.failure!r}")
     if rehearsal is not None:
         summary["network"] = rehearsal.received()
-    _write_summary(args, summary, scenario, log_file)
-    _report(args, summary, "in the rehearsal" if args.rehearse else "on the robot")
+    write_summary(args, summary, scenario, log_file)
+    report(args, summary, "in the rehearsal" if args.rehearse else "on the robot")
     return EXIT_OK
 
 
@@ -321,8 +353,9 @@ def run_monitor(args: argparse.Namespace, scenario: Scenario) -> int:
     t0 = time.monotonic()
     clock = lambda: time.monotonic() - t0  # noqa: E731
     rehearsal = _rehearsal(args, scenario, 0, clock) if args.rehearse else None
-    backend = make_robot(scenario, clock=clock, monitor=True,
-                         lookup=rehearsal.lookup if rehearsal else None)  # fmt: skip
+    backend = make_robot(
+        scenario, clock=clock, monitor=True, lookup=rehearsal.lookup if rehearsal else None
+    )
     actuators, imu = backend.drivers.actuators, backend.drivers.imu
     print(_banner(mode, scenario, args) + ": MONITOR, nothing is sent", file=sys.stderr)
     stop = threading.Event()
@@ -337,8 +370,16 @@ def run_monitor(args: argparse.Namespace, scenario: Scenario) -> int:
             print(f"daisy-run: the monitor could not connect: {faults}", file=sys.stderr)
         else:
             with _stop_on_signal(stop):
-                monitor(scenario, actuators, imu, args.duration or float("inf"), sys.stdout,
-                        stop, telemetry, clock)  # fmt: skip
+                monitor(
+                    scenario,
+                    actuators,
+                    imu,
+                    args.duration or float("inf"),
+                    sys.stdout,
+                    stop,
+                    telemetry,
+                    clock,
+                )
     finally:
         for driver in (imu, actuators):
             driver.shutdown()
@@ -346,17 +387,21 @@ def run_monitor(args: argparse.Namespace, scenario: Scenario) -> int:
             telemetry.stop()
         if rehearsal is not None:
             rehearsal.close()
-    summary = {"mode": mode, "monitor": True, "scenario": scenario.scenario.name,
-               "started": bool(started), "duration_s": clock(),
-               "startup_checks": [asdict(c) for c in actuators.startup_checks],
-               "commands_sent": actuators.commands_sent, "led_messages": actuators.led_messages,
-               "feedback_messages": actuators.feedback_messages}  # fmt: skip
+    summary = {
+        "mode": mode,
+        "monitor": True,
+        "scenario": scenario.scenario.name,
+        "started": bool(started),
+        "duration_s": clock(),
+        "startup_checks": [asdict(c) for c in actuators.startup_checks],
+        "commands_sent": actuators.commands_sent,
+        "led_messages": actuators.led_messages,
+        "feedback_messages": actuators.feedback_messages,
+    }
     if rehearsal is not None:
         summary["network"] = rehearsal.received()
-    _write_summary(args, summary, scenario, log_file)
+    write_summary(args, summary, scenario, log_file)
     return EXIT_OK if started else EXIT_CHECK_FAILED
-
-
 
 
 def _rehearsal(args: argparse.Namespace, scenario: Scenario, seed: int, clock):
@@ -366,101 +411,9 @@ def _rehearsal(args: argparse.Namespace, scenario: Scenario, seed: int, clock):
     from daisy_runtime.sim.rehearsal import make_rehearsal
 
     camera = needs_camera(scenario.robot, args.controller) and not args.monitor
-    rehearsal = make_rehearsal(scenario, seed, clock, camera=camera,
-                               on_stand=args.legs is not None)  # fmt: skip
+    rehearsal = make_rehearsal(scenario, seed, clock, camera=camera, on_stand=args.legs is not None)
     rehearsal.start(hand=args.monitor)
     return rehearsal
-
-
-def robot_log_path(args: argparse.Namespace, scenario: Scenario, mode: str):
-    """The robot's and the rehearsal's telemetry log: --log, else a new file per run in
-    telemetry.directory (default: the user's state directory, never the checkout), the oldest
-    runs removed beyond telemetry.quota_mb; or the exit status when --log exists."""
-    from daisy_runtime.telemetry.run_logs import default_log_directory, enforce_quota, new_run_log
-
-    if args.log is not None:
-        if args.log.exists():
-            print(f"daisy-run: --log {args.log}: the file exists (logs are never overwritten)",
-                  file=sys.stderr)  # fmt: skip
-            return EXIT_BAD_CONFIG
-        return args.log
-    directory = scenario.telemetry.directory
-    directory = default_log_directory() if directory is None else Path(directory)
-    path = new_run_log(directory, scenario.scenario.name, mode)
-    enforce_quota(directory, int(scenario.telemetry.quota_mb * 1e6), keep=path)
-    return path
-
-
-def _write_summary(args: argparse.Namespace, summary: dict, scenario: Scenario,
-                   log_file: Path | None) -> None:  # fmt: skip
-    """The summary to --summary, and beside the run's log with the resolved config's hash."""
-    if args.summary is not None:
-        args.summary.write_text(json.dumps(summary, indent=2) + "\n")
-    if log_file is not None and log_file.exists():
-        from daisy_runtime.telemetry.run_logs import write_sidecars
-
-        write_sidecars(log_file, summary, resolved_yaml(scenario))
-
-
-
-
-
-
-def log_path(args: argparse.Namespace, scenario: Scenario) -> Path | None:
-    """--log, else telemetry.directory with a timestamped name, else None."""
-    if args.log is not None:
-        return args.log
-    directory = scenario.telemetry.directory
-    if directory is None:
-        return None
-    stamp = time.strftime("%Y%m%dT%H%M%SZ", time.gmtime())
-    return Path(directory) / f"daisy-{scenario.scenario.name}-{stamp}.mcap"
-
-
-def make_telemetry(args: argparse.Namespace, scenario: Scenario, seed: int,
-                   path: Path | None = None):  # fmt: skip
-    """The run's Telemetry (None without --log, --live or telemetry.directory), or the exit
-    status when it cannot be set up (a log that exists, a port in use): nothing has started.
-    path: the log to write (default: `log_path`)."""
-    path = log_path(args, scenario) if path is None else path
-    if path is None and not args.live:
-        return None
-    if path is not None and path.exists():
-        print(f"daisy-run: --log {path}: the file exists (logs are never overwritten)",
-              file=sys.stderr)  # fmt: skip
-        return EXIT_BAD_CONFIG
-    from daisy_runtime.telemetry.telemetry import Telemetry
-    from daisy_runtime.telemetry.telemetry_mcap import LIVE_HOST, FoxgloveSink
-
-    cfg = scenario.telemetry
-    try:
-        sink = FoxgloveSink(
-            scenario, args.controller, seed, path=path, live=args.live,
-            live_host=args.live_host or LIVE_HOST, live_port=cfg.live_port,
-        )  # fmt: skip
-    except (OSError, RuntimeError) as exc:
-        print(f"daisy-run: telemetry could not start: {exc}", file=sys.stderr)
-        return EXIT_CHECK_FAILED
-    if sink.live_port is not None:
-        print(f"daisy-run: live view on ws://{args.live_host or LIVE_HOST}:{sink.live_port} "
-              "(Foxglove: open connection, Foxglove WebSocket)", file=sys.stderr)  # fmt: skip
-    if path is not None:
-        print(f"daisy-run: logging to {path}", file=sys.stderr)
-    return Telemetry(sink, queue_size=cfg.queue_size)
-
-
-def _report(args: argparse.Namespace, summary: dict, where: str) -> None:
-    if args.summary is not None:
-        args.summary.write_text(json.dumps(summary, indent=2) + "\n")
-    print(
-        f"{summary['scenario']}: {summary['distance_m']:.3f} m in {summary['sim_time_s']:.1f} s "
-        f"{where} ({summary['real_time_factor']}x real time), fell={summary['fell']}, "
-        f"success={summary['success']}, failed footholds={summary['failed_footholds']}"
-    )
-
-
-
-
 
 
 if __name__ == "__main__":

@@ -5,16 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from daisy_runtime.apps.cli_teleop import (  # noqa: F401 (moved there)
-    _read_teleop_keys,
-    _stop_on_signal,
-    _watch_key,
-    make_teleop,
-    stop_controls,
-)
-from daisy_runtime.apps.exit_codes import EXIT_BAD_CONFIG, EXIT_CHECK_FAILED, EXIT_OK  # noqa: F401
-
-DEFAULT_CONFIG = Path(__file__).resolve().parent.parent / "configs" / "flat.yaml"
+from daisy_runtime.config import DEFAULT_CONFIG
 
 
 def build_parser() -> argparse.ArgumentParser:

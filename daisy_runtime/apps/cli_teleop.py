@@ -29,7 +29,6 @@ def _stop_on_signal(stop: threading.Event):
             signal.signal(sig, handler)
 
 
-
 def make_teleop(args: argparse.Namespace, scenario: Scenario, clock, on_estop):
     """The run's teleop source (None: none), or the exit status when it cannot be had: the
     keyboard without a terminal (2), no Mobile IO found (1). `clock`: the runtime's clock;
@@ -41,15 +40,22 @@ def make_teleop(args: argparse.Namespace, scenario: Scenario, clock, on_estop):
         return ScriptedRoute(scenario.teleop.route)
     if source == "keyboard":
         if sys.stdin is None or not sys.stdin.isatty():
-            print("daisy-run: --teleop keyboard needs a terminal (stdin is not one)",
-                  file=sys.stderr)  # fmt: skip
+            print(
+                "daisy-run: --teleop keyboard needs a terminal (stdin is not one)", file=sys.stderr
+            )
             return EXIT_BAD_CONFIG
         keys = KeyboardTeleop()
         estop = scenario.safety.estop_key
-        threading.Thread(target=_read_teleop_keys, args=(keys, clock, estop, on_estop),
-                         daemon=True, name="teleop-keys").start()  # fmt: skip
-        print("daisy-run: keys: " + ", ".join(f"{k!r} {what}" for k, what in KEYS.items()),
-              file=sys.stderr)  # fmt: skip
+        threading.Thread(
+            target=_read_teleop_keys,
+            args=(keys, clock, estop, on_estop),
+            daemon=True,
+            name="teleop-keys",
+        ).start()
+        print(
+            "daisy-run: keys: " + ", ".join(f"{k!r} {what}" for k, what in KEYS.items()),
+            file=sys.stderr,
+        )
         return keys
     from daisy_runtime.drivers.mobile_io import MobileIoTeleop
 

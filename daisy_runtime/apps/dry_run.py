@@ -81,8 +81,9 @@ def dry_run(scenario: Scenario, duration_s: float, seed: int | None = None) -> D
         unreachable += int(not cmd.reachable.all())
         max_sub = max(max_sub, out.substeps)
         stance_sum += float(out.stance.mean())
-    final_err = (float(np.abs(phase_error(out.phase, gains.phase_matrix, gains.duty)).max())
-                 if out else 0.0)
+    final_err = (
+        float(np.abs(phase_error(out.phase, gains.phase_matrix, gains.duty)).max()) if out else 0.0
+    )
     return DryRunReport(
         duration_s=ticks * dt,
         ticks=ticks,

@@ -31,7 +31,6 @@ from concurrent.futures import ProcessPoolExecutor, as_completed
 from multiprocessing import get_context
 from pathlib import Path
 
-from daisy_runtime.apps.cli import DEFAULT_CONFIG
 from daisy_runtime.apps.experiment_paper import (  # noqa: F401 (moved there)
     PAPER,
 )
@@ -46,14 +45,13 @@ from daisy_runtime.apps.experiment_report import (  # noqa: F401 (moved there)
     verdict,
 )
 from daisy_runtime.apps.scenarios import load_scenario
-from daisy_runtime.config import ConfigError, Scenario
+from daisy_runtime.config import SHIPPED_CONFIGS, ConfigError, Scenario
 
 CONTROLLERS = ("open-loop", "adaptive")
 CONFIGS = {"obstacles": "obstacles.yaml", "stairs": "stairs.yaml"}
 DURATION_S = {"obstacles": 150.0, "stairs": 150.0}
 EXIT_OK, EXIT_USAGE = 0, 2
 TIMING_KEYS = ("wall_time_s", "real_time_factor", "loops")  # machine-bound: not reproducible
-
 
 
 # --- config overrides (--sweep) ------------------------------------------------------------------
@@ -225,22 +223,6 @@ def run_ray(tasks: list[dict], address: str | None, progress: Callable = _progre
 # --- aggregation ---------------------------------------------------------------------------------
 
 
-
-
-
-
-
-
-
-
-
-
-
-
-
-
-
-
 # --- the command ---------------------------------------------------------------------------------
 
 
@@ -326,7 +308,7 @@ def main(argv: list[str] | None = None) -> int:
         ap.error("--trials and --workers must be at least 1")
     if args.experiment == "limit-cycle":
         return _limit_cycle(out)
-    config = args.config or DEFAULT_CONFIG.parent / CONFIGS[args.experiment]
+    config = args.config or SHIPPED_CONFIGS / CONFIGS[args.experiment]
     try:
         scenario = load_scenario(config)
         sweep = None if args.sweep is None else parse_sweep(args.sweep)

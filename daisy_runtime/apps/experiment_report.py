@@ -98,11 +98,17 @@ def verdict(experiment: str, aggregates: dict) -> list[str]:
     claims = [
         ("failed footholds (mean)", lambda a: a["failed_footholds"]["mean"], False),
         ("success rate", lambda a: a["success_rate"], True),
-        ("peak body acceleration (mean of the trials' peaks)",
-         lambda a: a["body_acc_peak_mps2"]["mean"], False),
-        ("time to goal (mean, trials that got there)", lambda a: a["time_to_goal_s"]["mean"],
-         False),
-    ]  # fmt: skip
+        (
+            "peak body acceleration (mean of the trials' peaks)",
+            lambda a: a["body_acc_peak_mps2"]["mean"],
+            False,
+        ),
+        (
+            "time to goal (mean, trials that got there)",
+            lambda a: a["time_to_goal_s"]["mean"],
+            False,
+        ),
+    ]
     pairs: dict[str, dict] = {}
     for a in aggregates.values():
         sweep = "" if a["sweep"] is None else f" at {a['sweep']['key']}={a['sweep']['value']}"
@@ -242,8 +248,10 @@ def _common(experiment: str, aggregates: dict) -> list[str]:
     for key, a in aggregates.items():
         if a["failures"]:
             causes = ", ".join(f"{n} {cause}" for cause, n in a["failures"].items())
-            lines.append(f"- {key}: {a['trials'] - round(a['success_rate'] * a['trials'])} "
-                         f"of {a['trials']} trials did not reach the goal: {causes}.")  # fmt: skip
+            lines.append(
+                f"- {key}: {a['trials'] - round(a['success_rate'] * a['trials'])} "
+                f"of {a['trials']} trials did not reach the goal: {causes}."
+            )
     return lines
 
 

@@ -43,8 +43,7 @@ def reaction_of(spec: FaultSpec) -> Reaction:
     the start-up (as an M-stop pressed, a low supply, a hot winding or a lock held by another
     program); one that goes silent while running is an error fault."""
     if spec.kind in REFUSED_AT_START and spec.start_s == 0:
-        return Reaction(f"start-up refused ({spec.kind}), nothing commanded (exit 1)",
-                        startup=True)  # fmt: skip
+        return Reaction(f"start-up refused ({spec.kind}), nothing commanded (exit 1)", startup=True)
     if spec.kind == "module_missing":
         return MODULE_SILENT
     return REACTIONS[spec.kind]
@@ -95,22 +94,24 @@ REACTIONS = {
         "gate limits the first step after; past it the modules let go and the runtime "
         "re-syncs as after an M-stop release"
     ),
-    "teleop_loss": Reaction("teleop watchdog: the newest command older than teleop.expiry_s: "
-                            "stop walking and hold; a fresh command walks on",
-                            watchdog="teleop"),
+    "teleop_loss": Reaction(
+        "teleop watchdog: the newest command older than teleop.expiry_s: "
+        "stop walking and hold; a fresh command walks on",
+        watchdog="teleop",
+    ),
     "tracking_error": Reaction(
         "tracking watchdog: a joint beyond tracking_error_rad of its command for "
         "tracking_time_s (or the tilt watchdog, when the body tips first): stop walking, "
         "sit down",
-        watchdog="tracking", also=("tilt",),
+        watchdog="tracking",
+        also=("tilt",),
     ),
     "low_voltage": Reaction(
         "voltage watchdog: the supply below min_voltage_v: stop walking, sit down",
         watchdog="voltage",
     ),
     "winding_hot": Reaction(
-        "winding_temperature watchdog: a winding above max_winding_temp_c: stop walking, "
-        "sit down",
+        "winding_temperature watchdog: a winding above max_winding_temp_c: stop walking, sit down",
         watchdog="winding_temperature",
     ),
     "lifetime_locked": Reaction(
@@ -121,7 +122,8 @@ REACTIONS = {
     "shove": Reaction(
         "tilt watchdog past tilt_limit_deg (or the tracking watchdog, when the legs are pushed "
         "off their commands): stop walking, lower the body; a smaller push is walked through",
-        watchdog="tilt", also=("tracking",),
+        watchdog="tilt",
+        also=("tracking",),
     ),
 }
 assert set(REACTIONS) == set(FAULT_KINDS)
@@ -134,9 +136,7 @@ MODULE_SILENT = Reaction(
 EDGE = "edge"  # a fault at the edge of what its watchdog can see: not judged either way
 
 
-def deadline_s(
-    spec: FaultSpec, safety: Safety, teleop_expiry_s: float = 0.5
-) -> float | str | None:
+def deadline_s(spec: FaultSpec, safety: Safety, teleop_expiry_s: float = 0.5) -> float | str | None:
     """How long after the fault begins its reaction must be seen; None: no reaction is due,
     the fault is walked through (shorter than its watchdog's timeout, or nothing to trip);
     EDGE: within one check period of the timeout, so it may trip or not (not judged)."""
@@ -163,8 +163,14 @@ def deadline_s(
         return EDGE if jump <= safety.odometry_max_jump_m + 0.03 else CHECK_S + SLACK_S
     if kind == "tracking_error":  # the joint must drift off first: the watchdog's time on top
         return timed(d, safety.tracking_time_s, 0.5, safety.tracking_time_s + 0.5 + SLACK_S)
-    if kind in ("odometry_nan", "mstop", "over_temperature", "low_voltage", "winding_hot",
-                "lifetime_locked") or (kind == "module_missing" and spec.start_s > 0):  # fmt: skip
+    if kind in (
+        "odometry_nan",
+        "mstop",
+        "over_temperature",
+        "low_voltage",
+        "winding_hot",
+        "lifetime_locked",
+    ) or (kind == "module_missing" and spec.start_s > 0):
         if d < TICK_S:
             return None  # shorter than a tick: the runtime may never see it
         return EDGE if d < CHECK_S else CHECK_S + SLACK_S  # seen by a 10 Hz check, or not
@@ -204,9 +210,10 @@ def evaluate(specs: list[FaultSpec], safety: Safety, run: RunRecord) -> list[dic
         seen = _in_force(spec, r, specs, run)
         if seen is None:
             seen = _seen(spec, r, run)
-        if (spec.kind.startswith("depth") and not run.camera_present) or (
-            spec.kind.startswith("odometry") and not run.tracking_camera) or (
-            spec.kind == "teleop_loss" and run.teleop_expiry_s is None
+        if (
+            (spec.kind.startswith("depth") and not run.camera_present)
+            or (spec.kind.startswith("odometry") and not run.tracking_camera)
+            or (spec.kind == "teleop_loss" and run.teleop_expiry_s is None)
         ):
             handled = None  # no such device in this run
         elif r.startup:

@@ -28,10 +28,9 @@ from multiprocessing import get_context
 
 import numpy as np
 
-from daisy_runtime.apps.cli import DEFAULT_CONFIG
 from daisy_runtime.apps.faults import judge
 from daisy_runtime.apps.scenarios import load_scenario
-from daisy_runtime.config import FAULT_KINDS, Scenario
+from daisy_runtime.config import FAULT_KINDS, SHIPPED_CONFIGS, Scenario
 from daisy_runtime.drivers.interface import ActuatorCommand, Actuators
 
 CONFIGS = ("flat.yaml", "obstacles.yaml", "stairs.yaml")
@@ -140,14 +139,17 @@ def draw_run(seed: int, duration_s: float) -> dict:
     route = []
     if rng.random() < 0.5:  # an operator: random commands, some of them at their bounds
         for at in sorted(rng.uniform(0, duration_s, rng.integers(1, 5))):
-            route.append({
-                "at_s": float(at), "walk": bool(rng.random() < 0.85),
-                "speed": float(rng.uniform(0, 1.5)),
-                "heading_rate_rad_s": float(rng.uniform(-0.015, 0.015)),
-                "gait": [None, "tripod", "tetrapod", "wave"][rng.integers(4)],
-                "body_height_m": float(rng.uniform(-0.05, 0.05)),
-                "silent": bool(rng.random() < 0.1),
-            })  # fmt: skip
+            route.append(
+                {
+                    "at_s": float(at),
+                    "walk": bool(rng.random() < 0.85),
+                    "speed": float(rng.uniform(0, 1.5)),
+                    "heading_rate_rad_s": float(rng.uniform(-0.015, 0.015)),
+                    "gait": [None, "tripod", "tetrapod", "wave"][rng.integers(4)],
+                    "body_height_m": float(rng.uniform(-0.05, 0.05)),
+                    "silent": bool(rng.random() < 0.1),
+                }
+            )
     return {
         "seed": seed,
         "config": config,
@@ -160,7 +162,7 @@ def draw_run(seed: int, duration_s: float) -> dict:
 
 
 def _scenario(run: dict) -> Scenario:
-    scenario = load_scenario(DEFAULT_CONFIG.parent / run["config"])
+    scenario = load_scenario(SHIPPED_CONFIGS / run["config"])
     data = scenario.model_dump()
     for key, value in run["overrides"].items():
         section, name = key.split(".")
@@ -188,9 +190,15 @@ def one_run(run: dict) -> dict:
     if teleop is not None:
         teleop = backend.world.faults.wrap_teleop(teleop, lambda: backend.world.time_s)
     runtime = Runtime(
-        scenario, backend.drivers, backend.observer, run["controller"], run["seed"],
-        progress=False, wrap_task=backend.wrap_task, teleop=teleop,
-    )  # fmt: skip
+        scenario,
+        backend.drivers,
+        backend.observer,
+        run["controller"],
+        run["seed"],
+        progress=False,
+        wrap_task=backend.wrap_task,
+        teleop=teleop,
+    )
     runtime.judge = judge(scenario)
     outcome = {"seed": run["seed"]}
     try:

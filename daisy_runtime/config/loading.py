@@ -14,6 +14,10 @@ from pydantic import (
 
 from daisy_runtime.config.schema import FaultSpec, Robot, Scenario  # noqa: F401
 
+# the robot and scenario files shipped in the package (package data)
+SHIPPED_CONFIGS = Path(__file__).resolve().parent.parent / "configs"
+DEFAULT_CONFIG = SHIPPED_CONFIGS / "flat.yaml"
+
 # --- loading --------------------------------------------------------------------------------------
 
 

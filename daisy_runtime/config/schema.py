@@ -50,26 +50,6 @@ from daisy_runtime.config.robot import (  # noqa: F401 (moved there)
 # --- robot file -----------------------------------------------------------------------------------
 
 
-
-
-
-
-
-
-
-
-
-
-
-
-
-
-
-
-
-
-
-
 # --- scenario file --------------------------------------------------------------------------------
 
 
@@ -390,11 +370,25 @@ class TeleopConfig(Model):
 
 
 FAULT_KINDS = (
-    "feedback_loss", "module_missing", "feedback_latency", "mstop", "over_temperature",
-    "depth_stall", "depth_nan", "depth_empty", "odometry_jump", "odometry_nan", "imu_nan",
-    "cpu_stall", "shove", "teleop_loss", "tracking_error", "low_voltage", "winding_hot",
+    "feedback_loss",
+    "module_missing",
+    "feedback_latency",
+    "mstop",
+    "over_temperature",
+    "depth_stall",
+    "depth_nan",
+    "depth_empty",
+    "odometry_jump",
+    "odometry_nan",
+    "imu_nan",
+    "cpu_stall",
+    "shove",
+    "teleop_loss",
+    "tracking_error",
+    "low_voltage",
+    "winding_hot",
     "lifetime_locked",
-)  # fmt: skip
+)
 
 
 class FaultSpec(Model):

@@ -30,7 +30,7 @@ def roll_pitch(q_wxyz: np.ndarray) -> tuple[float, float]:
 
 
 @njit(cache=True)
-def roll_pitch_of(w, x, y, z):  # pragma: no cover
+def roll_pitch_of(w, x, y, z):
     """`roll_pitch` from the quaternion's components (compiled, scalars)."""
     roll = np.arctan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
     pitch = np.arcsin(min(max(2 * (w * y - z * x), -1.0), 1.0))
@@ -51,15 +51,20 @@ def attitude_step(
     roll_err / pitch_err: the rotation still to make (target minus measured), rad.
     """
     return attitude_step_kernel(
-        np.asarray(offset_rad, float), float(roll_err_rad), float(pitch_err_rad),
-        np.ascontiguousarray(feet_xy_b, dtype=float), np.asarray(reach_m, float),
-        gains.rate_per_s, gains.restore_per_s, gains.limit_rad, float(dt_s),
-    )  # fmt: skip
+        np.asarray(offset_rad, float),
+        float(roll_err_rad),
+        float(pitch_err_rad),
+        np.ascontiguousarray(feet_xy_b, dtype=float),
+        np.asarray(reach_m, float),
+        gains.rate_per_s,
+        gains.restore_per_s,
+        gains.limit_rad,
+        float(dt_s),
+    )
 
 
 @njit(cache=True)
-def attitude_step_kernel(offset, roll_err, pitch_err, feet_xy, reach, rate, restore, limit,
-                   dt):  # fmt: skip  # pragma: no cover
+def attitude_step_kernel(offset, roll_err, pitch_err, feet_xy, reach, rate, restore, limit, dt):
     n = offset.shape[0]
     new, held = np.empty(n), np.empty(n, dtype=np.bool_)
     for i in range(n):

@@ -30,7 +30,7 @@ class GateCounts:
 
 
 @njit(cache=True)
-def gate_positions(q, q_min, q_max, last_good, have_last, max_step):  # pragma: no cover
+def gate_positions(q, q_min, q_max, last_good, have_last, max_step):
     """The position check, (18,) arrays in rad: (safe, limited, stepped, finite). q clamped to
     [q_min, q_max] (`limited` marks the joints), then, when `have_last`, to within max_step of
     last_good (`stepped`). A non-finite q gives (a copy of last_good, none, none, False)."""
@@ -51,7 +51,7 @@ def gate_positions(q, q_min, q_max, last_good, have_last, max_step):  # pragma: 
 
 
 @njit(cache=True)
-def gate_velocities(v, v_max):  # pragma: no cover
+def gate_velocities(v, v_max):
     """The velocity check, (18,) in rad/s: (safe, clamped). NaN -> 0, then clamped to
     +-v_max; `clamped` marks every entry that changed (a NaN included)."""
     n = v.shape[0]
@@ -103,8 +103,9 @@ class CommandGate:
     def check(self, q: np.ndarray, t_s: float) -> np.ndarray | None:
         """The position targets (18,) safe to send, or None when there is nothing safe yet."""
         q = np.ascontiguousarray(q, dtype=float)
-        checked = gate_positions(q, self.q_min, self.q_max, self.last_good, self.has_last,
-                                 self.max_step_rad)  # fmt: skip
+        checked = gate_positions(
+            q, self.q_min, self.q_max, self.last_good, self.has_last, self.max_step_rad
+        )
         return self.accept(q, *checked, t_s)
 
     def accept(self, q, safe, limited, stepped, finite: bool, t_s: float) -> np.ndarray | None:
@@ -118,15 +119,27 @@ class CommandGate:
         if limited.any():
             for i in np.flatnonzero(limited):
                 self.counts.limit_violations += 1
-                self._log_once("limit", i, t_s, "target %.4f rad outside [%.4f, %.4f]; clamped",
-                               q[i], self.q_min[i], self.q_max[i])  # fmt: skip
+                self._log_once(
+                    "limit",
+                    i,
+                    t_s,
+                    "target %.4f rad outside [%.4f, %.4f]; clamped",
+                    q[i],
+                    self.q_min[i],
+                    self.q_max[i],
+                )
         if stepped.any():
             last = self.last_good
             for i in np.flatnonzero(stepped):
                 self.counts.step_limited += 1
-                self._log_once("step", i, t_s, "step %.4f rad beyond %.4f rad; limited",
-                               min(max(q[i], self.q_min[i]), self.q_max[i]) - last[i],
-                               self.max_step_rad)  # fmt: skip
+                self._log_once(
+                    "step",
+                    i,
+                    t_s,
+                    "step %.4f rad beyond %.4f rad; limited",
+                    min(max(q[i], self.q_min[i]), self.q_max[i]) - last[i],
+                    self.max_step_rad,
+                )
         self._last_good = safe
         return safe.copy()
 
@@ -140,8 +153,14 @@ class CommandGate:
         if clamped.any():
             for i in np.flatnonzero(clamped):
                 self.counts.velocity_limited += 1
-                self._log_once("velocity", i, t_s, "velocity %.3f rad/s beyond %.3f; clamped",
-                               v[i], self.v_max[i])  # fmt: skip
+                self._log_once(
+                    "velocity",
+                    i,
+                    t_s,
+                    "velocity %.3f rad/s beyond %.3f; clamped",
+                    v[i],
+                    self.v_max[i],
+                )
         return safe
 
     def _log_once(self, kind: str, i: int, t_s: float, fmt: str, *args) -> None:

@@ -62,6 +62,8 @@ class CommandStream:
     def _sample(self, t_s: float) -> ActuatorCommand:
         w = min(max((t_s - self._t0) / self.period_s, 0.0), 1.0)
         a, b = self._from, self._to
-        return ActuatorCommand(_blend(a.position_rad, b.position_rad, w),
-                               _blend(a.velocity_rad_s, b.velocity_rad_s, w),
-                               _blend(a.effort_nm, b.effort_nm, w))  # fmt: skip
+        return ActuatorCommand(
+            _blend(a.position_rad, b.position_rad, w),
+            _blend(a.velocity_rad_s, b.velocity_rad_s, w),
+            _blend(a.effort_nm, b.effort_nm, w),
+        )

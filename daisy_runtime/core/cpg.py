@@ -94,8 +94,14 @@ class CpgGains:
 
     def step_args(self, dt_s: float) -> tuple:
         """The compiled step's arguments after the state and targets, for a tick of dt_s."""
-        return (float(self.scale), float(dt_s), float(self.parameter_tau_s),
-                int(self.max_substeps), bool(self.comoving), self.kernel_args)  # fmt: skip
+        return (
+            float(self.scale),
+            float(dt_s),
+            float(self.parameter_tau_s),
+            int(self.max_substeps),
+            bool(self.comoving),
+            self.kernel_args,
+        )
 
 
 @dataclass(frozen=True)
@@ -188,7 +194,7 @@ def hamiltonian(theta: np.ndarray, params: CpgParameters) -> np.ndarray:
 
 
 @njit(cache=True)
-def _coupling_sum(c, s, cos_m, sin_m):  # pragma: no cover
+def _coupling_sum(c, s, cos_m, sin_m):
     """Eq. 3's sum_j sin(psi_j - psi_i - dphi_ij) (n,), from c = cos psi, s = sin psi without
     trigonometry: with C = cos dphi, S = sin dphi it is c_i (C s - S c)_i - s_i (S s + C c)_i.
     omega_i = omega_0 + lambda times this."""
@@ -204,7 +210,7 @@ def _coupling_sum(c, s, cos_m, sin_m):  # pragma: no cover
 
 
 @njit(cache=True)
-def _locking_direction(x, y, duty):  # pragma: no cover
+def _locking_direction(x, y, duty):
     """(cos phi, sin phi, dphi/dpsi) at the normalised oscillator position (x, y) (module
     docstring's duty factor); at duty 1/2, phi = psi and no trigonometry is needed."""
     r = np.sqrt(max(x * x + y * y, 1e-24))
@@ -221,7 +227,7 @@ def _locking_direction(x, y, duty):  # pragma: no cover
 
 
 @njit(cache=True)
-def _phase_rates(e0, e1, omega0, lam, cos_m, sin_m, duty):  # pragma: no cover
+def _phase_rates(e0, e1, omega0, lam, cos_m, sin_m, duty):
     """dpsi/dt (n,) at normalised positions e0, e1 (n,): Eq. 3 with the natural frequency of
     the duty factor and the Kuramoto coupling of the locking phases (through cos_m, sin_m of
     the phase matrix, see `_coupling_sum`)."""
@@ -235,7 +241,7 @@ def _phase_rates(e0, e1, omega0, lam, cos_m, sin_m, duty):  # pragma: no cover
 
 
 @njit(cache=True)
-def _derivative(x, p, omega0, alpha, beta, mu, lam, cos_m, sin_m, duty, out):  # pragma: no cover
+def _derivative(x, p, omega0, alpha, beta, mu, lam, cos_m, sin_m, duty, out):
     """Eq. 1 in oscillator units into out (n, 2): x (n, 2) state, p (4, n) scaled a, b, c_x,
     c_y; the rotation at Eq. 3's rate (`_phase_rates`), the forcing toward H = mu^2 (alpha along
     theta1, beta along theta2)."""
@@ -255,7 +261,7 @@ def _derivative(x, p, omega0, alpha, beta, mu, lam, cos_m, sin_m, duty, out):  #
 
 
 @njit(cache=True)
-def _integrate(theta, p_rad, target_rad, k, n_sub, h, blend, comoving, gains):  # pragma: no cover
+def _integrate(theta, p_rad, target_rad, k, n_sub, h, blend, comoving, gains):
     """n_sub classical RK4 substeps of h (s) of Eq. 1, in oscillator units (radians times k),
     with the parameters following their targets exactly (dp/dt = (p_target - p) / tau,
     `blend` = 1 - exp(-h / tau)); returns the new (theta (n, 2), p (4, n)) in radians.
@@ -299,7 +305,7 @@ def _integrate(theta, p_rad, target_rad, k, n_sub, h, blend, comoving, gains):  
 
 
 @njit(cache=True)
-def _fastest_rate(theta, p_rad, k, omega0, alpha, beta, mu, lam, duty):  # pragma: no cover
+def _fastest_rate(theta, p_rad, k, omega0, alpha, beta, mu, lam, duty):
     """Upper estimate (1/s) of the largest eigenvalue of Eq. 1's Jacobian at theta (rad; the
     oscillators run at k times that).
 
@@ -339,12 +345,13 @@ def step(
 
 def stepped_state(state: CpgState, theta: np.ndarray, p: np.ndarray, dt_s: float) -> CpgState:
     """The state after a compiled step returned theta (n, 2) and p (4, n), both fresh arrays."""
-    return CpgState(theta=theta, params=CpgParameters.from_array(p, copy=False),
-                    time_s=state.time_s + dt_s)  # fmt: skip
+    return CpgState(
+        theta=theta, params=CpgParameters.from_array(p, copy=False), time_s=state.time_s + dt_s
+    )
 
 
 @njit(cache=True)
-def _step(theta, p_rad, target_rad, k, dt, tau, max_substeps, comoving, gains):  # pragma: no cover
+def _step(theta, p_rad, target_rad, k, dt, tau, max_substeps, comoving, gains):
     """`step`'s numerics in one compiled call: the substep count from the stiffness, RK4 with
     exact parameter blending (`_integrate`), and the outputs of the new state (`_observe`,
     CpgOutput's fields in order)."""
@@ -366,7 +373,7 @@ def observe(state: CpgState, gains: CpgGains, substeps: int = 0) -> CpgOutput:
 
 
 @njit(cache=True)
-def _observe(theta, a, b, c_x, c_y, omega0, lam, cos_m, sin_m, duty):  # pragma: no cover
+def _observe(theta, a, b, c_x, c_y, omega0, lam, cos_m, sin_m, duty):
     """The outputs of a state, CpgOutput's fields but the substeps, each (n,): theta1,
     theta2 clamped at c_y, psi in [0, 2 pi), Eq. 3's rate dpsi/dt, stance (psi >= pi), the
     swing phase remaining (pi - psi in swing, 0 in stance) and H."""

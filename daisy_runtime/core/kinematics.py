@@ -71,10 +71,14 @@ class LegGeometry:
         view of the geometry."""
         base = self.base_xy_m
         return (
-            np.ascontiguousarray(base[:, 0]), np.ascontiguousarray(base[:, 1]), self.side,
-            float(self.foot_forward_offset_m), float(self.upper_link_m), float(self.lower_link_m),
+            np.ascontiguousarray(base[:, 0]),
+            np.ascontiguousarray(base[:, 1]),
+            self.side,
+            float(self.foot_forward_offset_m),
+            float(self.upper_link_m),
+            float(self.lower_link_m),
             float(self.mount_height_m + self.shoulder_height_m),
-        )  # fmt: skip
+        )
 
     def track_v(self, track_y_m: np.ndarray) -> np.ndarray:
         """Outward distance v of a foot track at body-frame y = track_y_m from each joint-1 axis."""
@@ -107,13 +111,13 @@ def foot_jacobian(geom: LegGeometry, theta: np.ndarray) -> np.ndarray:
 
 
 @njit(cache=True)
-def leg_reach(t2, t3, l2, l3):  # pragma: no cover
+def leg_reach(t2, t3, l2, l3):
     """`horizontal_reach` for one leg (compiled, scalars): rho = L2 cos t2 - L3 cos(t2 + t3)."""
     return l2 * np.cos(t2) - l3 * np.cos(t2 + t3)
 
 
 @njit(cache=True)
-def foot_point(t1, t2, t3, base_x, base_y, side, f, l2, l3, z0):  # pragma: no cover
+def foot_point(t1, t2, t3, base_x, base_y, side, f, l2, l3, z0):
     """One foot centre (x, y, z) in the body frame (compiled, scalars): the track point
     (u, v) = (rho sin t1 - f cos t1, rho cos t1 + f sin t1) of the reach rho (`leg_reach`);
     x = bx - u, y = by + side v, z = z0 + L2 sin t2 - L3 sin(t2 + t3)."""
@@ -125,7 +129,7 @@ def foot_point(t1, t2, t3, base_x, base_y, side, f, l2, l3, z0):  # pragma: no c
 
 
 @njit(cache=True)
-def foot_points_kernel(theta, base_x, base_y, side, f, l2, l3, z0):  # pragma: no cover
+def foot_points_kernel(theta, base_x, base_y, side, f, l2, l3, z0):
     """Feet (n, 3) (`foot_point`) of paper joint angles theta (n, 3)."""
     n = theta.shape[0]
     feet = np.empty((n, 3))
@@ -137,7 +141,7 @@ def foot_points_kernel(theta, base_x, base_y, side, f, l2, l3, z0):  # pragma: n
 
 
 @njit(cache=True)
-def fk_jacobian_kernel(theta, base_x, base_y, side, f, l2, l3, z0):  # pragma: no cover
+def fk_jacobian_kernel(theta, base_x, base_y, side, f, l2, l3, z0):
     """Feet (n, 3) (`foot_point`) and their Jacobians (n, 3, 3) (compiled: the 50 Hz task's
     feed-forward reads both every tick)."""
     n = theta.shape[0]
@@ -192,14 +196,18 @@ def elbow_ik(
         np.asarray(theta1, float), np.asarray(theta2, float), geom.track_v(track_y_m)
     )
     theta3, reachable = _elbow_many(
-        t1.ravel(), t2.ravel(), v.ravel(), geom.foot_forward_offset_m, geom.upper_link_m,
+        t1.ravel(),
+        t2.ravel(),
+        v.ravel(),
+        geom.foot_forward_offset_m,
+        geom.upper_link_m,
         geom.lower_link_m,
-    )  # fmt: skip
+    )
     return ElbowSolution(theta3=theta3.reshape(t1.shape), reachable=reachable.reshape(t1.shape))
 
 
 @njit(cache=True)
-def elbow_theta3(theta1, theta2, v, f, l2, l3):  # pragma: no cover
+def elbow_theta3(theta1, theta2, v, f, l2, l3):
     """Eq. 5 / Eq. 12 for one leg (compiled, scalars): (theta3, reachable) for the foot on the
     track at outward distance v (m) from the joint-1 axis."""
     cos1 = np.cos(theta1)
@@ -210,7 +218,7 @@ def elbow_theta3(theta1, theta2, v, f, l2, l3):  # pragma: no cover
 
 
 @njit(cache=True)
-def _elbow_many(theta1, theta2, v, f, l2, l3):  # pragma: no cover
+def _elbow_many(theta1, theta2, v, f, l2, l3):
     n = theta1.shape[0]
     theta3, reachable = np.empty(n), np.empty(n, dtype=np.bool_)
     for i in range(n):
@@ -239,14 +247,14 @@ COS_MIN_KNEE_BEND = float(np.cos(MIN_KNEE_BEND_RAD))
 
 
 @njit(cache=True)
-def knee_cos(rho, dz, l2, l3):  # pragma: no cover
+def knee_cos(rho, dz, l2, l3):
     """cos of the knee's bend (1: a straight leg) for the foot at reach rho, height dz from the
     joint-2 axis (m); above 1: out of reach."""
     return (rho * rho + dz * dz - l2 * l2 - l3 * l3) / (2.0 * l2 * l3)
 
 
 @njit(cache=True)
-def plane_ik(rho, dz, l2, l3):  # pragma: no cover
+def plane_ik(rho, dz, l2, l3):
     """`leg_plane_ik` for one leg (compiled, scalars): (theta2, theta3)."""
     cos_bend = knee_cos(rho, dz, l2, l3)
     bend = np.arccos(min(max(cos_bend, -1.0), 1.0))  # theta2 - phi
@@ -255,7 +263,7 @@ def plane_ik(rho, dz, l2, l3):  # pragma: no cover
 
 
 @njit(cache=True)
-def _plane_many(rho, dz, l2, l3):  # pragma: no cover
+def _plane_many(rho, dz, l2, l3):
     n = rho.shape[0]
     theta2, theta3 = np.empty(n), np.empty(n)
     for i in range(n):
@@ -293,13 +301,13 @@ def theta1_for_track_point(geom: LegGeometry, u: np.ndarray, v: np.ndarray) -> n
 
 
 @njit(cache=True)
-def track_point_theta1(u, v, f):  # pragma: no cover
+def track_point_theta1(u, v, f):
     """`theta1_for_track_point` for one leg (compiled, scalars)."""
     return np.arctan2(u, v) + np.arcsin(f / np.sqrt(u * u + v * v))
 
 
 @njit(cache=True)
-def stroke_parameters(u_back, stride, v, f):  # pragma: no cover
+def stroke_parameters(u_back, stride, v, f):
     """`stance_parameters` for one leg (compiled, scalars): (c_x, a) of the stroke from
     u = u_back - stride to u = u_back on the track at outward distance v (Eq. 10-11)."""
     back = track_point_theta1(u_back, v, f)
@@ -308,7 +316,7 @@ def stroke_parameters(u_back, stride, v, f):  # pragma: no cover
 
 
 @njit(cache=True)
-def stroke_stack(u_back, stride, v, b, c_y, f):  # pragma: no cover
+def stroke_stack(u_back, stride, v, b, c_y, f):
     """(4, n) CPG parameters a, b, c_x, c_y (rad) of the strokes from u_back - stride to u_back
     (stride (n,) m: legs may stride differently, to turn) on the tracks at outward distances v
     (m): a and c_x by Eq. 10-11 (`stroke_parameters`), b and c_y (n,) as given (compiled)."""
@@ -390,7 +398,7 @@ def paper_from_actuator(geom: LegGeometry, q: np.ndarray) -> np.ndarray:
 
 
 @njit(cache=True)
-def actuator_from_paper_kernel(theta, gamma, side):  # pragma: no cover
+def actuator_from_paper_kernel(theta, gamma, side):
     """`actuator_from_paper` compiled: theta (n, 3), mount angles gamma (n,), side (n,)."""
     q = np.empty_like(theta)
     for i in range(theta.shape[0]):
@@ -401,7 +409,7 @@ def actuator_from_paper_kernel(theta, gamma, side):  # pragma: no cover
 
 
 @njit(cache=True)
-def paper_from_actuator_kernel(q, gamma, side):  # pragma: no cover
+def paper_from_actuator_kernel(q, gamma, side):
     """`paper_from_actuator` compiled; theta1 wrapped to [-pi, pi)."""
     theta = np.empty_like(q)
     for i in range(q.shape[0]):

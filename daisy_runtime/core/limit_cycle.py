@@ -55,8 +55,13 @@ def plot(result: dict, path, plt) -> None:
     psi = np.linspace(0, 2 * np.pi, 200)
     fig, ax = plt.subplots(figsize=(9, 6))
     for p, colour, n in ((FIRST, "b-", 1), (SECOND, "r-", 2)):
-        ax.plot(p["a"] * np.cos(psi) + p["c_x"], p["b"] * np.sin(psi), colour, lw=1,
-                label=f"cycle {n}: a={p['a']:g}, b={p['b']:g}, c_x={p['c_x']:g}")  # fmt: skip
+        ax.plot(
+            p["a"] * np.cos(psi) + p["c_x"],
+            p["b"] * np.sin(psi),
+            colour,
+            lw=1,
+            label=f"cycle {n}: a={p['a']:g}, b={p['b']:g}, c_x={p['c_x']:g}",
+        )
     b, a = result["before"], result["after"]
     ax.plot(b[:, 0], b[:, 1], "c.", ms=2, label="trajectory before t1")
     ax.plot(a[:, 0], a[:, 1], "m.", ms=2, label="trajectory after t1")

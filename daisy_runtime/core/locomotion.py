@@ -89,7 +89,7 @@ def stance_cpg_parameters(
 
 
 @njit(cache=True)
-def swing_track(track_lift_m, track_land_m, psi):  # pragma: no cover
+def swing_track(track_lift_m, track_land_m, psi):
     """Body-frame y (m) of a swinging foot's track at phase psi in [0, pi] (compiled, scalars):
     from the track it lifted off to the corrected one, with the (1 - cos psi) / 2 profile of the
     theta1 sweep."""
@@ -97,7 +97,7 @@ def swing_track(track_lift_m, track_land_m, psi):  # pragma: no cover
 
 
 @njit(cache=True)
-def tracks_in_use(track_lift_m, track_land_m, phase):  # pragma: no cover
+def tracks_in_use(track_lift_m, track_land_m, phase):
     """(n,) the tracks the feet are on at CPG phases `phase` (n,) rad: a swing (psi < pi) moves
     from track_lift_m to track_land_m (`swing_track`), a grounded foot stays on its own."""
     out = np.empty(phase.shape[0])
@@ -152,13 +152,20 @@ def level_ground_offset(
     t1, cx, v = np.broadcast_arrays(
         np.asarray(theta1, float), np.asarray(c_x, float), geom.track_v(track_y_m)
     )
-    out = _level_many(t1.ravel(), cx.ravel(), v.ravel(), geom.foot_forward_offset_m,
-                      float(foot_dz_m), geom.upper_link_m, geom.lower_link_m)  # fmt: skip
+    out = _level_many(
+        t1.ravel(),
+        cx.ravel(),
+        v.ravel(),
+        geom.foot_forward_offset_m,
+        float(foot_dz_m),
+        geom.upper_link_m,
+        geom.lower_link_m,
+    )
     return out.reshape(t1.shape)
 
 
 @njit(cache=True)
-def _level_many(theta1, c_x, v, f, foot_dz, l2, l3):  # pragma: no cover
+def _level_many(theta1, c_x, v, f, foot_dz, l2, l3):
     out = np.empty(theta1.shape[0])
     for i in range(theta1.shape[0]):
         out[i] = level_offset(theta1[i], c_x[i], v[i], f, foot_dz, l2, l3)
@@ -166,24 +173,24 @@ def _level_many(theta1, c_x, v, f, foot_dz, l2, l3):  # pragma: no cover
 
 
 @njit(cache=True)
-def level_offset(theta1, c_x, v, f, foot_dz, l2, l3):  # pragma: no cover
+def level_offset(theta1, c_x, v, f, foot_dz, l2, l3):
     """`level_ground_offset` for one leg (compiled, scalars; v the track's outward distance)."""
     return level_offset_within(theta1, c_x, v, f, foot_dz, l2, l3)[0]
 
 
 @njit(cache=True)
-def level_offset_within(theta1, c_x, v, f, foot_dz, l2, l3):  # pragma: no cover
+def level_offset_within(theta1, c_x, v, f, foot_dz, l2, l3):
     """(`level_offset`, whether the level foot at theta1 is within the reach of a knee bent by
     MIN_KNEE_BEND_RAD). Beyond it the offset is the one at that reach: the foot stays a little
     above level there instead of the shoulder and elbow racing toward a straight leg."""
     rho = (v - f * np.sin(theta1)) / np.cos(theta1)
     # the reach at the least bend, at this height: rho^2 + dz^2 = l2^2 + l3^2 + 2 l2 l3 cos
-    far = np.sqrt(max(l2 * l2 + l3 * l3 + 2.0 * l2 * l3 * COS_MIN_KNEE_BEND - foot_dz * foot_dz,
-                      0.0))  # fmt: skip
+    far = np.sqrt(
+        max(l2 * l2 + l3 * l3 + 2.0 * l2 * l3 * COS_MIN_KNEE_BEND - foot_dz * foot_dz, 0.0)
+    )
     now = plane_ik(min(rho, far), foot_dz, l2, l3)[0]
     centre = plane_ik(min((v - f * np.sin(c_x)) / np.cos(c_x), far), foot_dz, l2, l3)[0]
     return now - centre, rho <= far
-
 
 
 def stance_foot_dz(robot: RobotConfig, cfg: Cpg) -> float:
@@ -208,16 +215,22 @@ def joint_command(
     """
     level = foot_dz_m is not None and c_x is not None
     theta, q, reachable = joint_command_kernel(
-        out.theta1, out.theta2, out.theta1 if c_x is None else np.asarray(c_x, float),
-        np.broadcast_to(np.asarray(track_y_m, float), out.theta1.shape), level,
-        0.0 if foot_dz_m is None else float(foot_dz_m), geom.mount_angle_rad, *geom.kernel_args,
-    )  # fmt: skip
+        out.theta1,
+        out.theta2,
+        out.theta1 if c_x is None else np.asarray(c_x, float),
+        np.broadcast_to(np.asarray(track_y_m, float), out.theta1.shape),
+        level,
+        0.0 if foot_dz_m is None else float(foot_dz_m),
+        geom.mount_angle_rad,
+        *geom.kernel_args,
+    )
     return JointCommand(theta=theta, q=q, reachable=reachable)
 
 
 @njit(cache=True)
-def joint_command_kernel(theta1, theta2, c_x, track_y, level, foot_dz, gamma, base_x, base_y,
-                         side, f, l2, l3, z0):  # fmt: skip  # pragma: no cover
+def joint_command_kernel(
+    theta1, theta2, c_x, track_y, level, foot_dz, gamma, base_x, base_y, side, f, l2, l3, z0
+):
     """`joint_command` compiled (it runs every 50 Hz tick): the level-ground offset
     (`level_ground_offset`), the elbow IK (Eq. 5 / 12) and the HEBI mapping
     (`actuator_from_paper`), per leg, from the same compiled formulas."""

@@ -107,8 +107,9 @@ def sitting_stance(geom: LegGeometry, stance_q: np.ndarray, foot_z_m: float) -> 
 LOAD_TRAVEL_M = 0.01  # feet this far below the chassis carry the whole body
 
 
-def legs_loaded(geom: LegGeometry, q: np.ndarray, foot_radius_m: float,
-                chassis_bottom_m: float) -> float:  # fmt: skip
+def legs_loaded(
+    geom: LegGeometry, q: np.ndarray, foot_radius_m: float, chassis_bottom_m: float
+) -> float:
     """How much of the body's weight the legs carry in pose q (18,) rad: as the lowest feet
     reach below the chassis' underside (chassis_bottom_m, body frame z < 0) the chassis lifts
     off and they take it all, over LOAD_TRAVEL_M. Level ground under a level body is assumed
@@ -123,8 +124,9 @@ def legs_loaded(geom: LegGeometry, q: np.ndarray, foot_radius_m: float,
 RISE_START = 4.5 / 8.0
 
 
-def kit_stand_up(geom: LegGeometry, start: np.ndarray, stand: np.ndarray, foot_z_m: float,
-                 duration_s: float) -> StandUp:  # fmt: skip
+def kit_stand_up(
+    geom: LegGeometry, start: np.ndarray, stand: np.ndarray, foot_z_m: float, duration_s: float
+) -> StandUp:
     """The stand-up from `start` (18,) rad, sitting, to `stand`: HEBI's two-tripod sequence to
     the stance at the sitting height (feet at foot_z_m, body frame), tripod A then B, then all
     six legs raise the body (from RISE_START of the duration)."""
@@ -132,25 +134,33 @@ def kit_stand_up(geom: LegGeometry, start: np.ndarray, stand: np.ndarray, foot_z
     half = np.where(np.repeat(TRIPOD_A, 3), sit, np.asarray(start, float))
     lift = _lift(geom)
     mid = RISE_START / 2
-    moves = (Move(TRIPOD_A, 0.0, mid, lift), Move(~TRIPOD_A, mid, RISE_START, lift),
-             Move(np.ones(6, dtype=bool), RISE_START, 1.0, np.zeros(18)))  # fmt: skip
-    return StandUp((np.asarray(start, float), half, sit, np.asarray(stand, float)), moves,
-                   float(duration_s))  # fmt: skip
+    moves = (
+        Move(TRIPOD_A, 0.0, mid, lift),
+        Move(~TRIPOD_A, mid, RISE_START, lift),
+        Move(np.ones(6, dtype=bool), RISE_START, 1.0, np.zeros(18)),
+    )
+    return StandUp(
+        (np.asarray(start, float), half, sit, np.asarray(stand, float)), moves, float(duration_s)
+    )
 
 
-def kit_sit_down(geom: LegGeometry, start: np.ndarray, rest: np.ndarray, foot_z_m: float,
-                 duration_s: float) -> StandUp:  # fmt: skip
+def kit_sit_down(
+    geom: LegGeometry, start: np.ndarray, rest: np.ndarray, foot_z_m: float, duration_s: float
+) -> StandUp:
     """The stand-up backwards: all six lower the body from `start` (18,) rad until the chassis
     sits, the feet where they stand; then tripod A, then B, step to the rest pose `rest`."""
     sit = sitting_stance(geom, start, foot_z_m)
     half = np.where(np.repeat(TRIPOD_A, 3), rest, sit)
     lift = _lift(geom)
     low = 1.0 - RISE_START
-    moves = (Move(np.ones(6, dtype=bool), 0.0, low, np.zeros(18)),
-             Move(TRIPOD_A, low, low + RISE_START / 2, lift),
-             Move(~TRIPOD_A, low + RISE_START / 2, 1.0, lift))  # fmt: skip
-    return StandUp((np.asarray(start, float), sit, half, np.asarray(rest, float)), moves,
-                   float(duration_s))  # fmt: skip
+    moves = (
+        Move(np.ones(6, dtype=bool), 0.0, low, np.zeros(18)),
+        Move(TRIPOD_A, low, low + RISE_START / 2, lift),
+        Move(~TRIPOD_A, low + RISE_START / 2, 1.0, lift),
+    )
+    return StandUp(
+        (np.asarray(start, float), sit, half, np.asarray(rest, float)), moves, float(duration_s)
+    )
 
 
 def _lift(geom: LegGeometry) -> np.ndarray:
@@ -163,8 +173,9 @@ def ramp_to(start: np.ndarray, end: np.ndarray, t_s: float, duration_s: float) -
     return start + (end - start) * minimum_jerk(np.asarray(t_s / duration_s))
 
 
-def leg_sweep(centre: np.ndarray, amplitude_rad: np.ndarray, t_s: float,
-              period_s: float) -> np.ndarray:  # fmt: skip
+def leg_sweep(
+    centre: np.ndarray, amplitude_rad: np.ndarray, t_s: float, period_s: float
+) -> np.ndarray:
     """(18,) the `--legs` sweep: each leg's base joint swings +-amplitude (18,) about `centre`
     (18,) with period_s, starting at the centre with zero speed's ramp-in over one period."""
     envelope = float(minimum_jerk(np.asarray(t_s / period_s)))

@@ -68,15 +68,22 @@ class RobotModel:
         rest = robot.rest_q()
         feet = forward_kinematics(geom, paper_from_actuator(geom, rest.reshape(6, 3)))
         return cls(
-            geom=geom, names=tuple(robot.hebi.module_names),
-            q_min=np.tile(lim.position_min_rad, 6), q_max=np.tile(lim.position_max_rad, 6),
-            v_max=np.tile(lim.velocity_max_rad_s, 6), rest_q=rest,
-            weight_n=m.total_kg() * GRAVITY_MPS2, com_xy=np.asarray(m.body_com_m[:2]),
-            thigh_kg=m.leg_segments_kg[1], shin_kg=m.leg_segments_kg[2],
+            geom=geom,
+            names=tuple(robot.hebi.module_names),
+            q_min=np.tile(lim.position_min_rad, 6),
+            q_max=np.tile(lim.position_max_rad, 6),
+            v_max=np.tile(lim.velocity_max_rad_s, 6),
+            rest_q=rest,
+            weight_n=m.total_kg() * GRAVITY_MPS2,
+            com_xy=np.asarray(m.body_com_m[:2]),
+            thigh_kg=m.leg_segments_kg[1],
+            shin_kg=m.leg_segments_kg[2],
             foot_radius_m=g.foot_radius_m,
             chassis_bottom_m=m.body_com_m[2] - m.body_size_m[2] / 2,
-            sitting_foot_z_m=float(feet[:, 2].mean()), mount_height_m=g.mount_height_m,
-            shoulder_height_m=g.shoulder_height_m, body_com_m=np.asarray(m.body_com_m, float),
+            sitting_foot_z_m=float(feet[:, 2].mean()),
+            mount_height_m=g.mount_height_m,
+            shoulder_height_m=g.shoulder_height_m,
+            body_com_m=np.asarray(m.body_com_m, float),
             lifetime_s=robot.hebi.command_lifetime_s,
         )
 

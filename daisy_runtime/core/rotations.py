@@ -17,7 +17,7 @@ from scipy.spatial.transform import Rotation
 
 
 @njit(cache=True)
-def quat_matrix(w, x, y, z):  # pragma: no cover
+def quat_matrix(w, x, y, z):
     """(3, 3) rotation of the unit quaternion w + x i + y j + z k (body to world)."""
     r = np.empty((3, 3))
     r[0, 0], r[0, 1], r[0, 2] = 1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)

@@ -21,7 +21,7 @@ from daisy_runtime.core.rotations import quat_matrix
 
 
 @njit(cache=True)
-def load_share(theta2_raw, c_y, band_rad):  # pragma: no cover
+def load_share(theta2_raw, c_y, band_rad):
     """How much of its stance load each leg should take (6,), 0 (swing) .. 1 (stance), from
     the oscillators' theta2_raw (6,) and ground levels c_y (6,) rad (compiled).
 
@@ -44,13 +44,16 @@ def support_forces(
     rescaled to carry the weight (the robot would tip; Eq. 14's body pose correction avoids it).
     """
     return _support_forces(
-        np.ascontiguousarray(feet_xy_m, dtype=float), np.ascontiguousarray(share, dtype=float),
-        float(com_xy_m[0]), float(com_xy_m[1]), float(weight_n),
-    )  # fmt: skip
+        np.ascontiguousarray(feet_xy_m, dtype=float),
+        np.ascontiguousarray(share, dtype=float),
+        float(com_xy_m[0]),
+        float(com_xy_m[1]),
+        float(weight_n),
+    )
 
 
 @njit(cache=True)
-def _support_forces(feet_xy, share, com_x, com_y, weight):  # pragma: no cover
+def _support_forces(feet_xy, share, com_x, com_y, weight):
     n = share.shape[0]
     forces = np.zeros(n)
     if not np.any(share > 0):
@@ -92,19 +95,28 @@ def feed_forward_efforts(
     down = np.array([0.0, 0.0, -1.0]) if down_b is None else np.asarray(down_b, dtype=float)
     theta = np.ascontiguousarray(theta, dtype=float)
     return _efforts(
-        foot_jacobian(geom, theta), theta, np.asarray(vertical_forces_n, dtype=float), down,
-        geom.joint_signs, geom.upper_link_m, geom.lower_link_m, thigh_kg, shin_kg,
-    )  # fmt: skip
+        foot_jacobian(geom, theta),
+        theta,
+        np.asarray(vertical_forces_n, dtype=float),
+        down,
+        geom.joint_signs,
+        geom.upper_link_m,
+        geom.lower_link_m,
+        thigh_kg,
+        shin_kg,
+    )
 
 
 @njit(cache=True)
-def _efforts(jac, theta, forces, down, signs, l2, l3, thigh, shin):  # pragma: no cover
+def _efforts(jac, theta, forces, down, signs, l2, l3, thigh, shin):
     n = theta.shape[0]
     tau = np.empty((n, 3))
     for i in range(n):
         for j in range(3):  # tau_j = d foot / d q_j . f, f the force the foot applies
-            tau[i, j] = signs[i, j] * forces[i] * (
-                jac[i, 0, j] * down[0] + jac[i, 1, j] * down[1] + jac[i, 2, j] * down[2]
+            tau[i, j] = (
+                signs[i, j]
+                * forces[i]
+                * (jac[i, 0, j] * down[0] + jac[i, 1, j] * down[1] + jac[i, 2, j] * down[2])
             )
         t2, t3 = theta[i, 1], theta[i, 2]
         dz_elbow = l2 * np.cos(t2)  # d z_elbow / d theta2
@@ -136,15 +148,42 @@ def feed_forward(
     quat = np.asarray(orientation_wxyz if use_imu else (1.0, 0.0, 0.0, 0.0), dtype=float)
     q = np.ascontiguousarray(q_measured, dtype=float).reshape(-1, 3)
     return feed_forward_kernel(
-        q, np.ascontiguousarray(share, dtype=float), quat, use_imu, float(com_xy_m[0]),
-        float(com_xy_m[1]), float(weight_n), float(thigh_kg), float(shin_kg),
-        geom.mount_angle_rad, geom.joint_signs, *geom.kernel_args,
-    ).reshape(-1)  # fmt: skip
+        q,
+        np.ascontiguousarray(share, dtype=float),
+        quat,
+        use_imu,
+        float(com_xy_m[0]),
+        float(com_xy_m[1]),
+        float(weight_n),
+        float(thigh_kg),
+        float(shin_kg),
+        geom.mount_angle_rad,
+        geom.joint_signs,
+        *geom.kernel_args,
+    ).reshape(-1)
 
 
 @njit(cache=True)
-def feed_forward_kernel(q, share, quat, use_imu, com_x, com_y, weight, thigh, shin, gamma, signs,
-                  base_x, base_y, side, f, l2, l3, z0):  # fmt: skip  # pragma: no cover
+def feed_forward_kernel(
+    q,
+    share,
+    quat,
+    use_imu,
+    com_x,
+    com_y,
+    weight,
+    thigh,
+    shin,
+    gamma,
+    signs,
+    base_x,
+    base_y,
+    side,
+    f,
+    l2,
+    l3,
+    z0,
+):
     theta = paper_from_actuator_kernel(q, gamma, side)
     feet, jac = fk_jacobian_kernel(theta, base_x, base_y, side, f, l2, l3, z0)
     com = np.array([com_x, com_y, 0.0])

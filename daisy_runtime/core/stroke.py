@@ -15,7 +15,7 @@ from daisy_runtime.core.kinematics import elbow_theta3, stroke_parameters, strok
 
 
 @njit(cache=True)
-def stroke_reachable_kernel(u_back, stride, v, b, c_y, f, l2, l3, min_reach):  # pragma: no cover
+def stroke_reachable_kernel(u_back, stride, v, b, c_y, f, l2, l3, min_reach):
     # stride (n,) m
     """`reachable` compiled (the planner asks it for every step): the
     stroke's (c_x, a) (Eq. 10-11), the elbow IK at both ends on the ground and at the apex,
@@ -32,9 +32,24 @@ def stroke_reachable_kernel(u_back, stride, v, b, c_y, f, l2, l3, min_reach):  #
 
 
 @njit(cache=True)
-def stroke_now_kernel(phase, stance, landed_dx, active_dx, lift_dy, active_dy, stride_landed,
-                       stride_target, u_back, body_shift, track_y, base_y, side, b, c_y,
-                       f):  # fmt: skip  # pragma: no cover
+def stroke_now_kernel(
+    phase,
+    stance,
+    landed_dx,
+    active_dx,
+    lift_dy,
+    active_dy,
+    stride_landed,
+    stride_target,
+    u_back,
+    body_shift,
+    track_y,
+    base_y,
+    side,
+    b,
+    c_y,
+    f,
+):
     """The strokes in force now (the gait task's CPG targets): per leg the offsets and stride
     blended from lift-off's to the swing's own with (1 - cos psi) / 2 (grounded legs: their
     own), then Eq. 10-11."""
@@ -57,9 +72,11 @@ def landing_stack(gait, geom, dx_m: np.ndarray, dy_m: np.ndarray) -> np.ndarray:
     return stroke_stack(
         gait.u_back_m - dx_m + gait.targets.body_shift_m,
         np.ascontiguousarray(gait.stride_target_m, dtype=float),
-        geom.track_v(gait.track_y_m + dy_m), gait.nominal.b, gait.nominal.c_y,
+        geom.track_v(gait.track_y_m + dy_m),
+        gait.nominal.b,
+        gait.nominal.c_y,
         geom.foot_forward_offset_m,
-    )  # fmt: skip
+    )
 
 
 def landing_params(gait, geom) -> CpgParameters:
@@ -77,7 +94,13 @@ def reachable(gait, geom, dx_m: np.ndarray, dy_m: np.ndarray, min_reach_m: float
     IK's reach, and the grounded foot no closer to its joint-1 axis than min_reach_m (a folded
     leg under load buckles)."""
     return stroke_reachable_kernel(
-        gait.u_back_m - dx_m + gait.targets.body_shift_m, gait.stride_target_m,
-        geom.track_v(gait.track_y_m + dy_m), gait.nominal.b, gait.nominal.c_y + gait.c_y_offset,
-        geom.foot_forward_offset_m, geom.upper_link_m, geom.lower_link_m, min_reach_m,
-    )  # fmt: skip
+        gait.u_back_m - dx_m + gait.targets.body_shift_m,
+        gait.stride_target_m,
+        geom.track_v(gait.track_y_m + dy_m),
+        gait.nominal.b,
+        gait.nominal.c_y + gait.c_y_offset,
+        geom.foot_forward_offset_m,
+        geom.upper_link_m,
+        geom.lower_link_m,
+        min_reach_m,
+    )

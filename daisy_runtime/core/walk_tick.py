@@ -28,11 +28,43 @@ from daisy_runtime.core.statics import feed_forward_kernel, load_share
 
 
 @njit(cache=True)
-def walk_command(theta1, theta2, phase, theta2_raw, c_x, c_y, track_lift, track_land, level,
-                 foot_dz, attitude_on, quat, have_imu, pitch_target, c_y_offset, att_rate,
-                 att_restore, att_limit, dt, band, q_measured, com_x, com_y, weight, thigh, shin,
-                 gamma, signs, base_x, base_y, side, f, l2, l3,
-                 z0):  # fmt: skip  # pragma: no cover
+def walk_command(
+    theta1,
+    theta2,
+    phase,
+    theta2_raw,
+    c_x,
+    c_y,
+    track_lift,
+    track_land,
+    level,
+    foot_dz,
+    attitude_on,
+    quat,
+    have_imu,
+    pitch_target,
+    c_y_offset,
+    att_rate,
+    att_restore,
+    att_limit,
+    dt,
+    band,
+    q_measured,
+    com_x,
+    com_y,
+    weight,
+    thigh,
+    shin,
+    gamma,
+    signs,
+    base_x,
+    base_y,
+    side,
+    f,
+    l2,
+    l3,
+    z0,
+):
     """Returns theta (6, 3) and q (6, 3) rad, reachable (6,), the new c_y offsets (6,) rad and
     the legs held at their limit (6,), the load share (6,) and the efforts (6, 3) N m.
 
@@ -41,8 +73,9 @@ def walk_command(theta1, theta2, phase, theta2_raw, c_x, c_y, track_lift, track_
     (m, body y); quat (w, x, y, z) of the body when have_imu; q_measured (6, 3) HEBI rad."""
     n = theta1.shape[0]
     track = tracks_in_use(track_lift, track_land, phase)
-    theta, q, reachable = joint_command_kernel(theta1, theta2, c_x, track, level, foot_dz, gamma,
-                                               base_x, base_y, side, f, l2, l3, z0)  # fmt: skip
+    theta, q, reachable = joint_command_kernel(
+        theta1, theta2, c_x, track, level, foot_dz, gamma, base_x, base_y, side, f, l2, l3, z0
+    )
     offset, held = c_y_offset.copy(), np.zeros(n, dtype=np.bool_)
     if attitude_on and have_imu:
         roll, pitch = roll_pitch_of(quat[0], quat[1], quat[2], quat[3])
@@ -50,19 +83,53 @@ def walk_command(theta1, theta2, phase, theta2_raw, c_x, c_y, track_lift, track_
         reach = np.empty(n)
         for i in range(n):
             reach[i] = leg_reach(theta[i, 1], theta[i, 2], l2, l3)
-        offset, held = attitude_step_kernel(c_y_offset, -roll, pitch_target - pitch,
-                                            np.ascontiguousarray(feet[:, :2]), reach, att_rate,
-                                            att_restore, att_limit, dt)  # fmt: skip
+        offset, held = attitude_step_kernel(
+            c_y_offset,
+            -roll,
+            pitch_target - pitch,
+            np.ascontiguousarray(feet[:, :2]),
+            reach,
+            att_rate,
+            att_restore,
+            att_limit,
+            dt,
+        )
     share = load_share(theta2_raw, c_y, band)
-    effort = feed_forward_kernel(q_measured, share, quat, have_imu, com_x, com_y, weight, thigh,
-                                 shin, gamma, signs, base_x, base_y, side, f, l2, l3,
-                                 z0)  # fmt: skip
+    effort = feed_forward_kernel(
+        q_measured,
+        share,
+        quat,
+        have_imu,
+        com_x,
+        com_y,
+        weight,
+        thigh,
+        shin,
+        gamma,
+        signs,
+        base_x,
+        base_y,
+        side,
+        f,
+        l2,
+        l3,
+        z0,
+    )
     return theta, q, reachable, offset, held, share, effort
 
 
 @njit(cache=True)
-def foothold_offsets(stance, was_stance, swing_id, target_swing_id, target_dx, target_dy,
-                     landed_dx, landed_dy, lift_dy):  # fmt: skip  # pragma: no cover
+def foothold_offsets(
+    stance,
+    was_stance,
+    swing_id,
+    target_swing_id,
+    target_dx,
+    target_dy,
+    landed_dx,
+    landed_dy,
+    lift_dy,
+):
     """Section IV-C's per-swing corrections, (6,) each, offsets in m (body frame).
 
     A leg lifting off (stance -> swing) starts swing swing_id + 1 and lifts from the track it
@@ -92,10 +159,33 @@ def foothold_offsets(stance, was_stance, swing_id, target_swing_id, target_dx, t
 
 
 @njit(cache=True)
-def walk_tick(theta, p_rad, stroke_rad, cpg_args, was_stance, swing_id, target_swing_id,
-              target_dx, target_dy, landed_dx, landed_dy, lift_dy, track_y, quat, have_imu,
-              pitch_target, c_y_offset, q_measured, last_good, have_last_good, last_q,
-              have_last_q, ramp, walk_args, gate_args):  # fmt: skip  # pragma: no cover
+def walk_tick(
+    theta,
+    p_rad,
+    stroke_rad,
+    cpg_args,
+    was_stance,
+    swing_id,
+    target_swing_id,
+    target_dx,
+    target_dy,
+    landed_dx,
+    landed_dy,
+    lift_dy,
+    track_y,
+    quat,
+    have_imu,
+    pitch_target,
+    c_y_offset,
+    q_measured,
+    last_good,
+    have_last_good,
+    last_q,
+    have_last_q,
+    ramp,
+    walk_args,
+    gate_args,
+):
     """One walking tick. theta (6, 2), p_rad (4, 6) the CPG state (rad); its targets are
     stroke_rad (4, 6: a, b, c_x, c_y, rad) with c_y_offset (6,) added to c_y; cpg_args =
     `CpgGains.step_args(dt)`; the offsets' state as `foothold_offsets`; track_y (6,) the
@@ -112,26 +202,93 @@ def walk_tick(theta, p_rad, stroke_rad, cpg_args, was_stance, swing_id, target_s
     k, dt, tau, max_substeps, comoving, gains = cpg_args
     target_rad = stroke_rad.copy()
     target_rad[3] += c_y_offset  # the attitude correction through c_y
-    x, p, n_sub, observed = _step(theta, p_rad, target_rad, k, dt, tau, max_substeps, comoving,
-                                  gains)  # fmt: skip
+    x, p, n_sub, observed = _step(
+        theta, p_rad, target_rad, k, dt, tau, max_substeps, comoving, gains
+    )
     theta1, theta2, psi, _, stance, _, _ = observed
-    offsets = foothold_offsets(stance, was_stance, swing_id, target_swing_id, target_dx,
-                               target_dy, landed_dx, landed_dy, lift_dy)  # fmt: skip
+    offsets = foothold_offsets(
+        stance,
+        was_stance,
+        swing_id,
+        target_swing_id,
+        target_dx,
+        target_dy,
+        landed_dx,
+        landed_dy,
+        lift_dy,
+    )
     lift, active_dy = offsets[3], offsets[5]
-    (level, foot_dz, attitude_on, att_rate, att_restore, att_limit, band, com_x, com_y, weight,
-     thigh, shin, gamma, signs, base_x, base_y, side, f, l2, l3, z0) = walk_args  # fmt: skip
+    (
+        level,
+        foot_dz,
+        attitude_on,
+        att_rate,
+        att_restore,
+        att_limit,
+        band,
+        com_x,
+        com_y,
+        weight,
+        thigh,
+        shin,
+        gamma,
+        signs,
+        base_x,
+        base_y,
+        side,
+        f,
+        l2,
+        l3,
+        z0,
+    ) = walk_args
     _, q6, reachable, offset, held, _, effort6 = walk_command(
-        theta1, theta2, psi, np.ascontiguousarray(x[:, 1]), p[2], p[3], track_y + lift,
-        track_y + active_dy, level, foot_dz, attitude_on, quat, have_imu, pitch_target,
-        c_y_offset, att_rate, att_restore, att_limit, dt, band, q_measured.reshape(6, 3), com_x,
-        com_y, weight, thigh, shin, gamma, signs, base_x, base_y, side, f, l2, l3, z0,
-    )  # fmt: skip
+        theta1,
+        theta2,
+        psi,
+        np.ascontiguousarray(x[:, 1]),
+        p[2],
+        p[3],
+        track_y + lift,
+        track_y + active_dy,
+        level,
+        foot_dz,
+        attitude_on,
+        quat,
+        have_imu,
+        pitch_target,
+        c_y_offset,
+        att_rate,
+        att_restore,
+        att_limit,
+        dt,
+        band,
+        q_measured.reshape(6, 3),
+        com_x,
+        com_y,
+        weight,
+        thigh,
+        shin,
+        gamma,
+        signs,
+        base_x,
+        base_y,
+        side,
+        f,
+        l2,
+        l3,
+        z0,
+    )
     q = q6.reshape(-1)
     q_min, q_max, max_step, v_max = gate_args
-    safe, limited, stepped, finite = gate_positions(q, q_min, q_max, last_good, have_last_good,
-                                                    max_step)  # fmt: skip
+    safe, limited, stepped, finite = gate_positions(
+        q, q_min, q_max, last_good, have_last_good, max_step
+    )
     velocity = (safe - last_q) / dt if have_last_q else np.zeros_like(safe)
     safe_velocity, clamped = gate_velocities(velocity, v_max)
     effort = ramp * effort6.reshape(-1)
-    return ((x, p, n_sub, observed), offsets, (q, reachable, offset, held),
-            (safe, limited, stepped, finite, velocity, safe_velocity, clamped, effort))  # fmt: skip
+    return (
+        (x, p, n_sub, observed),
+        offsets,
+        (q, reachable, offset, held),
+        (safe, limited, stepped, finite, velocity, safe_velocity, clamped, effort),
+    )

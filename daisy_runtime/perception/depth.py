@@ -37,8 +37,7 @@ def leg_segments_body(geom, q_hebi: np.ndarray, mount_height_m: float, shoulder_
 
 
 @njit(cache=True, nogil=True)
-def cloud_to_world(depth, fx, fy, cx, cy, body_from_camera, rot, pos, seg_a, seg_b,
-                   reach):  # fmt: skip  # pragma: no cover
+def cloud_to_world(depth, fx, fy, cx, cy, body_from_camera, rot, pos, seg_a, seg_b, reach):
     """A depth image (h, w) m (0: no return) to world points (m, 3): deprojected through the
     pinhole intrinsics (`DepthFrame.points`), to the body frame by body_from_camera (4, 4),
     points within `reach` of a leg segment seg_a[k]-seg_b[k] (body frame) dropped
@@ -89,5 +88,16 @@ def cloud_to_world(depth, fx, fy, cx, cy, body_from_camera, rot, pos, seg_a, seg
 def camera_points(frame: DepthFrame) -> np.ndarray:
     """(N, 3) the frame's valid points in its optical frame, m, row by row."""
     k = frame.intrinsics
-    return cloud_to_world(frame.depth_m, k.fx, k.fy, k.cx, k.cy, np.eye(4), np.eye(3),
-                          np.zeros(3), _NO_SEGMENTS, _NO_SEGMENTS, 0.0)
+    return cloud_to_world(
+        frame.depth_m,
+        k.fx,
+        k.fy,
+        k.cx,
+        k.cy,
+        np.eye(4),
+        np.eye(3),
+        np.zeros(3),
+        _NO_SEGMENTS,
+        _NO_SEGMENTS,
+        0.0,
+    )

@@ -129,8 +129,14 @@ class MapSnapshot:
         centres (the outer half cell included) or at non-finite x, y.
         """
         x, y = np.broadcast_arrays(np.asarray(x, float), np.asarray(y, float))
-        out = _height_at(self.height_m, float(self.origin_xy_m[0]), float(self.origin_xy_m[1]),
-                         self.resolution_m, x.ravel(), y.ravel())  # fmt: skip
+        out = _height_at(
+            self.height_m,
+            float(self.origin_xy_m[0]),
+            float(self.origin_xy_m[1]),
+            self.resolution_m,
+            x.ravel(),
+            y.ravel(),
+        )
         return out.reshape(x.shape)
 
     def known(self) -> np.ndarray:
@@ -139,8 +145,21 @@ class MapSnapshot:
 
 
 @njit(cache=True, nogil=True)
-def _fuse(pts, origin, height, var, anchor_x, anchor_y, res, low_x, low_y, noise_at_1m,
-          min_sigma, max_var, gate):  # fmt: skip  # pragma: no cover
+def _fuse(
+    pts,
+    origin,
+    height,
+    var,
+    anchor_x,
+    anchor_y,
+    res,
+    low_x,
+    low_y,
+    noise_at_1m,
+    min_sigma,
+    max_var,
+    gate,
+):
     """One frame's fusion (module docstring), in place on height and var (n, n); compiled and
     without the GIL (the 50 Hz task runs meanwhile). Returns the FuseStats counts (points,
     fused_cells, rejected, reset, outside, invalid)."""
@@ -193,7 +212,7 @@ def _fuse(pts, origin, height, var, anchor_x, anchor_y, res, low_x, low_y, noise
 
 
 @njit(cache=True)
-def _height_at(h, ox, oy, res, x, y):  # pragma: no cover
+def _height_at(h, ox, oy, res, x, y):
     """`MapSnapshot.height_at` compiled (the foothold prediction reads ~100 points a tick)."""
     ny, nx = h.shape
     eps = 1e-9  # cells: rounding must not make the outermost cell centres unknown
@@ -208,7 +227,7 @@ def _height_at(h, ox, oy, res, x, y):  # pragma: no cover
 
 
 @njit(cache=True)
-def bilinear_at(grid, u, v):  # pragma: no cover
+def bilinear_at(grid, u, v):
     """Bilinear read of grid (ny, nx) at fractional cell indices u (column), v (row), clamped
     to the cell centres' span [0, n - 1]."""
     ny, nx = grid.shape
@@ -303,10 +322,20 @@ class ElevationMap:
         spec = self.spec
         low = self._centre_idx - self._n // 2
         counts = _fuse(
-            np.ascontiguousarray(pts), origin, self._height, self._var, float(self._anchor[0]),
-            float(self._anchor[1]), self._res, int(low[0]), int(low[1]), spec.noise_at_1m_m,
-            spec.min_sigma_m, spec.max_variance_m2, spec.gate_sigmas,
-        )  # fmt: skip
+            np.ascontiguousarray(pts),
+            origin,
+            self._height,
+            self._var,
+            float(self._anchor[0]),
+            float(self._anchor[1]),
+            self._res,
+            int(low[0]),
+            int(low[1]),
+            spec.noise_at_1m_m,
+            spec.min_sigma_m,
+            spec.max_variance_m2,
+            spec.gate_sigmas,
+        )
         self._stamp = float(stamp_s)
         return FuseStats(*(int(c) for c in counts))
 

@@ -74,8 +74,13 @@ class LegOdometryEstimator:
 
     reads = ("feedback", "imu")
 
-    def __init__(self, geom: LegGeometry, foot_radius_m: float, name: str = "odometry",
-                 drift_per_m: float = DRIFT_PER_M):  # fmt: skip
+    def __init__(
+        self,
+        geom: LegGeometry,
+        foot_radius_m: float,
+        name: str = "odometry",
+        drift_per_m: float = DRIFT_PER_M,
+    ):
         self.name = name
         self.geom = geom
         self.foot_radius_m = foot_radius_m
@@ -96,8 +101,11 @@ class LegOdometryEstimator:
         feet_b = forward_kinematics(self.geom, theta)
         rot = quat_to_matrix(imu.orientation_wxyz)
         if not (np.all(np.isfinite(feet_b)) and np.all(np.isfinite(rot))):
-            self._unread.append(Fault(t_s, self.name, "nan", "joint feedback or IMU not finite; "
-                                      "odometry not updated"))  # fmt: skip
+            self._unread.append(
+                Fault(
+                    t_s, self.name, "nan", "joint feedback or IMU not finite; odometry not updated"
+                )
+            )
             return None
         self._est = leg_odometry_step(
             self._est, feet_b, rot, np.asarray(inputs.gait.carrying, bool), self.foot_radius_m

@@ -55,8 +55,11 @@ class MapStats:
 
 def usable(odo: OdometrySample | None) -> bool:
     """A pose to build on: present and finite."""
-    return (odo is not None and bool(np.all(np.isfinite(odo.position_m)))
-            and bool(np.all(np.isfinite(odo.orientation_wxyz))))  # fmt: skip
+    return (
+        odo is not None
+        and bool(np.all(np.isfinite(odo.position_m)))
+        and bool(np.all(np.isfinite(odo.orientation_wxyz)))
+    )
 
 
 def _has_returns(frame: DepthFrame | None) -> bool:
@@ -103,12 +106,24 @@ class ElevationMapper:
     def warm_up(self, first_pose_q: np.ndarray) -> None:
         """Call the map's compiled kernels once on throw-away data (nothing here changes)."""
         m = self.model
-        cloud_to_world(np.ones((2, 2), np.float32), 1.0, 1.0, 0.5, 0.5, np.eye(4), np.eye(3),
-                       np.zeros(3), np.zeros((1, 3)), np.ones((1, 3)), 0.1)  # fmt: skip
+        cloud_to_world(
+            np.ones((2, 2), np.float32),
+            1.0,
+            1.0,
+            0.5,
+            0.5,
+            np.eye(4),
+            np.eye(3),
+            np.zeros(3),
+            np.zeros((1, 3)),
+            np.ones((1, 3)),
+            0.1,
+        )
         leg_segments_body(self.geom, first_pose_q, m.mount_height_m, m.shoulder_height_m)
         scratch = ElevationMap(self.map.spec)
-        scratch.fuse(np.array([[0.1, 0.1, 0.0], [np.nan, 0.0, 0.0]]), np.array([0.0, 0.0, 1.0]),
-                     0.0)  # fmt: skip
+        scratch.fuse(
+            np.array([[0.1, 0.1, 0.0], [np.nan, 0.0, 0.0]]), np.array([0.0, 0.0, 1.0]), 0.0
+        )
         heights = np.zeros((8, 8))
         heights[3, 3] = 1.0
         field = build_field(heights, (0.0, 0.0), 0.05, self.field_spec, 0.0)
@@ -198,10 +213,18 @@ class ElevationMapper:
         rot = quat_to_matrix(odo.orientation_wxyz)
         k = frame.intrinsics
         world = cloud_to_world(
-            frame.depth_m, k.fx, k.fy, k.cx, k.cy, np.ascontiguousarray(frame.body_from_camera),
-            np.ascontiguousarray(rot), np.asarray(odo.position_m, float), a, b,
+            frame.depth_m,
+            k.fx,
+            k.fy,
+            k.cx,
+            k.cy,
+            np.ascontiguousarray(frame.body_from_camera),
+            np.ascontiguousarray(rot),
+            np.asarray(odo.position_m, float),
+            a,
+            b,
             SELF_FILTER_M + m.foot_radius_m,
-        )  # fmt: skip
+        )
         self.last_frame = frame
         if len(world) == 0:
             return

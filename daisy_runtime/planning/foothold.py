@@ -69,16 +69,23 @@ def predict_footholds(
     """
     start = np.where(swing, psi, np.pi)
     path, dt, psi_k = _swing_paths(
-        params.as_array(), np.ascontiguousarray(start, dtype=float),
-        np.ascontiguousarray(omega, dtype=float), np.asarray(track_lift_m, float),
-        np.asarray(track_land_m, float), foot_dz_m is not None,
-        0.0 if foot_dz_m is None else float(foot_dz_m), np.asarray(position_m, float),
-        np.ascontiguousarray(rotation, dtype=float), np.asarray(velocity_body_mps, float),
-        samples, *geom_k.kernel_args,
-    )  # fmt: skip
+        params.as_array(),
+        np.ascontiguousarray(start, dtype=float),
+        np.ascontiguousarray(omega, dtype=float),
+        np.asarray(track_lift_m, float),
+        np.asarray(track_land_m, float),
+        foot_dz_m is not None,
+        0.0 if foot_dz_m is None else float(foot_dz_m),
+        np.asarray(position_m, float),
+        np.ascontiguousarray(rotation, dtype=float),
+        np.asarray(velocity_body_mps, float),
+        samples,
+        *geom_k.kernel_args,
+    )
     ground = height_at(path[..., 0], path[..., 1])
-    xy, t_td, has_hit = _first_contact(path, dt, psi_k, ground, np.asarray(swing, np.bool_),
-                                       float(foot_radius_m))  # fmt: skip
+    xy, t_td, has_hit = _first_contact(
+        path, dt, psi_k, ground, np.asarray(swing, np.bool_), float(foot_radius_m)
+    )
     return Prediction(
         foothold_xy_m=xy,
         touchdown_in_s=t_td,
@@ -88,7 +95,7 @@ def predict_footholds(
 
 
 @njit(cache=True)
-def _first_contact(path, dt, psi_k, ground, swing, foot_radius):  # pragma: no cover
+def _first_contact(path, dt, psi_k, ground, swing, foot_radius):
     """Where each swing leg's path first meets the mapped ground in the descending half of the
     swing (psi >= pi/2; between samples the crossing is interpolated), else the swing's end:
     footholds (n, 2) m and times to touchdown (n,) s (NaN for stance legs), and whether the
@@ -122,8 +129,26 @@ def _first_contact(path, dt, psi_k, ground, swing, foot_radius):  # pragma: no c
 
 
 @njit(cache=True)
-def _swing_paths(p, start, omega, lift, land, level, foot_dz, pos, rot, vel, samples,
-                 base_x, base_y, side, f, l2, l3, z0):  # fmt: skip  # pragma: no cover
+def _swing_paths(
+    p,
+    start,
+    omega,
+    lift,
+    land,
+    level,
+    foot_dz,
+    pos,
+    rot,
+    vel,
+    samples,
+    base_x,
+    base_y,
+    side,
+    f,
+    l2,
+    l3,
+    z0,
+):
     """Eq. 8's foot paths, compiled: for each leg from phase start[i] to pi in `samples` steps,
     the joint commands the gait task will send at those phases (the ground clamp, the swing
     track `swing_track`, the level offset `level_ground_offset` when `level`, the elbow IK),
@@ -193,9 +218,15 @@ ESCAPE_GRID_M = 0.02  # spacing of the offsets the local-optimum fallback tries 
 
 
 def escape_candidates(
-    clearance, xy_w: np.ndarray, offset_b: np.ndarray, legs: np.ndarray, yaw_rad: float,
-    max_offset_m: tuple[float, float], required_m: float, spacing_m: float = ESCAPE_GRID_M,
-) -> list[np.ndarray]:  # fmt: skip
+    clearance,
+    xy_w: np.ndarray,
+    offset_b: np.ndarray,
+    legs: np.ndarray,
+    yaw_rad: float,
+    max_offset_m: tuple[float, float],
+    required_m: float,
+    spacing_m: float = ESCAPE_GRID_M,
+) -> list[np.ndarray]:
     """The fallback for a foothold stuck in a local optimum of Eq. 7 (the paper's Section VI
     names the problem: a descent that ends on an unsafe spot, at a bound or on a crest).
 
@@ -230,7 +261,7 @@ def escape_candidates(
 
 
 @njit(cache=True)
-def _triangle_edges(pts):  # pragma: no cover
+def _triangle_edges(pts):
     """Outward unit normals (3, 2) and offsets (3,) of a triangle's edges, n . p + o <= 0
     inside (as `ConvexHull.equations`); ok False when it is degenerate."""
     ax, ay = pts[0, 0], pts[0, 1]
@@ -250,7 +281,7 @@ def _triangle_edges(pts):  # pragma: no cover
 
 
 @njit(cache=True)
-def _shift_interval(normal, offset, com, margin):  # pragma: no cover
+def _shift_interval(normal, offset, com, margin):
     """Eq. 14's Delta R from the polygon's half-planes n . p + o <= 0: the shift r along x
     nearest 0 with n . (c + (r, 0)) + o <= -margin for every edge; (r, ok)."""
     lo, hi = -np.inf, np.inf

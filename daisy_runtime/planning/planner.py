@@ -86,10 +86,21 @@ class FootholdPlanner:
         """Call the planner's compiled kernels once on throw-away data (nothing changes):
         gait, a snapshot before the first tick; phase, stance: the CPG's first observation."""
         predict_footholds(
-            self.geom_k, gait.params, phase, np.ones(6), ~stance, gait.track_lift_m,
-            gait.track_land_m, gait.foot_dz_m, np.zeros(3), np.eye(3), np.zeros(3), height_at,
-            self.model.foot_radius_m, samples=self.scenario.controller.prediction_samples,
-        )  # fmt: skip
+            self.geom_k,
+            gait.params,
+            phase,
+            np.ones(6),
+            ~stance,
+            gait.track_lift_m,
+            gait.track_land_m,
+            gait.foot_dz_m,
+            np.zeros(3),
+            np.eye(3),
+            np.zeros(3),
+            height_at,
+            self.model.foot_radius_m,
+            samples=self.scenario.controller.prediction_samples,
+        )
         reachable(gait, self.geom, np.zeros(6), np.zeros(6), 0.0)
         square = np.array([[0.3, 0.2], [0.3, -0.2], [-0.3, -0.2], [-0.3, 0.2]])
         body_shift_needed(square[:3], np.zeros(2), 0.02)
@@ -173,17 +184,15 @@ class FootholdPlanner:
         self._last_step = np.where(active, np.linalg.norm(step_b, axis=1), self._last_step)
         self.stats.corrections += int(active.sum())
         self._body_pose(t_s, pred, active, odo, rot)
-        return (
-            replace(
-                targets,
-                dx_m=self._dx.copy(),
-                dy_m=self._dy.copy(),
-                swing_id=self._swing_id.copy(),
-                body_shift_m=self._body_shift,
-                pitch_target_rad=perception.ground_pitch_rad
-                if ctrl.attitude.pitch_target == "map_slope"
-                else 0.0,
-            )
+        return replace(
+            targets,
+            dx_m=self._dx.copy(),
+            dy_m=self._dy.copy(),
+            swing_id=self._swing_id.copy(),
+            body_shift_m=self._body_shift,
+            pitch_target_rad=perception.ground_pitch_rad
+            if ctrl.attitude.pitch_target == "map_slope"
+            else 0.0,
         )
 
     def _escape(self, field: PotentialField, pred: Prediction, active, step_b, yaw) -> np.ndarray:

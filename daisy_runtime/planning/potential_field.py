@@ -123,8 +123,14 @@ class PotentialField:
         """Reads of `grid` (ny, nx), or of P and its gradient when None."""
         x, y = np.broadcast_arrays(np.asarray(x, float), np.asarray(y, float))
         stack = self._stack if grid is None else grid[None]
-        out = _bilinear(stack, float(self.origin_xy_m[0]), float(self.origin_xy_m[1]),
-                        self.resolution_m, x.ravel(), y.ravel())  # fmt: skip
+        out = _bilinear(
+            stack,
+            float(self.origin_xy_m[0]),
+            float(self.origin_xy_m[1]),
+            self.resolution_m,
+            x.ravel(),
+            y.ravel(),
+        )
         return [row.reshape(x.shape) for row in out]
 
     @functools.cached_property
@@ -133,7 +139,7 @@ class PotentialField:
 
 
 @njit(cache=True, nogil=True)
-def _bilinear(grids, ox, oy, res, x, y):  # pragma: no cover
+def _bilinear(grids, ox, oy, res, x, y):
     """Bilinear reads (G, m) of G grids (G, ny, nx) at world points x, y (m,) between cell
     centres ox + (i + 0.5) res; edge values in the outer half cell; 0 outside and at NaN."""
     g, ny, nx = grids.shape
@@ -181,7 +187,7 @@ def _height_field(height_m, resolution_m, spec, ground_m=None) -> np.ndarray:
 
 
 @njit(cache=True, nogil=True)
-def _height_danger(h, ground, threshold, res):  # pragma: no cover
+def _height_danger(h, ground, threshold, res):
     """The height field compiled: (h - ground) / res where h - ground > threshold (m), else 0
     (NaN compares False: 0)."""
     out = np.zeros(h.shape)
@@ -194,7 +200,7 @@ def _height_danger(h, ground, threshold, res):  # pragma: no cover
 
 
 @njit(cache=True, nogil=True)
-def _with_unknown(g, h, unknown_g):  # pragma: no cover
+def _with_unknown(g, h, unknown_g):
     """(g with unknown (NaN) cells of h raised to at least unknown_g, whether every g is finite
     and >= 0)."""
     out = np.empty(g.shape)
@@ -217,8 +223,9 @@ def danger_map(height_m, resolution_m, spec: FieldSpec, ground_m=None) -> np.nda
         raise ValueError("height_m must be 2-D and resolution_m > 0")
     g = np.asarray(DANGER_FIELDS[spec.kind](h, float(resolution_m), spec, ground_m), float)
     if g.shape == h.shape:
-        out, ok = _with_unknown(np.ascontiguousarray(g), np.ascontiguousarray(h),
-                                float(spec.unknown_g))  # fmt: skip
+        out, ok = _with_unknown(
+            np.ascontiguousarray(g), np.ascontiguousarray(h), float(spec.unknown_g)
+        )
         if ok:
             return out
     raise ValueError(f"danger field {spec.kind!r} must return finite g >= 0 of shape {h.shape}")
@@ -241,7 +248,7 @@ def build_field(height_m, origin_xy_m, resolution_m, spec: FieldSpec, ground_m=N
 
 
 @njit(cache=True, nogil=True)
-def _gaussian_row(out, centre, a):  # pragma: no cover
+def _gaussian_row(out, centre, a):
     """out[m] = exp(-a (m - centre)^2 / 2) for every index m, by the recurrence of a sampled
     Gaussian (each step's ratio falls by exp(-a)): two exponentials per row instead of one per
     sample. Values below e^-60 (1e-26 of the peak) are 0: no subnormal numbers, which would
@@ -262,7 +269,7 @@ def _gaussian_row(out, centre, a):  # pragma: no cover
 
 
 @njit(cache=True, nogil=True)
-def _separable_sum(danger, res, eta):  # pragma: no cover
+def _separable_sum(danger, res, eta):
     """Eq. 7 and its gradient (module docstring): the (n x K) factors of 1-D Gaussians filled
     in one pass (`_gaussian_row`), then two matrix products."""
     ny, nx = danger.shape

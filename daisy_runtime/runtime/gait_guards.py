@@ -27,8 +27,14 @@ class GaitGuards:
         if status is None or self.watchdogs is None:
             return False
         for e in self.watchdogs.modules(t_s, status, self.gate.names):
-            log.log(logging.ERROR if e.tripped else logging.WARNING, "t=%.2f s: %s watchdog: "
-                    "%s: %s", t_s, e.watchdog, e.detail, e.reaction)  # fmt: skip
+            log.log(
+                logging.ERROR if e.tripped else logging.WARNING,
+                "t=%.2f s: %s watchdog: %s: %s",
+                t_s,
+                e.watchdog,
+                e.detail,
+                e.reaction,
+            )
             if not e.tripped:
                 continue
             if e.watchdog in ("voltage", "winding_temperature"):
@@ -72,12 +78,22 @@ class GaitGuards:
         """No command for longer than the modules' lifetime (the process stalled): they let
         go; re-sync from where they are before moving."""
         last = self._last_sent_s
-        moving = (Phase.RESYNC, Phase.STAND_UP, Phase.STANDING, Phase.WALK, Phase.SIT_DOWN,
-                  Phase.LEGS)  # fmt: skip
+        moving = (
+            Phase.RESYNC,
+            Phase.STAND_UP,
+            Phase.STANDING,
+            Phase.WALK,
+            Phase.SIT_DOWN,
+            Phase.LEGS,
+        )
         if last is None or self.phase not in moving or t_s - last <= self.lifetime_s:
             return
-        log.error("t=%.2f s: no command for %.2f s (lifetime %.2f s): the modules let go; "
-                  "re-syncing", t_s, t_s - last, self.lifetime_s)  # fmt: skip
+        log.error(
+            "t=%.2f s: no command for %.2f s (lifetime %.2f s): the modules let go; re-syncing",
+            t_s,
+            t_s - last,
+            self.lifetime_s,
+        )
         if self.phase is Phase.WALK:
             self._events.append("stop_walking")
         self.gate.reset()
@@ -161,14 +177,18 @@ class GaitGuards:
         fill = self._last_finite_q if self._last_finite_q is not None else self._last_q
         fill = np.zeros(18) if fill is None else fill
         if not self._silent_logged:
-            log.error("t=%.2f s: no position from modules %s: their last known angles are used",
-                      t_s, [self.gate.names[i] for i in np.flatnonzero(bad)])  # fmt: skip
+            log.error(
+                "t=%.2f s: no position from modules %s: their last known angles are used",
+                t_s,
+                [self.gate.names[i] for i in np.flatnonzero(bad)],
+            )
             self._silent_logged = True
         return replace(
-            fb, position_rad=np.where(bad, fill, q),
+            fb,
+            position_rad=np.where(bad, fill, q),
             velocity_rad_s=np.where(np.isfinite(fb.velocity_rad_s), fb.velocity_rad_s, 0.0),
             effort_nm=np.where(np.isfinite(fb.effort_nm), fb.effort_nm, 0.0),
-        )  # fmt: skip
+        )
 
     def _feedback_stale(self, t_s: float, fb) -> bool:
         """The feedback watchdog (safety.py), every tick: stale feedback holds the last command
@@ -180,8 +200,14 @@ class GaitGuards:
         if event is not None:
             log.error("t=%.2f s: %s: %s", t_s, event.detail, event.reaction)
         stale = age > self.watchdogs.cfg.feedback_timeout_s
-        if stale and self.phase in (Phase.STAND_UP, Phase.STANDING, Phase.WALK, Phase.SIT_DOWN,
-                                    Phase.RESYNC, Phase.LEGS):  # fmt: skip
+        if stale and self.phase in (
+            Phase.STAND_UP,
+            Phase.STANDING,
+            Phase.WALK,
+            Phase.SIT_DOWN,
+            Phase.RESYNC,
+            Phase.LEGS,
+        ):
             if self.phase is Phase.WALK:
                 self._events.append("stop_walking")
             held = self._last_q if self._last_q is not None else fb.position_rad

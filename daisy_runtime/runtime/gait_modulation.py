@@ -39,9 +39,16 @@ class GaitModulation:
             self._set_gains(replace(self.gains, omega0_rad_s=omega))
         width = float(np.mean(np.abs(self.nominal.track_y_m))) * 2.0
         duty = self.gains.duty
-        self.stride_target = np.asarray(turn_strides(
-            float(self.nominal.stride_m), cmd.heading_rate_rad_s, omega * (1 - duty) / duty,
-            width, tuple(self.geom.side)), dtype=float)  # fmt: skip
+        self.stride_target = np.asarray(
+            turn_strides(
+                float(self.nominal.stride_m),
+                cmd.heading_rate_rad_s,
+                omega * (1 - duty) / duty,
+                width,
+                tuple(self.geom.side),
+            ),
+            dtype=float,
+        )
         self._turning = bool(np.any(self.stride_landed != self.stride_target))
         out = self.last_output
         if cmd.gait is not None and cmd.gait != self.gait_name and self._gait_ramp is None:
@@ -59,12 +66,22 @@ class GaitModulation:
     def _build_walk_args(self) -> tuple:
         g, a = self.geom, self.attitude_gains
         return (
-            self.foot_dz is not None, 0.0 if self.foot_dz is None else float(self.foot_dz),
-            bool(self.attitude_on), float(a.rate_per_s), float(a.restore_per_s),
-            float(a.limit_rad), LOAD_BAND_RAD, float(self.com_xy[0]), float(self.com_xy[1]),
-            float(self.weight_n), float(self.thigh_kg), float(self.shin_kg),
-            g.mount_angle_rad, g.joint_signs, *g.kernel_args,
-        )  # fmt: skip
+            self.foot_dz is not None,
+            0.0 if self.foot_dz is None else float(self.foot_dz),
+            bool(self.attitude_on),
+            float(a.rate_per_s),
+            float(a.restore_per_s),
+            float(a.limit_rad),
+            LOAD_BAND_RAD,
+            float(self.com_xy[0]),
+            float(self.com_xy[1]),
+            float(self.weight_n),
+            float(self.thigh_kg),
+            float(self.shin_kg),
+            g.mount_angle_rad,
+            g.joint_signs,
+            *g.kernel_args,
+        )
 
     def set_body_height(self, height_m: float) -> None:
         """Walk at this body height (m): the ground level c_y of every leg and the level-stance
@@ -80,5 +97,4 @@ class GaitModulation:
         """New CPG gains (teleop: speed, gait) and the body speed they walk at."""
         self.gains = gains
         self._cpg_args = gains.step_args(self.dt)
-        self.speed_mps = walking_speed(
-            float(self.nominal.stride_m), gains.omega0_rad_s, gains.duty)
+        self.speed_mps = walking_speed(float(self.nominal.stride_m), gains.omega0_rad_s, gains.duty)

@@ -28,15 +28,31 @@ class GaitOffsets:
         """Per-leg foothold offsets in force after a tick with this stance, with the resets
         and latches of IV-C (`walk_tick.foothold_offsets`, which the walking tick calls)."""
         t = self.targets
-        self._take_offsets(foothold_offsets(
-            stance, self._stance, self.swing_id, t.swing_id, t.dx_m, t.dy_m, self._landed_dx,
-            self._landed_dy, self.lift_dy))  # fmt: skip
+        self._take_offsets(
+            foothold_offsets(
+                stance,
+                self._stance,
+                self.swing_id,
+                t.swing_id,
+                t.dx_m,
+                t.dy_m,
+                self._landed_dx,
+                self._landed_dy,
+                self.lift_dy,
+            )
+        )
         self._stance = stance
 
     def _take_offsets(self, offsets: tuple) -> None:
         # New arrays, each assigned whole: other tasks may be reading the old ones.
-        (self.swing_id, self._landed_dx, self._landed_dy, self.lift_dy, self.active_dx,
-         self.active_dy) = offsets  # fmt: skip
+        (
+            self.swing_id,
+            self._landed_dx,
+            self._landed_dy,
+            self.lift_dy,
+            self.active_dx,
+            self.active_dy,
+        ) = offsets
 
     def _stroke_now(self, body_shift_m: float) -> np.ndarray:
         """(4, 6) a, b, c_x (Eq. 10-11, for the offsets in force now and this body shift, m) and
@@ -53,11 +69,23 @@ class GaitOffsets:
         out = self.last_output
         n, p, g = self.nominal, self.nominal_params, self.geom
         return stroke_now_kernel(
-            _NO_PHASE if out is None else out.phase, _ALL_DOWN if out is None else out.stance,
-            self._landed_dx, self.active_dx, self.lift_dy, self.active_dy, self.stride_landed,
-            self.stride_target, n.u_back_m, float(body_shift_m), n.track_y_m, g.base_xy_m[:, 1],
-            g.side, p.b, p.c_y, float(g.foot_forward_offset_m),
-        )  # fmt: skip
+            _NO_PHASE if out is None else out.phase,
+            _ALL_DOWN if out is None else out.stance,
+            self._landed_dx,
+            self.active_dx,
+            self.lift_dy,
+            self.active_dy,
+            self.stride_landed,
+            self.stride_target,
+            n.u_back_m,
+            float(body_shift_m),
+            n.track_y_m,
+            g.base_xy_m[:, 1],
+            g.side,
+            p.b,
+            p.c_y,
+            float(g.foot_forward_offset_m),
+        )
 
     def _targets_now(self, targets: GaitTargets | None = None) -> CpgParameters:
         """The CPG's parameter targets now: c_x and a (Eq. 10-11, `_stroke_now`) and the body

@@ -64,8 +64,9 @@ class GaitPosture:
         state: their first call loads them from numba's cache (~20 ms in all) or, on the first
         run after an install, compiles them (~20 s); neither may happen inside a 20 ms tick."""
         _, out = step(self.state, self.state.params, self.gains, self.dt)
-        q = joint_command(self.geom, out, self.track_at(out.phase), self.state.params.c_x,
-                          self.foot_dz).q.reshape(-1)  # fmt: skip
+        q = joint_command(
+            self.geom, out, self.track_at(out.phase), self.state.params.c_x, self.foot_dz
+        ).q.reshape(-1)
         self._feed_forward(q, np.ones(6), None)
         fake_imu = ImuSample(np.array([1.0, 0.0, 0.0, 0.0]), np.zeros(3), np.zeros(3), 0.0)
         imu_finite(fake_imu), all_finite(q)
@@ -94,8 +95,9 @@ class GaitPosture:
         """The stand-up (posture.kit_stand_up) from from_q to the gait's first pose."""
         if self.phases:  # a stand-up after a re-sync: the gait starts over
             self._restart_gait()
-        self._stand = kit_stand_up(self.geom, from_q, self.first_pose_q, self.sitting_foot_z_m,
-                                   self.stand_up_s)  # fmt: skip
+        self._stand = kit_stand_up(
+            self.geom, from_q, self.first_pose_q, self.sitting_foot_z_m, self.stand_up_s
+        )
         self._enter(Phase.STAND_UP, t_s, from_q)
         self._led("standing")
 
@@ -115,8 +117,9 @@ class GaitPosture:
         """Sit down from from_q (18,) rad: the stand-up backwards (posture.kit_sit_down);
         then_wait: then sit and wait for go (a re-sync), else the run is done."""
         self._sit_then_wait = then_wait
-        self._stand = kit_sit_down(self.geom, from_q, self.rest_q, self.sitting_foot_z_m,
-                                   self.sit_down_s)  # fmt: skip
+        self._stand = kit_sit_down(
+            self.geom, from_q, self.rest_q, self.sitting_foot_z_m, self.sit_down_s
+        )
         self._enter(Phase.SIT_DOWN, t_s, from_q)
         self._led("standing")
 
@@ -132,12 +135,19 @@ class GaitPosture:
         velocity = np.zeros(18) if self._last_q is None else (safe - self._last_q) / self.dt
         self._send(safe, self.gate.velocity(velocity, t_s), effort)
 
-    def _feed_forward(self, q_measured: np.ndarray, share: np.ndarray, imu,
-                      weight_scale: float = 1.0) -> np.ndarray:  # fmt: skip
+    def _feed_forward(
+        self, q_measured: np.ndarray, share: np.ndarray, imu, weight_scale: float = 1.0
+    ) -> np.ndarray:
         """Weight support through the measured pose, in the gravity frame when the IMU knows it
         (statics.feed_forward): `weight_scale` of the body's weight on the feet, the legs' own
         weight always."""
         return feed_forward(
-            self.geom, q_measured, share, None if imu is None else imu.orientation_wxyz,
-            self.com_xy, self.weight_n * weight_scale, self.thigh_kg, self.shin_kg,
-        )  # fmt: skip
+            self.geom,
+            q_measured,
+            share,
+            None if imu is None else imu.orientation_wxyz,
+            self.com_xy,
+            self.weight_n * weight_scale,
+            self.thigh_kg,
+            self.shin_kg,
+        )

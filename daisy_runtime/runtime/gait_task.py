@@ -65,10 +65,6 @@ log = logging.getLogger(__name__)
 _NO_TILT = np.array([1.0, 0.0, 0.0, 0.0])  # the orientation passed when there is no IMU sample
 
 
-
-
-
-
 def smoothstep(x: float) -> float:
     x = min(max(x, 0.0), 1.0)
     return x * x * (3.0 - 2.0 * x)
@@ -85,9 +81,14 @@ class GaitTask(GaitOffsets, GaitPosture, GaitModulation, GaitGuards):
     reads = ("feedback", "status", "imu")
 
     def __init__(
-        self, scenario: Scenario, model: RobotModel, watchdogs: Watchdogs | None = None,
-        adaptive: bool = False, legs: list[int] | None = None, carrying: bool = False,
-    ):  # fmt: skip
+        self,
+        scenario: Scenario,
+        model: RobotModel,
+        watchdogs: Watchdogs | None = None,
+        adaptive: bool = False,
+        legs: list[int] | None = None,
+        carrying: bool = False,
+    ):
         """Standing, it walks once `request_go` was called (taken once). legs: `--legs`
         (1-based legs to sweep in the air), None: stand up and walk. watchdogs: the feedback,
         modules' and tracking watchdogs (None: none). carrying: publish the feet carrying the
@@ -107,9 +108,12 @@ class GaitTask(GaitOffsets, GaitPosture, GaitModulation, GaitGuards):
         self.foot_dz = stance_foot_dz(robot, cpg) if cpg.level_stance else None
         self.speed_mps = walking_speed(cpg.stride_m, cpg.omega0_rad_s, self.gains.duty)
         self.gate = CommandGate(
-            model.q_min, model.q_max, list(model.names),
-            max_step_rad=scenario.safety.max_target_rate_rad_s * self.dt, v_max=model.v_max,
-        )  # fmt: skip
+            model.q_min,
+            model.q_max,
+            list(model.names),
+            max_step_rad=scenario.safety.max_target_rate_rad_s * self.dt,
+            v_max=model.v_max,
+        )
         self.weight_n = model.weight_n
         self.com_xy = model.com_xy
         self.thigh_kg, self.shin_kg = model.thigh_kg, model.shin_kg
@@ -184,7 +188,7 @@ class GaitTask(GaitOffsets, GaitPosture, GaitModulation, GaitGuards):
         self._legs_q: np.ndarray | None = None
         self._legs_mask = np.zeros(18, dtype=bool)
         for leg in legs or ():
-            self._legs_mask[3 * (leg - 1): 3 * leg] = True
+            self._legs_mask[3 * (leg - 1) : 3 * leg] = True
         self._legs_centre = self._mid_stroke_pose().reshape(-1)
         self._legs_amplitude = np.zeros((6, 3))
         self._legs_amplitude[:, 0] = self.nominal_params.a
@@ -210,8 +214,9 @@ class GaitTask(GaitOffsets, GaitPosture, GaitModulation, GaitGuards):
             return np.ones(6, dtype=bool)
         if phase in (Phase.STAND_UP, Phase.SIT_DOWN) and self._last_q is not None:
             elapsed = self._now_s - self._phase_start_s
-            carried = legs_loaded(self.geom, self._last_q, self.foot_radius_m,
-                                  self.chassis_bottom_m)  # fmt: skip
+            carried = legs_loaded(
+                self.geom, self._last_q, self.foot_radius_m, self.chassis_bottom_m
+            )
             return ~self._stand.lifted(elapsed) & (carried > 0.5)
         return np.zeros(6, dtype=bool)
 
@@ -233,13 +238,7 @@ class GaitTask(GaitOffsets, GaitPosture, GaitModulation, GaitGuards):
 
     # --- poses ---
 
-
-
     # --- the controller's corrections, turned into CPG parameter targets ---
-
-
-
-
 
     def stroke_reachable(self, dx_m: np.ndarray, dy_m: np.ndarray) -> np.ndarray:
         """(6,) `stroke.reachable` for these foothold offsets on the gait as it is now."""
@@ -250,22 +249,41 @@ class GaitTask(GaitOffsets, GaitPosture, GaitModulation, GaitGuards):
         quat = _NO_TILT if imu is None else np.ascontiguousarray(imu.orientation_wxyz, float)
         gate, last_q = self.gate, self._last_q
         return walk_tick(
-            self.state.theta, self.state.params.as_array(), self._stroke_now(targets.body_shift_m),
-            self._cpg_args, self._stance, self.swing_id, targets.swing_id, targets.dx_m,
-            targets.dy_m, self._landed_dx, self._landed_dy, self.lift_dy, self.nominal.track_y_m,
-            quat, imu is not None, targets.pitch_target_rad, self.c_y_offset,
-            np.ascontiguousarray(q_measured, float), gate.last_good, gate.has_last,
-            gate.last_good if last_q is None else last_q, last_q is not None, ramp,
-            self._walk_args, self._gate_args,
-        )  # fmt: skip
+            self.state.theta,
+            self.state.params.as_array(),
+            self._stroke_now(targets.body_shift_m),
+            self._cpg_args,
+            self._stance,
+            self.swing_id,
+            targets.swing_id,
+            targets.dx_m,
+            targets.dy_m,
+            self._landed_dx,
+            self._landed_dy,
+            self.lift_dy,
+            self.nominal.track_y_m,
+            quat,
+            imu is not None,
+            targets.pitch_target_rad,
+            self.c_y_offset,
+            np.ascontiguousarray(q_measured, float),
+            gate.last_good,
+            gate.has_last,
+            gate.last_good if last_q is None else last_q,
+            last_q is not None,
+            ramp,
+            self._walk_args,
+            self._gate_args,
+        )
 
     def _walk(self, t_s: float, fb: ActuatorFeedback, imu) -> np.ndarray:
         """One walking tick, sent: the CPG toward the latest targets (one snapshot for the
         tick), the foothold offsets, the joint command with attitude and feed-forward, the
         gate. Returns the joint targets before the gate (18,) rad."""
         targets = self.targets
-        cpg, offsets, command, gated = self._walk_kernel(targets, imu, fb.position_rad,
-                                                         self._ramp(t_s))  # fmt: skip
+        cpg, offsets, command, gated = self._walk_kernel(
+            targets, imu, fb.position_rad, self._ramp(t_s)
+        )
         theta, p, n_sub, observed = cpg
         self.state = stepped_state(self.state, theta, p, self.dt)
         out = CpgOutput(*observed, substeps=n_sub)
@@ -286,10 +304,10 @@ class GaitTask(GaitOffsets, GaitPosture, GaitModulation, GaitGuards):
         safe, limited, stepped, finite, velocity, safe_velocity, clamped, effort = gated
         safe = self.gate.accept(q, safe, limited, stepped, finite, t_s)
         if safe is not None:
-            self._send(safe, self.gate.accept_velocity(velocity, safe_velocity, clamped, t_s),
-                       effort)  # fmt: skip
+            self._send(
+                safe, self.gate.accept_velocity(velocity, safe_velocity, clamped, t_s), effort
+            )
         return q
-
 
     def _send(self, safe: np.ndarray, velocity: np.ndarray, effort: np.ndarray) -> None:
         """Send a gated command (rad, rad/s, N m; (18,) each)."""
@@ -302,10 +320,6 @@ class GaitTask(GaitOffsets, GaitPosture, GaitModulation, GaitGuards):
         """The last command again, at rest: every joint where it was sent (already gated)."""
         effort = self._last_cmd.effort_nm if self._last_cmd is not None else np.zeros(18)
         self._send(self._last_q, np.zeros(18), effort)
-
-
-
-
 
     @property
     def last_command(self) -> ActuatorCommand | None:
@@ -330,7 +344,6 @@ class GaitTask(GaitOffsets, GaitPosture, GaitModulation, GaitGuards):
     def done(self) -> bool:
         return self.phase is Phase.DONE
 
-
     def update(self, t_s: float, period_s: float, inputs: Inputs) -> GaitSnapshot:
         """One tick on the inputs the runtime read (feedback, status, IMU, the planner's
         targets); returns the snapshot with this tick's effects for the runtime to write."""
@@ -344,19 +357,35 @@ class GaitTask(GaitOffsets, GaitPosture, GaitModulation, GaitGuards):
         """The gait's state after the tick at t_s, with the tick's effects and events."""
         n = self.nominal
         return GaitSnapshot(
-            t_s=t_s, phase=self.phase.value, walking=self.phase is Phase.WALK,
+            t_s=t_s,
+            phase=self.phase.value,
+            walking=self.phase is Phase.WALK,
             carrying=self.stance_now() if self.carrying else _NO_FEET,
-            output=self.last_output, params=self.state.params, nominal=self.nominal_params,
-            u_back_m=n.u_back_m, track_y_m=n.track_y_m, stride_target_m=self.stride_target,
-            c_y_offset=self.c_y_offset, swing_id=self.swing_id, active_dx_m=self.active_dx,
-            active_dy_m=self.active_dy, track_lift_m=self.track_lift,
-            track_land_m=self.track_land, foot_dz_m=self.foot_dz,
-            omega0_rad_s=float(self.gains.omega0_rad_s), speed_mps=float(self.speed_mps),
-            first_pose_q=self.first_pose_q, targets=self.targets, feedback=self.last_feedback,
-            imu=self.last_imu, command=self._last_cmd, gate_counts=self.gate.counts,
-            ik_unreachable=self.ik_unreachable, events=tuple(self._events),
+            output=self.last_output,
+            params=self.state.params,
+            nominal=self.nominal_params,
+            u_back_m=n.u_back_m,
+            track_y_m=n.track_y_m,
+            stride_target_m=self.stride_target,
+            c_y_offset=self.c_y_offset,
+            swing_id=self.swing_id,
+            active_dx_m=self.active_dx,
+            active_dy_m=self.active_dy,
+            track_lift_m=self.track_lift,
+            track_land_m=self.track_land,
+            foot_dz_m=self.foot_dz,
+            omega0_rad_s=float(self.gains.omega0_rad_s),
+            speed_mps=float(self.speed_mps),
+            first_pose_q=self.first_pose_q,
+            targets=self.targets,
+            feedback=self.last_feedback,
+            imu=self.last_imu,
+            command=self._last_cmd,
+            gate_counts=self.gate.counts,
+            ik_unreachable=self.ik_unreachable,
+            events=tuple(self._events),
             effects=tuple(self._effects),
-        )  # fmt: skip
+        )
 
     def _run(self, t_s: float, fb: ActuatorFeedback | None, imu: ImuSample | None) -> None:
         self._now_s = t_s
@@ -447,25 +476,10 @@ class GaitTask(GaitOffsets, GaitPosture, GaitModulation, GaitGuards):
         """Walk when standing (`--go`, the teleop walk command): taken once."""
         self.go_requested = True
 
-
-
-
-
-
     def _led(self, state: str) -> None:
         self._effects.append(("led", state))
-
-
-
-
-
-
-
-
-
 
     def _enter(self, phase: Phase, t_s: float, q: np.ndarray) -> None:
         log.info("t=%.2f s: %s -> %s", t_s, self.phase.value, phase.value)
         self.phases.append((round(t_s, 3), phase.value))
         self.phase, self._phase_start_s, self._from_q = phase, t_s, np.array(q, dtype=float)
-

@@ -50,8 +50,10 @@ def format_row(row: MonitorRow, names: list[str]) -> str:
     q = row.q_rad.reshape(6, 3)
     for leg in range(6):
         x, y, z = row.feet_m[leg]
-        lines.append(f"{'':14s}L{leg + 1}  {q[leg, 0]:+7.3f} {q[leg, 1]:+8.3f} {q[leg, 2]:+8.3f}"
-                     f"   | {x:+6.3f} {y:+6.3f} {z:+6.3f}")  # fmt: skip
+        lines.append(
+            f"{'':14s}L{leg + 1}  {q[leg, 0]:+7.3f} {q[leg, 1]:+8.3f} {q[leg, 2]:+8.3f}"
+            f"   | {x:+6.3f} {y:+6.3f} {z:+6.3f}"
+        )
     st = row.status
     tilt = "?" if row.tilt_deg is None else f"{row.tilt_deg:.1f} deg"
     if st is None:
@@ -63,13 +65,20 @@ def format_row(row: MonitorRow, names: list[str]) -> str:
             f"{'':14s}tilt {tilt}  M-stop {'PRESSED' if pressed else 'released'}  winding max "
             f"{st.winding_temperature_c[hot]:.0f} C ({names[hot]})  supply min "
             f"{np.nanmin(st.voltage_v):.1f} V  lifetime lock: {lock_holder(st)}"
-        )  # fmt: skip
+        )
     return "\n".join(lines)
 
 
-def monitor(scenario: Scenario, actuators: Actuators, imu: Imu, duration_s: float,
-            out: TextIO, stop: threading.Event, telemetry=None,
-            clock=time.monotonic) -> list[MonitorRow]:  # fmt: skip
+def monitor(
+    scenario: Scenario,
+    actuators: Actuators,
+    imu: Imu,
+    duration_s: float,
+    out: TextIO,
+    stop: threading.Event,
+    telemetry=None,
+    clock=time.monotonic,
+) -> list[MonitorRow]:
     """Refresh at RATE_HZ until duration_s (s) or `stop`; the drivers are already configured.
     Returns the rows shown."""
     geom = leg_geometry(scenario.robot)

@@ -59,14 +59,17 @@ class RunReport:
     def run_record(self, started: bool, end_s: float) -> RunRecord:
         """What the run did that the fault judge (apps/faults.py) weighs."""
         return RunRecord(
-            safety_events=self.watchdogs.events, driver_faults=self.driver_faults,
-            started=started, commanded=self.gait.last_command is not None,
-            fell_at_s=self.fell_at_s, end_s=end_s,
+            safety_events=self.watchdogs.events,
+            driver_faults=self.driver_faults,
+            started=started,
+            commanded=self.gait.last_command is not None,
+            fell_at_s=self.fell_at_s,
+            end_s=end_s,
             camera_present=self.drivers.depth_camera is not None,
             tracking_camera=self.scenario.robot.sensors.odometry == "t265",
             teleop_expiry_s=self.scenario.teleop.expiry_s if self.teleop else None,
             teleop_first_s=self.teleop_first_s,
-        )  # fmt: skip
+        )
 
     def _robot_keys(self) -> dict:
         """The robot path's summary keys (the robot and the rehearsal): the start-up checks
@@ -74,15 +77,24 @@ class RunReport:
         if self.mode == "sim":
             return {}
         a = self.drivers.actuators
-        return {"startup_checks": [asdict(c) for c in self.startup_checks],
-                "commands_sent": a.commands_sent, "led_messages": a.led_messages,
-                "feedback_messages": a.feedback_messages}  # fmt: skip
+        return {
+            "startup_checks": [asdict(c) for c in self.startup_checks],
+            "commands_sent": a.commands_sent,
+            "led_messages": a.led_messages,
+            "feedback_messages": a.feedback_messages,
+        }
 
     def failed_start_summary(self, reason: str) -> dict:
         """What a refused start-up leaves to report: why, and the faults' reactions."""
-        out = {"mode": self.mode, "scenario": self.summary.scenario,
-               "controller": self.summary.controller, "seed": self.summary.seed,
-               "started": False, "startup_error": reason, **self._robot_keys()}  # fmt: skip
+        out = {
+            "mode": self.mode,
+            "scenario": self.summary.scenario,
+            "controller": self.summary.controller,
+            "seed": self.summary.seed,
+            "started": False,
+            "startup_error": reason,
+            **self._robot_keys(),
+        }
         if self.scenario.faults and self.judge is not None:
             out["faults"] = self.judge(self.run_record(started=False, end_s=0.0))
         return out

@@ -130,8 +130,9 @@ class Runtime(RunReport):
         # leg odometry (no odometry driver): an estimator task at the base rate
         self.estimator = (
             LegOdometryEstimator(self.model.geom, self.model.foot_radius_m)
-            if drivers.odometry is None else None
-        )  # fmt: skip
+            if drivers.odometry is None
+            else None
+        )
         # the ports: the newest snapshot each task published (ports.py)
         self.gait_snapshot: GaitSnapshot | None = None
         self.targets = GaitTargets()
@@ -144,8 +145,14 @@ class Runtime(RunReport):
         )
         adaptive = controller == "adaptive"
         self.watchdogs = Watchdogs(scenario.safety)
-        self.gait = GaitTask(scenario, self.model, self.watchdogs, adaptive=adaptive, legs=legs,
-                             carrying=self.estimator is not None)  # fmt: skip
+        self.gait = GaitTask(
+            scenario,
+            self.model,
+            self.watchdogs,
+            adaptive=adaptive,
+            legs=legs,
+            carrying=self.estimator is not None,
+        )
         if (mode == "sim") if go is None else go:  # once: after a re-sync it waits for another
             self.gait.request_go()
         # Both controllers build the map, as in the paper; only the adaptive one corrects.
@@ -212,15 +219,17 @@ class Runtime(RunReport):
                 if not getattr(driver, step)():
                     faults = "; ".join(f"{f.code}: {f.message}" for f in driver.faults())
                     if step == "configure" and driver is not self.drivers.actuators:
-                        self._sensor_checks.append(StartupCheck("sensors", False,
-                                                                f"{driver.name}: {faults}"))
+                        self._sensor_checks.append(
+                            StartupCheck("sensors", False, f"{driver.name}: {faults}")
+                        )
                     self.drivers.actuators.set_led("refused")  # where the modules were found
                     self.shutdown()
                     raise StartupError(f"{driver.name} refused to {step}: {faults}")
             if step == "configure":
                 others = [d.name for d in self.drivers.all()[1:]]
-                self._sensor_checks.append(StartupCheck("sensors", True,
-                                                        ", ".join(others) + " configured"))
+                self._sensor_checks.append(
+                    StartupCheck("sensors", True, ", ".join(others) + " configured")
+                )
         # Everything built so far (models, compiled kernels, configuration) lives as long as
         # the run: freeze it out of the garbage collector's sight, or each full collection
         # scans it all again (it cost the 50 Hz tick ~30 % on average, daisy-bench).
@@ -267,8 +276,13 @@ class Runtime(RunReport):
         samples = self.reader.read(t_s, reads)
         if self.estimator is None and "odometry" in samples:  # the driver's pose is the port's
             self.odometry = samples["odometry"]
-        return Inputs(t_s, **samples, gait=self.gait_snapshot, targets=self.targets,
-                      perception=self.mapper.perception)  # fmt: skip
+        return Inputs(
+            t_s,
+            **samples,
+            gait=self.gait_snapshot,
+            targets=self.targets,
+            perception=self.mapper.perception,
+        )
 
     def _gait_tick(self, t_s: float) -> None:
         snap = self.gait.update(t_s, self._period_s, self._inputs(t_s, GaitTask.reads))
@@ -364,8 +378,14 @@ class Runtime(RunReport):
         event = self.watchdogs.teleop(t_s, expired, age)
         if event is not None:
             level = logging.ERROR if event.tripped else logging.WARNING
-            log.log(level, "t=%.2f s: teleop watchdog (%s): %s: %s", t_s, self.teleop.name,
-                    event.detail, event.reaction)  # fmt: skip
+            log.log(
+                level,
+                "t=%.2f s: teleop watchdog (%s): %s: %s",
+                t_s,
+                self.teleop.name,
+                event.detail,
+                event.reaction,
+            )
         eff, clamped_said = clamped(eff)
         if clamped_said and eff != self._last_clamped:
             log.warning("t=%.2f s: teleop command clamped: %s", t_s, "; ".join(clamped_said))
@@ -407,7 +427,6 @@ class Runtime(RunReport):
             # the odometry frame may have moved under a frozen map: rebuild it
             self.set_fallback(None, clear_map="odometry" in self.fallback)
 
-
     # --- clocks ---
 
     def run_stepped(self, duration_s: float, advance: Callable[[float], None]) -> dict:
@@ -437,9 +456,11 @@ class Runtime(RunReport):
             spin = self.scenario.rates.spin_ms / 1e3
             with blas_threads_limited():
                 self.scheduler.run_realtime(
-                    duration_s + self._tail_s(), stop_event=stop_event,
-                    fifo_priority=self._fifo(), spin_s={"cpg": spin, "odometry": spin},
-                )  # fmt: skip
+                    duration_s + self._tail_s(),
+                    stop_event=stop_event,
+                    fifo_priority=self._fifo(),
+                    spin_s={"cpg": spin, "odometry": spin},
+                )
         finally:
             sys.setswitchinterval(switch)
             stop_event.set()
@@ -450,8 +471,13 @@ class Runtime(RunReport):
         prio = self.scenario.rates.fifo_priority
         if prio is None:
             return None
-        return {"cpg": prio, "odometry": prio, "supervisor": prio - 5, "foothold": prio - 10,
-                "map": prio - 20}  # fmt: skip
+        return {
+            "cpg": prio,
+            "odometry": prio,
+            "supervisor": prio - 5,
+            "foothold": prio - 10,
+            "map": prio - 20,
+        }
 
     def _watch(self, stop_event: threading.Event) -> None:
         while not stop_event.is_set():
@@ -461,8 +487,3 @@ class Runtime(RunReport):
 
     def _tail_s(self) -> float:
         return self.scenario.startup.sit_down_s + 1.0
-
-
-
-
-

@@ -35,8 +35,19 @@ from numba import njit
 from daisy_runtime.config import Safety
 from daisy_runtime.drivers.interface import ImuSample, OdometrySample
 
-WATCHDOGS = ("feedback", "depth", "odometry", "tilt", "imu", "teleop", "mstop", "voltage",
-             "winding_temperature", "lifetime_lock", "tracking")  # fmt: skip
+WATCHDOGS = (
+    "feedback",
+    "depth",
+    "odometry",
+    "tilt",
+    "imu",
+    "teleop",
+    "mstop",
+    "voltage",
+    "winding_temperature",
+    "lifetime_lock",
+    "tracking",
+)
 RECOVER_S = 1.0  # a source must be good this long before the controller trusts it again
 HOLD = "hold the last command, stop walking"
 FALLBACK = "freeze the map, open loop"
@@ -143,21 +154,40 @@ class Watchdogs:
             self._update(out, t_s, "mstop", bool(pressed.any()), LIMP, f"M-stop pressed ({who})")
             if self.tripped["mstop"] and not pressed.any():  # released: clears at once
                 self.tripped["mstop"] = False
-                self._add(out, SafetyEvent(t_s, "mstop", False, "stand up, wait for go",
-                                           "M-stop released"))  # fmt: skip
+                self._add(
+                    out,
+                    SafetyEvent(t_s, "mstop", False, "stand up, wait for go", "M-stop released"),
+                )
         low = float(np.nanmin(status.voltage_v)) if np.isfinite(status.voltage_v).any() else None
         if low is not None:
-            self._update(out, t_s, "voltage", low < c.min_voltage_v, SIT,
-                         f"supply {low:.1f} V (limit {c.min_voltage_v:g})")  # fmt: skip
+            self._update(
+                out,
+                t_s,
+                "voltage",
+                low < c.min_voltage_v,
+                SIT,
+                f"supply {low:.1f} V (limit {c.min_voltage_v:g})",
+            )
         temp = status.winding_temperature_c
         if np.isfinite(temp).any():
             hot = int(np.nanargmax(temp))
-            self._update(out, t_s, "winding_temperature", temp[hot] > c.max_winding_temp_c, SIT,
-                         f"{names[hot]} winding {temp[hot]:.0f} C (limit "
-                         f"{c.max_winding_temp_c:g})")  # fmt: skip
+            self._update(
+                out,
+                t_s,
+                "winding_temperature",
+                temp[hot] > c.max_winding_temp_c,
+                SIT,
+                f"{names[hot]} winding {temp[hot]:.0f} C (limit {c.max_winding_temp_c:g})",
+            )
         other = status.locked_by_other
-        self._update(out, t_s, "lifetime_lock", bool(other.any()), ABORT,
-                     f"{int(other.sum())} modules held by another program")  # fmt: skip
+        self._update(
+            out,
+            t_s,
+            "lifetime_lock",
+            bool(other.any()),
+            ABORT,
+            f"{int(other.sum())} modules held by another program",
+        )
         return out
 
     def tracking(self, t_s: float, error_rad: np.ndarray, names) -> SafetyEvent | None:
@@ -172,9 +202,16 @@ class Watchdogs:
             self._off_since.pop("tracking", None)
         since = self._off_since.get("tracking")
         bad = since is not None and t_s - since >= c.tracking_time_s
-        self._update(out, t_s, "tracking", bad, TRACK, f"{names[worst]} {err[worst]:.2f} rad "
-                     f"from its command for {0.0 if since is None else t_s - since:.2f} s "
-                     f"(limit {c.tracking_error_rad:g} rad, {c.tracking_time_s:g} s)")  # fmt: skip
+        self._update(
+            out,
+            t_s,
+            "tracking",
+            bad,
+            TRACK,
+            f"{names[worst]} {err[worst]:.2f} rad "
+            f"from its command for {0.0 if since is None else t_s - since:.2f} s "
+            f"(limit {c.tracking_error_rad:g} rad, {c.tracking_time_s:g} s)",
+        )
         return out[0] if out else None
 
     def _add(self, out, event: SafetyEvent) -> None:
@@ -213,12 +250,13 @@ class Watchdogs:
 def imu_finite(imu: ImuSample) -> bool:
     """Every field of the sample finite (a NaN sample is never used; compiled: the 50 Hz task
     asks every tick)."""
-    return all_finite(imu.orientation_wxyz, imu.angular_velocity_rad_s,
-                      imu.linear_acceleration_mps2)  # fmt: skip
+    return all_finite(
+        imu.orientation_wxyz, imu.angular_velocity_rad_s, imu.linear_acceleration_mps2
+    )
 
 
 @njit(cache=True)
-def all_finite(*arrays):  # pragma: no cover
+def all_finite(*arrays):
     """Every entry of every array finite."""
     for a in arrays:
         for x in a.flat:

@@ -132,8 +132,9 @@ def _set_fifo(priority: int, name: str) -> bool | str:
         return True
     except (AttributeError, OSError, ValueError) as exc:  # not Linux, not permitted, bad value
         why = f"{type(exc).__name__}: {exc}"
-        log.warning("task %r: SCHED_FIFO priority %d refused (%s); runs unprioritised",
-                    name, priority, why)  # fmt: skip
+        log.warning(
+            "task %r: SCHED_FIFO priority %d refused (%s); runs unprioritised", name, priority, why
+        )
         return why
 
 
@@ -276,9 +277,15 @@ class Scheduler:
             self.fifo_status = {}
             wait = stop.wait if sleep is None else sleep
             grid = (tick0, t_start, t_end, clock, wait, stop, stop_event)
-            threads = {threading.Thread(target=self._task_loop, args=(spec, grid), daemon=True,
-                                        name=f"scheduler-{spec.name}"): spec.name
-                       for spec in self._tasks}  # fmt: skip
+            threads = {
+                threading.Thread(
+                    target=self._task_loop,
+                    args=(spec, grid),
+                    daemon=True,
+                    name=f"scheduler-{spec.name}",
+                ): spec.name
+                for spec in self._tasks
+            }
             for th in threads:
                 th.start()
             natural = False  # the threads reached duration_s by themselves

@@ -121,8 +121,9 @@ def effective(
     return cmd, False
 
 
-def turn_strides(stride_m: float, heading_rate: float, omega: float, track_width_m: float,
-                 side: tuple) -> tuple:  # fmt: skip
+def turn_strides(
+    stride_m: float, heading_rate: float, omega: float, track_width_m: float, side: tuple
+) -> tuple:
     """Per-leg strides (m) for a heading rate (rad/s) at CPG frequency omega (rad/s): the
     tripod's speed is v = 2 s omega / 2 pi per side, so a yaw rate r needs the right side
     faster than the left by r W: s_R - s_L = r W pi / omega. `side`: +1 left legs, -1 right."""
@@ -185,10 +186,13 @@ class ScriptedRoute:
         if step.silent:
             return self._last  # the newest it ever gave: it will expire
         self._last = TeleopCommand(
-            stamp_s=now_s, walk=step.walk, speed=step.speed,
-            heading_rate_rad_s=step.heading_rate_rad_s, gait=step.gait,
+            stamp_s=now_s,
+            walk=step.walk,
+            speed=step.speed,
+            heading_rate_rad_s=step.heading_rate_rad_s,
+            gait=step.gait,
             body_height_m=step.body_height_m,
-        )  # fmt: skip
+        )
         return self._last
 
 
@@ -229,8 +233,9 @@ class KeyboardTeleop:
         if key == " ":
             c = replace(c, walk=not c.walk)
         elif key in ("w", "s"):
-            c = replace(c, speed=min(max(c.speed + (0.25 if key == "w" else -0.25), 0.0),
-                                     SPEED_MAX))  # fmt: skip
+            c = replace(
+                c, speed=min(max(c.speed + (0.25 if key == "w" else -0.25), 0.0), SPEED_MAX)
+            )
         elif key in ("a", "d"):
             step = 0.005 if key == "a" else -0.005
             rate = min(max(c.heading_rate_rad_s + step, -HEADING_RATE_MAX), HEADING_RATE_MAX)
@@ -239,8 +244,9 @@ class KeyboardTeleop:
             c = replace(c, heading_rate_rad_s=0.0)
         elif key in ("r", "f"):
             h = (c.body_height_m or 0.0) + (0.01 if key == "r" else -0.01)
-            c = replace(c, body_height_m=round(min(max(h, -BODY_HEIGHT_RANGE_M),
-                                                   BODY_HEIGHT_RANGE_M), 6))  # fmt: skip
+            c = replace(
+                c, body_height_m=round(min(max(h, -BODY_HEIGHT_RANGE_M), BODY_HEIGHT_RANGE_M), 6)
+            )
         elif key in ("1", "2", "3"):
             c = replace(c, gait=TELEOP_GAITS[int(key) - 1])
         else:

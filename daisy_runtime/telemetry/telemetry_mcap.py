@@ -284,15 +284,28 @@ class FoxgloveSink:
 
     def _joints_feedback(self, t_s, ns, fb) -> None:
         """An ActuatorFeedback (the 50 Hz task's, or `--monitor`'s)."""
-        self._log("/joints/feedback", ns, t_s, {
-            "position_rad": _list(fb.position_rad), "velocity_rad_s": _list(fb.velocity_rad_s),
-            "effort_nm": _list(fb.effort_nm)})  # fmt: skip
+        self._log(
+            "/joints/feedback",
+            ns,
+            t_s,
+            {
+                "position_rad": _list(fb.position_rad),
+                "velocity_rad_s": _list(fb.velocity_rad_s),
+                "effort_nm": _list(fb.effort_nm),
+            },
+        )
 
     def _imu(self, t_s, ns, imu) -> None:
-        self._log("/imu", ns, t_s, {
-            "orientation_wxyz": _list(imu.orientation_wxyz),
-            "angular_velocity_rad_s": _list(imu.angular_velocity_rad_s),
-            "linear_acceleration_mps2": _list(imu.linear_acceleration_mps2)})  # fmt: skip
+        self._log(
+            "/imu",
+            ns,
+            t_s,
+            {
+                "orientation_wxyz": _list(imu.orientation_wxyz),
+                "angular_velocity_rad_s": _list(imu.angular_velocity_rad_s),
+                "linear_acceleration_mps2": _list(imu.linear_acceleration_mps2),
+            },
+        )
 
     def _footholds(self, t_s, ns, tick: FootholdTick) -> None:
         odo, stamp = tick.odometry, _stamp(ns)
