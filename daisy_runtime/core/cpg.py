@@ -43,6 +43,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, replace
 from functools import cached_property
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
@@ -53,6 +54,30 @@ from daisy_runtime.core.gaits import wrap_angle
 # fastest time scale keeps it stable with a wide margin and the phase error per tick far below
 # 0.01 rad.
 _STEP_RATE_FRACTION = 1.0
+
+
+class GainArgs(NamedTuple):
+    """CpgGains as the compiled integrator takes them (per-leg arrays (n,), (n, n) matrices)."""
+
+    omega0: float  # rad/s
+    alpha: np.ndarray
+    beta: np.ndarray
+    mu: float
+    lam: float  # the coupling lambda_ij
+    cos_m: np.ndarray  # cos and sin of the phase matrix
+    sin_m: np.ndarray
+    duty: float
+
+
+class StepArgs(NamedTuple):
+    """The compiled step's arguments after the state and targets (`CpgGains.step_args`)."""
+
+    k: float  # oscillator units per radian
+    dt: float  # s
+    tau: float  # the parameter dynamics' time constant, s
+    max_substeps: int
+    comoving: bool
+    gains: GainArgs
 
 
 @dataclass(frozen=True)
@@ -78,10 +103,10 @@ class CpgGains:
             raise ValueError(f"CPG duty factor {self.duty}: expected 0 < duty < 1")
 
     @cached_property
-    def kernel_args(self) -> tuple:
+    def kernel_args(self) -> GainArgs:
         """The gains as the compiled integrator takes them."""
         n = self.phase_matrix.shape[0]
-        return (
+        return GainArgs(
             float(self.omega0_rad_s),
             np.broadcast_to(np.asarray(self.alpha, float), (n,)).copy(),
             np.broadcast_to(np.asarray(self.beta, float), (n,)).copy(),
@@ -92,9 +117,9 @@ class CpgGains:
             float(self.duty),
         )
 
-    def step_args(self, dt_s: float) -> tuple:
+    def step_args(self, dt_s: float) -> StepArgs:
         """The compiled step's arguments after the state and targets, for a tick of dt_s."""
-        return (
+        return StepArgs(
             float(self.scale),
             float(dt_s),
             float(self.parameter_tau_s),

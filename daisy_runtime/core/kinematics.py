@@ -30,11 +30,24 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from functools import cached_property
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
 
 N_LEGS = 6
+
+
+class GeometryArgs(NamedTuple):
+    """The leg geometry as the compiled kernels take it (m; per-leg arrays (6,))."""
+
+    base_x: np.ndarray  # joint-1 axes, body frame
+    base_y: np.ndarray
+    side: np.ndarray  # +1 left, -1 right
+    f: float  # the foot's forward offset from the leg plane
+    l2: float  # upper link
+    l3: float  # lower link
+    z0: float  # z of the joint-2 axes, body frame
 
 
 @dataclass(frozen=True)
@@ -66,11 +79,10 @@ class LegGeometry:
         return np.stack([self.mount_radius_m * np.cos(g), self.mount_radius_m * np.sin(g)], axis=1)
 
     @cached_property
-    def kernel_args(self) -> tuple:
-        """(base x, base y, side, f, L2, L3, z of the joint-2 axes): the compiled kernels'
-        view of the geometry."""
+    def kernel_args(self) -> GeometryArgs:
+        """The compiled kernels' view of the geometry."""
         base = self.base_xy_m
-        return (
+        return GeometryArgs(
             np.ascontiguousarray(base[:, 0]),
             np.ascontiguousarray(base[:, 1]),
             self.side,

@@ -16,15 +16,47 @@ feed-forward efforts through the measured pose (`statics.feed_forward`). One cal
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 from numba import njit
 
 from daisy_runtime.core.attitude import attitude_step_kernel, roll_pitch_of
 from daisy_runtime.core.command_gate import gate_positions, gate_velocities
 from daisy_runtime.core.cpg import _step
-from daisy_runtime.core.kinematics import foot_points_kernel, leg_reach
+from daisy_runtime.core.kinematics import GeometryArgs, foot_points_kernel, leg_reach
 from daisy_runtime.core.locomotion import joint_command_kernel, tracks_in_use
 from daisy_runtime.core.statics import feed_forward_kernel, load_share
+
+
+class WalkArgs(NamedTuple):
+    """The walking tick's constant arguments: fixed while the gait, the body height, the
+    attitude gains and the robot stay the same."""
+
+    level: bool  # the level-ground stance offset is on
+    foot_dz: float  # its foot height offset, m
+    attitude_on: bool
+    att_rate: float  # the attitude correction's rate, 1/s
+    att_restore: float  # its restore rate without IMU, 1/s
+    att_limit: float  # its c_y limit, rad
+    band: float  # the stance hand-over's load band, rad
+    com_x: float  # the centre of mass in the body frame, m
+    com_y: float
+    weight: float  # the robot's weight, N
+    thigh: float  # link masses, kg
+    shin: float
+    gamma: np.ndarray  # (6,) leg mount angles, rad
+    signs: np.ndarray  # (18,) HEBI joint signs
+    geometry: GeometryArgs
+
+
+class GateArgs(NamedTuple):
+    """The command gate's limits: joint range (18,) rad, step per tick rad, velocity rad/s."""
+
+    q_min: np.ndarray
+    q_max: np.ndarray
+    max_step: float
+    v_max: float
 
 
 @njit(cache=True)
@@ -191,19 +223,25 @@ def walk_tick(
     `CpgGains.step_args(dt)`; the offsets' state as `foothold_offsets`; track_y (6,) the
     nominal tracks (m); quat (w, x, y, z) when have_imu; q_measured (18,), last_good (18,) the
     gate's last command, last_q (18,) the last command sent (rad); ramp the feed-forward ramp
-    in [0, 1]; walk_args = (level, foot_dz, attitude_on, attitude rate, restore, limit, load
-    band, com x, com y, weight, thigh, shin, mount angles, joint signs, *geometry kernel args);
-    gate_args = (q_min, q_max, max_step, v_max).
+    in [0, 1]; walk_args a `WalkArgs`, gate_args a `GateArgs`.
 
     Returns (CPG: theta, p, substeps, the observed outputs), (offsets: as
     `foothold_offsets`), (command: q (18,) before the gate, reachable, the new c_y offsets,
     the legs held at their attitude limit), (gate: safe (18,), limited, stepped, finite, the
     velocity before its check, the safe velocity, clamped, effort (18,) N m)."""
-    k, dt, tau, max_substeps, comoving, gains = cpg_args
+    dt = cpg_args.dt
     target_rad = stroke_rad.copy()
     target_rad[3] += c_y_offset  # the attitude correction through c_y
     x, p, n_sub, observed = _step(
-        theta, p_rad, target_rad, k, dt, tau, max_substeps, comoving, gains
+        theta,
+        p_rad,
+        target_rad,
+        cpg_args.k,
+        dt,
+        cpg_args.tau,
+        cpg_args.max_substeps,
+        cpg_args.comoving,
+        cpg_args.gains,
     )
     theta1, theta2, psi, _, stance, _, _ = observed
     offsets = foothold_offsets(
@@ -218,29 +256,7 @@ def walk_tick(
         lift_dy,
     )
     lift, active_dy = offsets[3], offsets[5]
-    (
-        level,
-        foot_dz,
-        attitude_on,
-        att_rate,
-        att_restore,
-        att_limit,
-        band,
-        com_x,
-        com_y,
-        weight,
-        thigh,
-        shin,
-        gamma,
-        signs,
-        base_x,
-        base_y,
-        side,
-        f,
-        l2,
-        l3,
-        z0,
-    ) = walk_args
+    w, g = walk_args, walk_args.geometry
     _, q6, reachable, offset, held, _, effort6 = walk_command(
         theta1,
         theta2,
@@ -250,41 +266,40 @@ def walk_tick(
         p[3],
         track_y + lift,
         track_y + active_dy,
-        level,
-        foot_dz,
-        attitude_on,
+        w.level,
+        w.foot_dz,
+        w.attitude_on,
         quat,
         have_imu,
         pitch_target,
         c_y_offset,
-        att_rate,
-        att_restore,
-        att_limit,
+        w.att_rate,
+        w.att_restore,
+        w.att_limit,
         dt,
-        band,
+        w.band,
         q_measured.reshape(6, 3),
-        com_x,
-        com_y,
-        weight,
-        thigh,
-        shin,
-        gamma,
-        signs,
-        base_x,
-        base_y,
-        side,
-        f,
-        l2,
-        l3,
-        z0,
+        w.com_x,
+        w.com_y,
+        w.weight,
+        w.thigh,
+        w.shin,
+        w.gamma,
+        w.signs,
+        g.base_x,
+        g.base_y,
+        g.side,
+        g.f,
+        g.l2,
+        g.l3,
+        g.z0,
     )
     q = q6.reshape(-1)
-    q_min, q_max, max_step, v_max = gate_args
     safe, limited, stepped, finite = gate_positions(
-        q, q_min, q_max, last_good, have_last_good, max_step
+        q, gate_args.q_min, gate_args.q_max, last_good, have_last_good, gate_args.max_step
     )
     velocity = (safe - last_q) / dt if have_last_q else np.zeros_like(safe)
-    safe_velocity, clamped = gate_velocities(velocity, v_max)
+    safe_velocity, clamped = gate_velocities(velocity, gate_args.v_max)
     effort = ramp * effort6.reshape(-1)
     return (
         (x, p, n_sub, observed),

@@ -13,6 +13,7 @@ from daisy_runtime.core.locomotion import (
     stance_foot_dz,
     walking_speed,
 )
+from daisy_runtime.core.walk_tick import WalkArgs
 from daisy_runtime.runtime.gait_phase import LOAD_BAND_RAD
 from daisy_runtime.runtime.teleop import BODY_HEIGHT_RATE_MPS, GaitRamp, turn_strides
 
@@ -63,9 +64,9 @@ class GaitModulation:
             if done:
                 self._gait_ramp = None
 
-    def _build_walk_args(self) -> tuple:
+    def _build_walk_args(self) -> WalkArgs:
         g, a = self.geom, self.attitude_gains
-        return (
+        return WalkArgs(
             self.foot_dz is not None,
             0.0 if self.foot_dz is None else float(self.foot_dz),
             bool(self.attitude_on),
@@ -80,7 +81,7 @@ class GaitModulation:
             float(self.shin_kg),
             g.mount_angle_rad,
             g.joint_signs,
-            *g.kernel_args,
+            g.kernel_args,
         )
 
     def set_body_height(self, height_m: float) -> None:

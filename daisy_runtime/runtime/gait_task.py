@@ -43,7 +43,7 @@ from daisy_runtime.core.posture import (
 )
 from daisy_runtime.core.robot_model import RobotModel
 from daisy_runtime.core.stroke import reachable
-from daisy_runtime.core.walk_tick import walk_tick
+from daisy_runtime.core.walk_tick import GateArgs, walk_tick
 from daisy_runtime.messages import ActuatorCommand, ActuatorFeedback, ImuSample
 from daisy_runtime.ports import GaitSnapshot, GaitTargets, Inputs
 from daisy_runtime.runtime.gait_guards import GaitGuards
@@ -197,7 +197,7 @@ class GaitTask(GaitOffsets, GaitPosture, GaitModulation, GaitGuards):
         self._cpg_args = self.gains.step_args(self.dt)
         self._walk_args = self._build_walk_args()
         gate = self.gate
-        self._gate_args = (gate.q_min, gate.q_max, gate.max_step_rad, gate.v_max)
+        self._gate_args = GateArgs(gate.q_min, gate.q_max, gate.max_step_rad, gate.v_max)
 
     @property
     def walking(self) -> bool:
