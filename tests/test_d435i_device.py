@@ -61,6 +61,7 @@ def test_device_looks_like_the_robot_files_d435i(world, flat):
     assert z16.shape == (h, w) and z16.dtype == np.uint16 and np.all(z16 == 1500)
 
 
+@pytest.mark.wallclock
 def test_the_driver_receives_the_worlds_depth(world, flat):
     """Ray-cast frames, fed at the world's depth rate, reach `D435iDepthCamera.read()` through
     the SDK's filter chain of the robot file (decimation 2, threshold, spatial, temporal)."""

@@ -97,6 +97,7 @@ def test_start_up_checks_all_pass_then_the_gains_are_acknowledged(started, flat)
     assert wait_for(lambda: act.feedback_messages >= 40), "feedback keeps coming at 200 Hz"
 
 
+@pytest.mark.wallclock
 def test_commands_go_out_at_the_feedback_rate_between_the_50_hz_targets(started):
     world, group, act = started
     q0 = act.read().position_rad
@@ -198,6 +199,7 @@ def test_the_entry_list_is_read_once():
     assert found == ["Daisy/A", "Daisy/B"] and missing == ["C"]
 
 
+@pytest.mark.wallclock
 def test_the_real_lookup_times_out_on_an_empty_network(flat):
     cfg = flat.robot.hebi.model_copy(update={"lookup_timeout_s": 0.3})
     act = HebiActuators(cfg, flat.safety, flat.robot.rest_q(), 0.02, peak(flat))

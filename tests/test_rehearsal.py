@@ -19,6 +19,9 @@ from daisy_runtime.telemetry.replay import read
 
 from .conftest import CONFIGS, REPO
 
+# every run here is the robot path on the wall clock
+pytestmark = pytest.mark.wallclock
+
 STAIRS = str(CONFIGS / "stairs.yaml")
 
 

@@ -22,6 +22,7 @@ from daisy_runtime.runtime.runtime import Runtime
 from .conftest import CONFIGS, REPO
 
 
+@pytest.mark.wallclock
 def test_no_robot_exits_non_zero_within_15_s_naming_the_family_and_missing_modules():
     t0 = time.monotonic()
     proc = subprocess.run(
@@ -59,6 +60,7 @@ def test_the_robot_drivers_follow_the_robot_file(stairs):
     assert [x.name for x in d.all()][0] == "actuators", "the modules are looked up first"
 
 
+@pytest.mark.wallclock
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
 def test_first_signal_sits_down_the_second_stops_at_once(flat, sig):
     from daisy_runtime.sim.launch import make_sim

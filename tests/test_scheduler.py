@@ -263,6 +263,7 @@ def test_realtime_stop_event_ends_the_run():
 # --- real time on the real clock ----------------------------------------------------------------
 
 
+@pytest.mark.wallclock
 def test_slow_task_does_not_delay_fast_one():
     fast: list = []
     seen: list = []
@@ -286,6 +287,7 @@ def test_slow_task_does_not_delay_fast_one():
     assert st["fast"].lateness_p50_ms < 10.0  # generous: starts near its absolute deadlines
 
 
+@pytest.mark.wallclock
 def test_exception_stops_all_tasks_and_is_reraised():
     other: list = []
 
@@ -303,6 +305,7 @@ def test_exception_stops_all_tasks_and_is_reraised():
     assert not [th for th in threading.enumerate() if th.name.startswith("scheduler-")]
 
 
+@pytest.mark.wallclock
 def test_thread_that_does_not_stop_is_named():
     release, calls = threading.Event(), []
 

@@ -226,6 +226,7 @@ def test_depth_frames_see_the_ground_at_the_camera_rate():
     assert np.all(pts[:, 2] >= scenario.robot.sensors.depth_camera.range_min_m)
 
 
+@pytest.mark.wallclock
 def test_realtime_clock_runs_the_same_tasks():
     scenario = load_scenario(CONFIGS / "flat.yaml")
     scenario = scenario.model_copy(

@@ -117,6 +117,7 @@ def test_replay_summarises_the_run_and_plots_it(logged, tmp_path, capsys):
         assert (tmp_path / f"{name}.png").read_bytes()[:4] == b"\x89PNG"
 
 
+@pytest.mark.wallclock
 def test_a_log_survives_kill_9_to_within_a_second(tmp_path):
     """The real-time sim logging, killed with SIGKILL: the file reads back (to its last
     complete chunk) up to within a second of the kill."""

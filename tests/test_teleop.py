@@ -341,6 +341,7 @@ def test_body_height_follows_the_command_at_its_rate():
     assert summary["velocity_limited"] == 0
 
 
+@pytest.mark.wallclock
 def test_keyboard_teleop_in_a_terminal(tmp_path):
     """daisy-run --sim --realtime --teleop keyboard on a pseudo-terminal: it stands until
     space, walks (faster after w), and the e-stop key sits it down before the duration ends."""

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
-from typing import Annotated, Any, Literal
+from typing import TYPE_CHECKING, Annotated, Any, Literal
 
 import numpy as np
 from pydantic import (
@@ -36,16 +36,16 @@ def _n_tuple(item: Any, n: int, **constraints: Any) -> Any:
     ]
 
 
-PerLeg = _n_tuple(float, N_LEGS)
-
-
-PerJoint = _n_tuple(float, JOINTS_PER_LEG)
-
-
-PositivePerJoint = _n_tuple(float, JOINTS_PER_LEG, gt=0)
-
-
-Vec3 = _n_tuple(float, 3)
+if TYPE_CHECKING:  # what the validated fields hold; pydantic sees the constrained forms
+    PerLeg = tuple[float, ...]
+    PerJoint = tuple[float, ...]
+    PositivePerJoint = tuple[float, ...]
+    Vec3 = tuple[float, float, float]
+else:
+    PerLeg = _n_tuple(float, N_LEGS)
+    PerJoint = _n_tuple(float, JOINTS_PER_LEG)
+    PositivePerJoint = _n_tuple(float, JOINTS_PER_LEG, gt=0)
+    Vec3 = _n_tuple(float, 3)
 
 
 class Model(BaseModel):

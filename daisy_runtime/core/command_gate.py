@@ -103,10 +103,10 @@ class CommandGate:
     def check(self, q: np.ndarray, t_s: float) -> np.ndarray | None:
         """The position targets (18,) safe to send, or None when there is nothing safe yet."""
         q = np.ascontiguousarray(q, dtype=float)
-        checked = gate_positions(
+        safe, limited, stepped, finite = gate_positions(
             q, self.q_min, self.q_max, self.last_good, self.has_last, self.max_step_rad
         )
-        return self.accept(q, *checked, t_s)
+        return self.accept(q, safe, limited, stepped, finite, t_s)
 
     def accept(self, q, safe, limited, stepped, finite: bool, t_s: float) -> np.ndarray | None:
         """Count and log what `gate_positions(q, ...)` returned and keep its result as the
@@ -146,7 +146,8 @@ class CommandGate:
     def velocity(self, v: np.ndarray, t_s: float) -> np.ndarray:
         """The velocity targets (18,) within the joints' limits (non-finite entries: 0)."""
         v = np.ascontiguousarray(v, dtype=float)
-        return self.accept_velocity(v, *gate_velocities(v, self.v_max), t_s)
+        safe, clamped = gate_velocities(v, self.v_max)
+        return self.accept_velocity(v, safe, clamped, t_s)
 
     def accept_velocity(self, v, safe, clamped, t_s: float) -> np.ndarray:
         """Count and log what `gate_velocities(v, ...)` returned; returns safe."""

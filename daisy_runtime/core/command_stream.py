@@ -62,6 +62,7 @@ class CommandStream:
     def _sample(self, t_s: float) -> ActuatorCommand:
         w = min(max((t_s - self._t0) / self.period_s, 0.0), 1.0)
         a, b = self._from, self._to
+        assert a is not None and b is not None  # sampled only while streaming
         return ActuatorCommand(
             _blend(a.position_rad, b.position_rad, w),
             _blend(a.velocity_rad_s, b.velocity_rad_s, w),

@@ -180,6 +180,12 @@ class CpgOutput:
     hamiltonian: np.ndarray  # H_i, mu^2 on the limit cycle
     substeps: int  # integrator substeps used for this tick
 
+    @classmethod
+    def of(cls, observed: tuple, substeps: int) -> CpgOutput:
+        """From the compiled `_observe`'s tuple (the fields above but substeps, in order)."""
+        theta1, theta2, phase, omega, stance, remaining, hamiltonian = observed
+        return cls(theta1, theta2, phase, omega, stance, remaining, hamiltonian, substeps)
+
 
 def initial_state(params: CpgParameters, psi0: np.ndarray) -> CpgState:
     """A state on the limit cycle (mu = 1) at phases psi0 (n,) rad."""
@@ -365,7 +371,7 @@ def step(
     theta, p, n_sub, observed = _step(
         state.theta, state.params.as_array(), targets.as_array(), *gains.step_args(dt_s)
     )
-    return stepped_state(state, theta, p, dt_s), CpgOutput(*observed, substeps=n_sub)
+    return stepped_state(state, theta, p, dt_s), CpgOutput.of(observed, n_sub)
 
 
 def stepped_state(state: CpgState, theta: np.ndarray, p: np.ndarray, dt_s: float) -> CpgState:
@@ -394,7 +400,7 @@ def observe(state: CpgState, gains: CpgGains, substeps: int = 0) -> CpgOutput:
     p = state.params
     omega0, _, _, _, lam, cos_m, sin_m, duty = gains.kernel_args
     observed = _observe(state.theta, p.a, p.b, p.c_x, p.c_y, omega0, lam, cos_m, sin_m, duty)
-    return CpgOutput(*observed, substeps=substeps)
+    return CpgOutput.of(observed, substeps)
 
 
 @njit(cache=True)

@@ -34,13 +34,13 @@ LIFT_RAD = np.array([0.0, -0.3, -0.15])  # the kit's mid-waypoint offsets (left 
 RESYNC_HOLD_S = 2.0  # after the modules let go: held where they lie this long, then the rise
 
 
-def minimum_jerk(s: np.ndarray) -> np.ndarray:
+def minimum_jerk(s: float | np.ndarray) -> np.ndarray:
     """10 s^3 - 15 s^4 + 6 s^5 on s clipped to [0, 1]."""
     s = np.clip(s, 0.0, 1.0)
     return s**3 * (10.0 - 15.0 * s + 6.0 * s * s)
 
 
-def bump(s: np.ndarray) -> np.ndarray:
+def bump(s: float | np.ndarray) -> np.ndarray:
     """64 s^3 (1 - s)^3: 1 at s = 1/2, zero with its first two derivatives at 0 and 1."""
     s = np.clip(s, 0.0, 1.0)
     return 64.0 * (s * (1.0 - s)) ** 3

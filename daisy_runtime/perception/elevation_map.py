@@ -120,7 +120,8 @@ class MapSnapshot:
         ny, nx = self.height_m.shape
         xs = self.origin_xy_m[0] + (np.arange(nx) + 0.5) * self.resolution_m
         ys = self.origin_xy_m[1] + (np.arange(ny) + 0.5) * self.resolution_m
-        return np.meshgrid(xs, ys, indexing="xy")
+        x, y = np.meshgrid(xs, ys, indexing="xy")
+        return x, y
 
     def height_at(self, x, y) -> np.ndarray:
         """Height (m) at world x, y (m; broadcast arrays), bilinear between cell centres.

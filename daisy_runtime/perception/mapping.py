@@ -9,13 +9,14 @@ both as one immutable `Perception`. Both controllers build the map, as in the pa
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TypeGuard
 
 import numpy as np
 
 from daisy_runtime.config import Scenario
 from daisy_runtime.core.robot_model import RobotModel
 from daisy_runtime.core.rotations import quat_to_matrix, yaw_of
-from daisy_runtime.messages import DepthFrame, OdometrySample
+from daisy_runtime.messages import ActuatorFeedback, DepthFrame, OdometrySample
 from daisy_runtime.perception.depth import SELF_FILTER_M, cloud_to_world, leg_segments_body
 from daisy_runtime.perception.elevation_map import ElevationMap, MapSnapshot, MapSpec
 from daisy_runtime.planning.potential_field import FieldSpec, PotentialField, build_field
@@ -53,7 +54,7 @@ class MapStats:
     frames_fused: int = 0
 
 
-def usable(odo: OdometrySample | None) -> bool:
+def usable(odo: OdometrySample | None) -> TypeGuard[OdometrySample]:
     """A pose to build on: present and finite."""
     return (
         odo is not None
@@ -99,11 +100,11 @@ class ElevationMapper:
         self.last_frame_s: float | None = None  # when the newest depth frame arrived
         self.stats = MapStats()
         self.fallback: str | None = None  # why the map is frozen (the watchdogs)
-        self._feedback = None
+        self._feedback: ActuatorFeedback | None = None
         self._last_var = 0.0
         self._prior_done = False
 
-    def warm_up(self, first_pose_q: np.ndarray) -> None:
+    def warm_up(self, first_pose_q: np.ndarray) -> MapSnapshot:
         """Call the map's compiled kernels once on throw-away data (nothing here changes)."""
         m = self.model
         cloud_to_world(

@@ -262,11 +262,8 @@ class FootholdPlanner:
         its x axis for the downward projection (along gravity) of the CoM at touchdown to lie
         body_margin_m inside their support polygon; None when no such shift exists."""
         # the body is where odometry says (shifts so far included); by touchdown it walks on
-        com_b = self.model.body_com_m + [
-            self._gait.speed_mps * t_td,
-            0.0,
-            0.0,
-        ]
+        assert self._gait is not None  # set by the step that calls this
+        com_b = self.model.body_com_m + np.array([self._gait.speed_mps * t_td, 0.0, 0.0])
         com_w = rot @ com_b + odo.position_m  # projected along gravity: drop z
         yaw = yaw_of(odo.orientation_wxyz)
         c, s = np.cos(yaw), np.sin(yaw)

@@ -102,7 +102,7 @@ class PotentialField:
         fallback needs it, and it costs as much as the field itself."""
         res, safe = self.resolution_m, self.danger <= 0
         if safe.all():
-            out = np.full(safe.shape, np.hypot(*safe.shape) * res)
+            out = np.full(safe.shape, np.hypot(safe.shape[0], safe.shape[1]) * res)
         else:  # Euclidean distance between cell centres, less the dangerous cell's half width
             out = np.maximum(distance_transform_edt(safe) * res - 0.5 * res, 0.0)
         out.setflags(write=False)
@@ -112,14 +112,15 @@ class PotentialField:
         """P, dP/dX, dP/dY at world points (x, y) in metres (broadcast), bilinear between cell
         centres. In the half-cell border the edge values hold; outside the grid's extent
         [origin, origin + n * res) and at NaN points all three read 0."""
-        return self._bilinear(x, y, None)
+        p, dp_dx, dp_dy = self._bilinear(x, y, None)
+        return p, dp_dx, dp_dy
 
     def clearance(self, x, y) -> np.ndarray:
         """Distance (m) from world points (x, y) to the nearest dangerous cell, bilinear between
         cell centres; 0 outside the grid and at NaN points (unknown is not clear)."""
         return self._bilinear(x, y, self.clearance_m)[0]
 
-    def _bilinear(self, x, y, grid: np.ndarray | None) -> list[np.ndarray]:
+    def _bilinear(self, x, y, grid: np.ndarray | None) -> tuple[np.ndarray, ...]:
         """Reads of `grid` (ny, nx), or of P and its gradient when None."""
         x, y = np.broadcast_arrays(np.asarray(x, float), np.asarray(y, float))
         stack = self._stack if grid is None else grid[None]
@@ -131,7 +132,7 @@ class PotentialField:
             x.ravel(),
             y.ravel(),
         )
-        return [row.reshape(x.shape) for row in out]
+        return tuple(row.reshape(x.shape) for row in out)
 
     @functools.cached_property
     def _stack(self) -> np.ndarray:

@@ -286,7 +286,7 @@ class GaitTask(GaitOffsets, GaitPosture, GaitModulation, GaitGuards):
         )
         theta, p, n_sub, observed = cpg
         self.state = stepped_state(self.state, theta, p, self.dt)
-        out = CpgOutput(*observed, substeps=n_sub)
+        out = CpgOutput.of(observed, n_sub)
         self._take_offsets(offsets)
         if self._turning:  # a landing leg stands on the stride its swing took
             touch = out.stance & ~self._stance
