@@ -55,6 +55,21 @@ class GaitTargets:
 
 
 @dataclass(frozen=True)
+class GaitReference:
+    """What the operator asks of the gait, from the teleop task (`runtime/gait_reference.py`).
+
+    holding: stand where it is, the CPG paused (the rest is then not read); omega0_rad_s the
+    CPG frequency (Eq. 3); heading_rate_rad_s the turn, split into per-leg strides by the gait;
+    body_height_m the body height already ramped; gait the gait to change to (None: keep)."""
+
+    holding: bool
+    omega0_rad_s: float
+    heading_rate_rad_s: float
+    body_height_m: float
+    gait: str | None
+
+
+@dataclass(frozen=True)
 class GaitSnapshot:
     """What the gait task published after its tick at `t_s`: arrays (6,) per leg unless noted,
     body frame, m and rad. Arrays are the task's own, replaced (never changed) by later ticks."""

@@ -1,5 +1,5 @@
-"""What a teleop command does to the gait (speed, heading, gait and body height) and the
-walking tick's constant arguments rebuilt for it."""
+"""What the operator's reference (`ports.GaitReference`) does to the gait (speed, heading,
+gait and body height) and the walking tick's constant arguments rebuilt for it."""
 
 from __future__ import annotations
 
@@ -14,28 +14,22 @@ from daisy_runtime.core.locomotion import (
     walking_speed,
 )
 from daisy_runtime.core.walk_tick import WalkArgs
+from daisy_runtime.ports import GaitReference
 from daisy_runtime.runtime.gait_phase import LOAD_BAND_RAD
-from daisy_runtime.runtime.teleop import BODY_HEIGHT_RATE_MPS, GaitRamp, turn_strides
+from daisy_runtime.runtime.teleop import GaitRamp, turn_strides
 
 
 class GaitModulation:
-    def apply_teleop(self, cmd, t_s: float) -> None:
-        """A teleop command (teleop.py) into the gait: hold or walk, speed through omega_0,
+    def set_reference(self, ref: GaitReference, t_s: float) -> None:
+        """The operator's reference into the gait: hold or walk, speed through omega_0,
         heading through per-leg strides (taken at each leg's next lift-off), a gait change
         started at the next touchdown and ramped along `GaitRamp`."""
-        # the height ramps by at most its rate over the time since the last call (a task
-        # period; never more, so a long hold is not made up in one step)
-        dt = min(t_s - self._height_t, 0.1) if self._height_t is not None else 0.1
-        self._height_t = t_s
-        self.holding = not cmd.walk or cmd.speed <= 0.0
+        self.holding = ref.holding
         if self.holding:
             return
-        wanted = self.scenario.cpg.body_height_m + (cmd.body_height_m or 0.0)
-        if abs(wanted - self.body_height_m) > 1e-6:
-            step = BODY_HEIGHT_RATE_MPS * dt
-            change = float(np.clip(wanted - self.body_height_m, -step, step))
-            self.set_body_height(self.body_height_m + change)
-        omega = self.scenario.cpg.omega0_rad_s * cmd.speed
+        if ref.body_height_m != self.body_height_m:
+            self.set_body_height(ref.body_height_m)
+        omega = ref.omega0_rad_s
         if omega != self.gains.omega0_rad_s:
             self._set_gains(replace(self.gains, omega0_rad_s=omega))
         width = float(np.mean(np.abs(self.nominal.track_y_m))) * 2.0
@@ -43,7 +37,7 @@ class GaitModulation:
         self.stride_target = np.asarray(
             turn_strides(
                 float(self.nominal.stride_m),
-                cmd.heading_rate_rad_s,
+                ref.heading_rate_rad_s,
                 omega * (1 - duty) / duty,
                 width,
                 tuple(self.geom.side),
@@ -52,10 +46,10 @@ class GaitModulation:
         )
         self._turning = bool(np.any(self.stride_landed != self.stride_target))
         out = self.last_output
-        if cmd.gait is not None and cmd.gait != self.gait_name and self._gait_ramp is None:
+        if ref.gait is not None and ref.gait != self.gait_name and self._gait_ramp is None:
             if out is not None and np.any(out.stance & ~self._stance_before):
-                self._gait_ramp = GaitRamp.between(self.gait_name, cmd.gait, t_s)
-                self.gait_name = cmd.gait
+                self._gait_ramp = GaitRamp.between(self.gait_name, ref.gait, t_s)
+                self.gait_name = ref.gait
         if out is not None:
             self._stance_before = out.stance
         if self._gait_ramp is not None:

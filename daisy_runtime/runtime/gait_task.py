@@ -157,9 +157,8 @@ class GaitTask(GaitOffsets, GaitPosture, GaitModulation, GaitGuards):
         self._turning = False  # some leg stands on another stride than its next swing's
         self._gait_ramp: GaitRamp | None = None  # a gait change under way
         self.gait_name = scenario.cpg.gait
-        self._stance_before = np.ones(6, dtype=bool)  # at the last teleop command
+        self._stance_before = np.ones(6, dtype=bool)  # at the last reference
         self.body_height_m = float(cpg.body_height_m)
-        self._height_t: float | None = None
         self._silent_logged = False
         self._stance = observe(self.state, self.gains).stance
         self._phase_start_s: float | None = None

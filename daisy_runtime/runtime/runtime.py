@@ -43,6 +43,7 @@ from daisy_runtime.perception.leg_odometry import LegOdometryEstimator
 from daisy_runtime.perception.mapping import ElevationMapper
 from daisy_runtime.planning.planner import FootholdPlanner
 from daisy_runtime.ports import GaitSnapshot, GaitTargets, Inputs
+from daisy_runtime.runtime.gait_reference import TeleopModulation
 from daisy_runtime.runtime.gait_task import GaitTask, Phase
 from daisy_runtime.runtime.observers import OdometryObserver
 from daisy_runtime.runtime.reader import TickReader
@@ -171,6 +172,7 @@ class Runtime(RunReport):
         self.fell_at_s: float | None = None
         self._last_clamped = None
         self._heading = HeadingHold()
+        self._modulation = TeleopModulation(scenario.cpg.omega0_rad_s, scenario.cpg.body_height_m)
         self.teleop_first_s: float | None = None
         self._aborted = False
         self._sensor_checks: list[StartupCheck] = []
@@ -401,7 +403,8 @@ class Runtime(RunReport):
             imu = self.gait_snapshot.imu if self.gait_snapshot is not None else None
             yaw = None if imu is None else yaw_of(imu.orientation_wxyz)
             rate = self._heading.rate(t_s, eff.heading_rate_rad_s, yaw, walking)
-            self.gait.apply_teleop(replace(eff, heading_rate_rad_s=rate), t_s)
+            ref = self._modulation.reference(replace(eff, heading_rate_rad_s=rate), t_s)
+            self.gait.set_reference(ref, t_s)
 
     def _watch_sensors(self, t_s: float) -> None:
         """The supervisor's watchdogs (safety.py) and their reactions."""

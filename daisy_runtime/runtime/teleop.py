@@ -5,7 +5,7 @@ a scripted route here, the terminal's keys in cli.py, HEBI's Mobile IO in driver
 hands over its newest; only the newest counts, and one older than `expiry_s` means stop walking
 and hold (`effective`): a stale command is never replayed.
 
-What a command does (`GaitTask.apply_teleop`):
+What a command does (`gait_reference.TeleopModulation`, then the gait's `set_reference`):
 
 - speed (a fraction of the scenario's nominal speed, within [0, SPEED_MAX]) scales the CPG's
   frequency omega_0 (Eq. 3): the stride stays the paper's;
