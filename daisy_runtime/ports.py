@@ -15,6 +15,7 @@ from typing import Any
 
 import numpy as np
 
+from daisy_runtime.core.command_gate import GateCounts
 from daisy_runtime.core.cpg import CpgOutput, CpgParameters
 from daisy_runtime.messages import (
     ActuatorCommand,
@@ -98,7 +99,7 @@ class GaitSnapshot:
     feedback: ActuatorFeedback | None  # the feedback the tick used (missing modules filled)
     imu: ImuSample | None  # the IMU sample it used (None: none, or not finite)
     command: ActuatorCommand | None  # the last command sent
-    gate_counts: Any  # command_gate.GateCounts
+    gate_counts: GateCounts  # the gate's counts so far (a copy)
     ik_unreachable: int  # walking ticks with a foot out of reach, so far
     # what happened this tick, in order, for the listeners: ("start_walking" | "stop_walking"
     # | "walk_tick")

@@ -9,12 +9,12 @@ import pytest
 
 from daisy_runtime.apps.cli import main
 from daisy_runtime.apps.faults import REACTIONS, judge, parse_fault_arg, reaction_of
-from daisy_runtime.apps.fuzz import CommandAudit
 from daisy_runtime.config import FaultSpec, load_scenario
 from daisy_runtime.runtime.gait_task import Phase
 from daisy_runtime.runtime.runtime import Runtime, StartupError
 from daisy_runtime.runtime.safety import RECOVER_S
 from daisy_runtime.sim.launch import make_sim
+from daisy_runtime.testing.audit import CommandAudit
 
 from .conftest import CONFIGS
 

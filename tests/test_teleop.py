@@ -9,7 +9,6 @@ import numpy as np
 import pytest
 
 from daisy_runtime.apps.faults import judge
-from daisy_runtime.apps.fuzz import CommandAudit
 from daisy_runtime.config import FaultSpec, RouteStep, load_scenario
 from daisy_runtime.runtime.runtime import Runtime, after_task
 from daisy_runtime.runtime.summary import yaw_of
@@ -22,6 +21,7 @@ from daisy_runtime.runtime.teleop import (
     turn_strides,
 )
 from daisy_runtime.sim.launch import make_sim
+from daisy_runtime.testing.audit import CommandAudit
 
 from .conftest import CONFIGS
 

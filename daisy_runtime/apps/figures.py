@@ -4,7 +4,7 @@
 
 One stepped run of the stairs scenario (configs/stairs.yaml) with the adaptive controller and
 seed 1, the run `daisy-run --sim --config configs/stairs.yaml --controller adaptive --seed 1
---duration 42` makes, writes into DIR (default: docs/ under the current directory, so run it
+--duration 38` makes, writes into DIR (default: docs/ under the current directory, so run it
 from the repository's root):
 
     stairs.png  the simulated robot SNAPSHOT_S simulated seconds in, mid-climb (front legs on
@@ -38,8 +38,9 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 CONFIG = SHIPPED_CONFIGS / "stairs.yaml"
 CONTROLLER = "adaptive"
 SEED = 1
-# seed 1 is mid-climb then: body origin at x 1.44 m, over the second riser (at 1.32 m)
-SNAPSHOT_S = 42.0
+# seed 1 is mid-climb then: body origin at x 1.26 m, short of the second riser (at 1.32 m),
+# hind legs on the first tread, a front leg lifted over the riser
+SNAPSHOT_S = 38.0
 RENDER_FILE = "stairs.png"
 PLOT_FILE = "climb.png"
 PLOT_SIZE_IN = (8.0, 4.5)  # at PLOT_DPI: the render's 800 x 450 pixels
@@ -149,7 +150,6 @@ def _matplotlib():
     """matplotlib, imported only here: the package runs without it."""
     try:
         import matplotlib.figure
-        import matplotlib.image
     except ImportError as exc:
         raise ImportError(
             "the figures need matplotlib: pip install -e '.[plot]' (or '.[test]')"
@@ -162,9 +162,12 @@ def write_render(run: ClimbRun, path: Path) -> np.ndarray:
     PNG at path; returns the (450, 800, 3) uint8 image."""
     from daisy_runtime.sim.snapshot import render, three_quarter_view
 
-    mpl = _matplotlib()
+    _matplotlib()
+    from PIL import Image  # matplotlib's own PNG writer
+
     image = render(run.model, run.qpos, three_quarter_view(run.qpos[:3]))
-    mpl.image.imsave(path, image, pil_kwargs={"optimize": True})
+    # a 256-colour palette: a third of the bytes, no visible difference on this flat shading
+    Image.fromarray(image).quantize(256, method=Image.Quantize.MEDIANCUT).save(path, optimize=True)
     return image
 
 

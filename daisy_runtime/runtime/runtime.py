@@ -136,6 +136,8 @@ class Runtime(RunReport):
         )
         # the ports: the newest snapshot each task published (ports.py)
         self.gait_snapshot: GaitSnapshot | None = None
+        # called with every snapshot the gait publishes, after the run summary
+        self.gait_listeners: list[Callable[[GaitSnapshot], None]] = []
         self.targets = GaitTargets()
         self.odometry = None  # the newest pose: the odometry driver's or the estimator's
         if observer is None:
@@ -296,6 +298,8 @@ class Runtime(RunReport):
             else:
                 actuators.set_led(value)
         self._on_gait(snap)
+        for listener in self.gait_listeners:
+            listener(snap)
 
     def _on_gait(self, snap: GaitSnapshot) -> None:
         """The run summary, listening to the gait's snapshots."""

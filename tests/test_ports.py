@@ -1,0 +1,108 @@
+"""Tasks exchange frozen snapshots through declared ports, and only the runtime touches the
+drivers: a run with drivers that record every call, and the snapshots a run publishes."""
+
+from __future__ import annotations
+
+import dataclasses
+import enum
+import inspect
+
+import numpy as np
+import pytest
+
+from daisy_runtime.config import load_scenario
+from daisy_runtime.drivers.interface import Driver
+from daisy_runtime.planning.planner import FootholdPlanner
+from daisy_runtime.ports import GaitSnapshot, GaitTargets
+from daisy_runtime.runtime.runtime import Runtime
+from daisy_runtime.sim.launch import make_sim
+from daisy_runtime.testing.recording import record_calls
+
+from .conftest import CONFIGS
+
+# the modules that own read -> update -> write; a driver may also call itself
+RUNTIME_OWNERS = {"daisy_runtime.runtime.runtime", "daisy_runtime.runtime.reader"}
+
+
+@pytest.fixture(scope="module")
+def recorded_stairs_run():
+    scenario = load_scenario(CONFIGS / "stairs.yaml")
+    backend = make_sim(scenario, 1)
+    calls = record_calls(backend.drivers)
+    runtime = Runtime(scenario, backend.drivers, backend.observer, "adaptive", 1, progress=False)
+    snapshots: list[GaitSnapshot] = []
+    runtime.gait_listeners.append(snapshots.append)
+    summary = runtime.run_stepped(12.0, backend.world.step_to)
+    return runtime, calls, snapshots, summary
+
+
+def test_only_the_runtime_calls_the_drivers(recorded_stairs_run):
+    runtime, calls, _, _ = recorded_stairs_run
+    assert runtime.planner.stats.predictions > 0  # the planner ran (and read no driver)
+    seen = {(c.device, c.method) for c in calls}
+    for wanted in [("actuators", "read"), ("actuators", "write"), ("imu", "read")]:
+        assert wanted in seen
+    assert ("depth_camera", "read") in seen
+    strangers = {
+        c.caller
+        for c in calls
+        if c.caller not in RUNTIME_OWNERS
+        and not c.caller.startswith(("daisy_runtime.drivers.", "daisy_runtime.sim."))
+    }
+    assert not strangers, strangers
+
+
+def test_each_driver_is_read_at_most_once_per_tick(recorded_stairs_run):
+    runtime, calls, snapshots, _ = recorded_stairs_run
+    walked = [s for s in snapshots if "walk_tick" in s.events]
+    reads = sum(1 for c in calls if c.device == "actuators" and c.method == "read")
+    # the gait task's 50 Hz ticks read the actuators; the supervisor reuses that tick's read
+    assert len(walked) > 100 and reads <= len(snapshots) + 1
+
+
+def test_no_task_holds_a_driver(recorded_stairs_run):
+    runtime, _, _, _ = recorded_stairs_run
+    tasks = [runtime.gait, runtime.mapper, runtime.planner, runtime.estimator]
+    for task in (t for t in tasks if t is not None):
+        for name, value in vars(task).items():
+            assert not isinstance(value, Driver), f"{type(task).__name__}.{name} is a driver"
+
+
+def test_the_planner_is_built_from_the_scenario_and_the_robot_model_alone():
+    params = list(inspect.signature(FootholdPlanner).parameters)
+    assert params == ["scenario", "model", "adaptive"]
+
+
+def _plain(value, where: str) -> None:
+    """Arrays, scalars, strings, enums and frozen dataclasses of them: no task, no driver."""
+    if value is None or isinstance(value, (bool, int, float, str, np.generic, enum.Enum)):
+        return
+    if isinstance(value, np.ndarray):
+        assert value.dtype != object, where
+        return
+    if isinstance(value, tuple):
+        for i, v in enumerate(value):
+            _plain(v, f"{where}[{i}]")
+        return
+    assert dataclasses.is_dataclass(value), f"{where}: {type(value).__name__}"
+    params = type(value).__dataclass_params__
+    frozen = params.frozen or type(value).__name__ == "GateCounts"
+    assert frozen, f"{where}: {type(value).__name__} is not frozen"
+    for f in dataclasses.fields(value):
+        _plain(getattr(value, f.name), f"{where}.{f.name}")
+
+
+def test_the_gait_snapshot_is_a_frozen_record_of_arrays_and_scalars(recorded_stairs_run):
+    _, _, snapshots, _ = recorded_stairs_run
+    assert dataclasses.fields(GaitSnapshot) and GaitSnapshot.__dataclass_params__.frozen
+    assert GaitTargets.__dataclass_params__.frozen
+    for snap in snapshots[:: max(len(snapshots) // 50, 1)]:
+        _plain(snap, "GaitSnapshot")
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        snapshots[-1].speed_mps = 0.0  # type: ignore[misc]
+
+
+def test_the_gate_counts_in_a_snapshot_are_a_copy(recorded_stairs_run):
+    runtime, _, snapshots, _ = recorded_stairs_run
+    assert snapshots[-1].gate_counts is not runtime.gait.gate.counts
+    assert snapshots[0].gate_counts is not snapshots[-1].gate_counts
