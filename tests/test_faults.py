@@ -408,3 +408,23 @@ def test_a_short_feedback_loss_sits_down_from_where_the_joints_are():
     body_z = backend.world.body_pose()[0][2]
     rest_z = scenario.robot.masses.body_size_m[2] / 2 - scenario.robot.masses.body_com_m[2]
     assert body_z < rest_z + 0.01, "sat down onto its chassis, not left standing"
+
+
+def test_deadlines_follow_the_configured_rates():
+    """A slower gait task or supervisor leaves its reactions more time: the deadlines come from
+    the scenario's rates, not from fixed periods."""
+    from daisy_runtime.apps.faults import Periods, deadline_s
+    from daisy_runtime.config import FaultSpec, load_scenario
+    from daisy_runtime.runtime.runtime import SUPERVISOR_RATE_HZ
+
+    safety = load_scenario(CONFIGS / "flat.yaml").safety
+    loss = FaultSpec(kind="feedback_loss", start_s=5.0, duration_s=2.0)
+    stall = FaultSpec(kind="depth_stall", start_s=5.0, duration_s=5.0)
+    fast = Periods(tick_s=1 / 50, check_s=1 / SUPERVISOR_RATE_HZ, map_s=1 / 2)
+    slow = Periods(tick_s=1 / 25, check_s=1 / SUPERVISOR_RATE_HZ, map_s=1 / 1)
+    assert deadline_s(loss, safety, slow) - deadline_s(loss, safety, fast) == pytest.approx(0.04)
+    assert deadline_s(stall, safety, slow) - deadline_s(stall, safety, fast) == pytest.approx(0.5)
+    rates = load_scenario(CONFIGS / "flat.yaml").rates
+    assert Periods.of(rates) == Periods(
+        1 / rates.base_rate_hz, 1 / SUPERVISOR_RATE_HZ, 1 / rates.map_rate_hz
+    )

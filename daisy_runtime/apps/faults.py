@@ -13,14 +13,25 @@ import re
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from daisy_runtime.config import FAULT_KINDS, FaultSpec, Safety
-from daisy_runtime.config.faults import DEFAULTS, PERMANENT, param, window  # noqa: F401
+from daisy_runtime.config import FAULT_KINDS, FaultSpec, Rates, Safety
+from daisy_runtime.config.faults import param, window
 from daisy_runtime.runtime.record import RunRecord
+from daisy_runtime.runtime.runtime import SUPERVISOR_RATE_HZ
 
-# kind-specific parameters and their defaults (sim/faults.py uses them too)
-CHECK_S = 0.1  # the supervisor's period: watchdogs are checked this often
 SLACK_S = 0.05  # scheduling slack on top of a deadline
-TICK_S = 0.02  # the 50 Hz task's period
+
+
+@dataclass(frozen=True)
+class Periods:
+    """The task periods a reaction waits on (s), from the scenario's rates."""
+
+    tick_s: float  # the gait task's: feedback is checked every tick
+    check_s: float  # the supervisor's and the teleop task's: watchdogs are checked this often
+    map_s: float  # the map task's: depth frames are looked at this often
+
+    @classmethod
+    def of(cls, rates: Rates) -> Periods:
+        return cls(1.0 / rates.base_rate_hz, 1.0 / SUPERVISOR_RATE_HZ, 1.0 / rates.map_rate_hz)
 
 
 @dataclass(frozen=True)
@@ -136,7 +147,9 @@ MODULE_SILENT = Reaction(
 EDGE = "edge"  # a fault at the edge of what its watchdog can see: not judged either way
 
 
-def deadline_s(spec: FaultSpec, safety: Safety, teleop_expiry_s: float = 0.5) -> float | str | None:
+def deadline_s(
+    spec: FaultSpec, safety: Safety, periods: Periods, teleop_expiry_s: float = 0.5
+) -> float | str | None:
     """How long after the fault begins its reaction must be seen; None: no reaction is due,
     the fault is walked through (shorter than its watchdog's timeout, or nothing to trip);
     EDGE: within one check period of the timeout, so it may trip or not (not judged)."""
@@ -147,20 +160,21 @@ def deadline_s(spec: FaultSpec, safety: Safety, teleop_expiry_s: float = 0.5) ->
         return EDGE if length <= timeout + granularity else timeout + after
 
     kind, d = spec.kind, spec.duration_s
+    tick, check, map_ = periods.tick_s, periods.check_s, periods.map_s
     if kind == "feedback_loss":
-        return timed(d, safety.feedback_timeout_s, 2 * TICK_S, 2 * TICK_S + SLACK_S)
+        return timed(d, safety.feedback_timeout_s, 2 * tick, 2 * tick + SLACK_S)
     if kind == "feedback_latency":  # the age grows only as long as the fault lasts
         age = min(d, param(spec, "latency_s"))
-        return timed(age, safety.feedback_timeout_s, 2 * TICK_S, 2 * TICK_S + SLACK_S)
-    if kind in ("depth_stall", "depth_empty"):  # frames are looked at at the map rate (2 Hz)
-        return timed(d, safety.depth_timeout_s, 0.5 + CHECK_S, 0.5 + CHECK_S + SLACK_S)
+        return timed(age, safety.feedback_timeout_s, 2 * tick, 2 * tick + SLACK_S)
+    if kind in ("depth_stall", "depth_empty"):  # frames are looked at at the map rate
+        return timed(d, safety.depth_timeout_s, map_ + check, map_ + check + SLACK_S)
     if kind == "imu_nan":
-        return timed(d, safety.imu_timeout_s, CHECK_S + TICK_S, CHECK_S + SLACK_S)
-    if kind == "odometry_jump":  # seen at the next 10 Hz check if beyond the jump bound
+        return timed(d, safety.imu_timeout_s, check + tick, check + SLACK_S)
+    if kind == "odometry_jump":  # seen at the next check if beyond the jump bound
         jump = abs(param(spec, "offset_m"))
         if jump <= safety.odometry_max_jump_m:
             return None
-        return EDGE if jump <= safety.odometry_max_jump_m + 0.03 else CHECK_S + SLACK_S
+        return EDGE if jump <= safety.odometry_max_jump_m + 0.03 else check + SLACK_S
     if kind == "tracking_error":  # the joint must drift off first: the watchdog's time on top
         return timed(d, safety.tracking_time_s, 0.5, safety.tracking_time_s + 0.5 + SLACK_S)
     if kind in (
@@ -171,13 +185,13 @@ def deadline_s(spec: FaultSpec, safety: Safety, teleop_expiry_s: float = 0.5) ->
         "winding_hot",
         "lifetime_locked",
     ) or (kind == "module_missing" and spec.start_s > 0):
-        if d < TICK_S:
+        if d < tick:
             return None  # shorter than a tick: the runtime may never see it
-        return EDGE if d < CHECK_S else CHECK_S + SLACK_S  # seen by a 10 Hz check, or not
+        return EDGE if d < check else check + SLACK_S  # seen by a check, or not
     if kind in REFUSED_AT_START:
         return 0.0
-    if kind == "teleop_loss":  # checked by the 10 Hz teleop task
-        return timed(d, teleop_expiry_s, CHECK_S, CHECK_S + SLACK_S)
+    if kind == "teleop_loss":  # checked by the teleop task
+        return timed(d, teleop_expiry_s, check, check + SLACK_S)
     return None  # depth_nan, cpu_stall, shove: walked through, or the tilt watchdog's call
 
 
@@ -195,7 +209,9 @@ def _stalled_s(spec: FaultSpec, specs: list[FaultSpec], upto: float) -> float:
 AFTER_S = 2.0  # a tolerated fault is walked through: no fall from its start to this after it
 
 
-def evaluate(specs: list[FaultSpec], safety: Safety, run: RunRecord) -> list[dict]:
+def evaluate(
+    specs: list[FaultSpec], safety: Safety, periods: Periods, run: RunRecord
+) -> list[dict]:
     """The summary's `faults`: per fault, its reaction, when it was seen and `handled`: True
     when the reaction came within its deadline (a tolerated fault: no fall from its start to
     AFTER_S past its end), False when it did not, None when it cannot be judged (the run ended
@@ -203,7 +219,7 @@ def evaluate(specs: list[FaultSpec], safety: Safety, run: RunRecord) -> list[dic
     out = []
     for spec in specs:
         r = reaction_of(spec)
-        due = deadline_s(spec, safety, run.teleop_expiry_s or 0.5)
+        due = deadline_s(spec, safety, periods, run.teleop_expiry_s or 0.5)
         if isinstance(due, float):
             due += _stalled_s(spec, specs, spec.start_s + due + 1.0)
         start, end = window(spec)
@@ -225,10 +241,10 @@ def evaluate(specs: list[FaultSpec], safety: Safety, run: RunRecord) -> list[dic
         elif not run.started or start >= run.end_s:
             handled = None  # it never happened
         elif spec.kind == "teleop_loss" and (
-            run.teleop_first_s is None or start < run.teleop_first_s + CHECK_S
+            run.teleop_first_s is None or start < run.teleop_first_s + periods.check_s
         ):
             handled = None  # no command had come yet: nothing to lose (it stood, holding)
-        elif spec.kind == "odometry_jump" and start < 2 * CHECK_S:
+        elif spec.kind == "odometry_jump" and start < 2 * periods.check_s:
             handled = None  # before the first pose checked: no jump to see
         elif due is None:
             fell = run.fell_at_s is not None and start <= run.fell_at_s <= end + AFTER_S
@@ -320,4 +336,5 @@ def parse_fault_arg(text: str) -> FaultSpec:
 
 def judge(scenario) -> Callable[[RunRecord], list[dict]]:
     """The Runtime's `judge` for a scenario's injected faults: the summary's `faults`."""
-    return lambda record: evaluate(scenario.faults, scenario.safety, record)
+    periods = Periods.of(scenario.rates)
+    return lambda record: evaluate(scenario.faults, scenario.safety, periods, record)

@@ -12,8 +12,9 @@ from the repository's root):
     climb.png   the body's height over the stairs' profile, every touchdown, and each foot's
                 contacts, against the distance walked up to the picture
 
-The figures are ground truth from the simulator (the controller never sees it). About 30 s on
-two cores. Needs the `plot` extra (matplotlib) and, headless, EGL (MUJOCO_GL=egl, the default
+The figures are ground truth from the simulator (the controller never sees it). About 10 s on
+two cores, a minute when the code changed since the last run (numba compiles the kernels again).
+Needs the `plot` extra (matplotlib) and, headless, EGL (MUJOCO_GL=egl, the default
 set here).
 """
 
@@ -80,6 +81,13 @@ class ClimbRun:
     snapshot_s: float
     trace: Trace
     touchdowns: list
+
+    @property
+    def view(self):
+        """The picture's camera: sim/snapshot.py's three-quarter view of the body then."""
+        from daisy_runtime.sim.snapshot import three_quarter_view
+
+        return three_quarter_view(self.qpos[:3])
 
 
 class _Recorder:
@@ -160,12 +168,12 @@ def _matplotlib():
 def write_render(run: ClimbRun, path: Path) -> np.ndarray:
     """Render the robot at the picture's time (sim/snapshot.py's three-quarter view) into the
     PNG at path; returns the (450, 800, 3) uint8 image."""
-    from daisy_runtime.sim.snapshot import render, three_quarter_view
+    from daisy_runtime.sim.snapshot import render
 
     _matplotlib()
     from PIL import Image  # matplotlib's own PNG writer
 
-    image = render(run.model, run.qpos, three_quarter_view(run.qpos[:3]))
+    image = render(run.model, run.qpos, run.view)
     # a 256-colour palette: a third of the bytes, no visible difference on this flat shading
     Image.fromarray(image).quantize(256, method=Image.Quantize.MEDIANCUT).save(path, optimize=True)
     return image
@@ -173,7 +181,8 @@ def write_render(run: ClimbRun, path: Path) -> np.ndarray:
 
 def plot_climb(run: ClimbRun, path: Path) -> None:
     """The PNG at path: (top) the body origin's height and every touchdown over the stairs'
-    profile, (bottom) each foot's contacts, both against the body's x (m, world frame)."""
+    profile, (bottom) each foot's contacts, against x (m, world frame): the feet's own x
+    above, the body's below."""
     mpl = _matplotlib()
     fig = mpl.figure.Figure(figsize=PLOT_SIZE_IN, dpi=PLOT_DPI, layout="constrained")
     top, bottom = fig.subplots(2, 1, sharex=True, height_ratios=[2, 1])
@@ -200,7 +209,7 @@ def _draw_profile(ax, run: ClimbRun) -> None:
         ax.plot(x, z, "v", color=f"C{td.leg}", ms=5, mec="none")
         if td.dangerous:  # on a step edge: the scenario's failed foothold
             ax.plot(x, z, "x", color="r", ms=8, mew=1.5)
-    ax.plot([], [], "v", color="0.4", mec="none", label="touchdown (leg colour)")
+    ax.plot([], [], "v", color="0.4", mec="none", label="touchdown at the foot (leg colour)")
     if any(td.dangerous for td in run.touchdowns):
         ax.plot([], [], "x", color="r", mew=1.5, label="touchdown on a step edge")
     ax.axvline(run.qpos[0], color="k", ls=":", lw=1)
@@ -221,7 +230,7 @@ def _draw_contacts(ax, run: ClimbRun) -> None:
     ax.set_yticks(range(6), LEG_NAMES[::-1], fontsize=7)
     for label, leg in zip(ax.get_yticklabels(), range(5, -1, -1), strict=True):
         label.set_color(f"C{leg}")
-    ax.set(xlabel="body x: distance along the course (m, world frame)", ylabel="foot contact")
+    ax.set(xlabel="x along the course (m, world frame)", ylabel="foot contact\nat body x")
     ax.yaxis.label.set_fontsize(8)
 
 
