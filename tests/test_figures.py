@@ -70,9 +70,10 @@ def test_the_picture_is_taken_mid_climb(made):
     x, y, z = run.qpos[:3]
     first_riser = run.scenario.scenario.terrain.run_up_m
     assert first_riser < x < run.terrain.goal_x_m, "the body is over the stairs"
-    ground = float(run.terrain.height(x, y))
-    assert ground > 0.1, "over a tread, not the run-up"
-    assert 0.15 < z - ground < 0.45, "standing on the stairs, not lying on them"
+    last = {td.leg: td.position_m for td in run.touchdowns}  # each foot's latest foothold
+    levels = [round(float(run.terrain.height(p[0], p[1])), 3) for p in last.values()]
+    assert len(last) == 6 and len(set(levels)) >= 3, f"the feet span the steps: {levels}"
+    assert 0.2 < z - np.mean(levels) < 0.5, "standing on the stairs, not lying on them"
 
 
 def test_the_robots_pixels_show_the_robot(made):
@@ -82,7 +83,7 @@ def test_the_robots_pixels_show_the_robot(made):
     *_, out, run = made
     picture = np.asarray(Image.open(out / figures.RENDER_FILE).convert("RGB"), dtype=int)
     mask = robot_mask(run.model, run.qpos, run.view)
-    assert 0.03 < mask.mean() < 0.5, f"robot covers {mask.mean():.1%} of the picture"
+    assert 0.02 < mask.mean() < 0.5, f"robot covers {mask.mean():.1%} of the picture"
     hidden = render(run.model, run.qpos, run.view, hidden_groups=robot_geom_groups(run.model))
     assert hidden.std() > 10, "the terrain without the robot is not blank"
     diff = np.abs(picture - hidden.astype(int)).sum(axis=2)

@@ -6,6 +6,9 @@ from __future__ import annotations
 import dataclasses
 import enum
 import inspect
+import json
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -106,3 +109,36 @@ def test_the_gate_counts_in_a_snapshot_are_a_copy(recorded_stairs_run):
     runtime, _, snapshots, _ = recorded_stairs_run
     assert snapshots[-1].gate_counts is not runtime.gait.gate.counts
     assert snapshots[0].gate_counts is not snapshots[-1].gate_counts
+
+
+# A fresh process: kernels other tests loaded would hide one the warm-up misses.
+WARM_UP_CHECK = """
+import json, sys
+from daisy_runtime.config import load_scenario
+from daisy_runtime.core.kernels import signatures
+from daisy_runtime.runtime.runtime import Runtime
+from daisy_runtime.sim.launch import make_sim
+config, controller, seed = sys.argv[1], sys.argv[2], int(sys.argv[3])
+scenario = load_scenario(config)
+backend = make_sim(scenario, seed)
+runtime = Runtime(scenario, backend.drivers, backend.observer, controller, seed, progress=False)
+runtime.run_stepped(10.0, backend.world.step_to)
+warm = runtime.kernels_warm
+new = {k: sorted(map(str, set(v) - set(warm.get(k, ())))) for k, v in signatures().items()}
+print(json.dumps({"loaded": sum(1 for v in warm.values() if v),
+                  "new": {k: v for k, v in new.items() if v}}))
+"""
+
+
+@pytest.mark.parametrize(
+    ("config", "controller"), [("stairs", "adaptive"), ("obstacles", "open-loop")]
+)
+def test_no_tick_loads_or_compiles_a_kernel_the_warm_up_did_not(config, controller):
+    """The warm-up calls every kernel a run's ticks call, with the same argument types: a
+    kernel first met inside a tick is loaded from numba's cache (ms) or compiled (s) there."""
+    args = [sys.executable, "-c", WARM_UP_CHECK, str(CONFIGS / f"{config}.yaml"), controller, "2"]
+    out = subprocess.run(args, capture_output=True, text=True, timeout=240, check=True)
+    result = json.loads(out.stdout.strip().splitlines()[-1])
+    # how many depends on the cache: a kernel loaded as part of another has no signature
+    assert result["loaded"] >= 10
+    assert result["new"] == {}

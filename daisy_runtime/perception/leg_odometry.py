@@ -93,6 +93,10 @@ class LegOdometryEstimator:
         out, self._unread = self._unread, []
         return out
 
+    def warm_up(self) -> None:
+        """Call the estimator's compiled kernels once on throw-away data (nothing changes)."""
+        quat_to_matrix(np.array([1.0, 0.0, 0.0, 0.0]))
+
     def update(self, t_s: float, period_s: float, inputs: Inputs) -> OdometrySample | None:
         fb, imu = inputs.feedback, inputs.imu
         if fb is None or imu is None or inputs.gait is None:

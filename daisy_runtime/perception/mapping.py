@@ -127,6 +127,7 @@ class ElevationMapper:
         )
         heights = np.zeros((8, 8))
         heights[3, 3] = 1.0
+        heights.setflags(write=False)  # as a map snapshot's: numba compiles read-only apart
         field = build_field(heights, (0.0, 0.0), 0.05, self.field_spec, 0.0)
         field.sample(np.zeros(6), np.zeros(6))
         field.clearance(np.zeros(6), np.zeros(6))

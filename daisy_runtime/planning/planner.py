@@ -105,6 +105,7 @@ class FootholdPlanner:
         square = np.array([[0.3, 0.2], [0.3, -0.2], [-0.3, -0.2], [-0.3, 0.2]])
         body_shift_needed(square[:3], np.zeros(2), 0.02)
         body_shift_needed(square, np.zeros(2), 0.02)
+        quat_to_matrix(np.array([1.0, 0.0, 0.0, 0.0]))
 
     def update(self, t_s: float, period_s: float, inputs: Inputs) -> GaitTargets | None:
         """One foothold step on the inputs (the pose, the map, the gait's snapshot and the

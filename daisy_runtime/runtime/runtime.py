@@ -32,6 +32,7 @@ from threadpoolctl import threadpool_limits
 
 from daisy_runtime.config import Scenario
 from daisy_runtime.core.cpg import observe
+from daisy_runtime.core.kernels import signatures as kernel_signatures
 from daisy_runtime.core.robot_model import RobotModel
 from daisy_runtime.core.rotations import yaw_of
 from daisy_runtime.drivers.interface import (
@@ -138,6 +139,7 @@ class Runtime(RunReport):
         self.gait_snapshot: GaitSnapshot | None = None
         # called with every snapshot the gait publishes, after the run summary
         self.gait_listeners: list[Callable[[GaitSnapshot], None]] = []
+        self.kernels_warm: dict[str, tuple] = {}  # set by the warm-up
         self.targets = GaitTargets()
         self.odometry = None  # the newest pose: the odometry driver's or the estimator's
         if observer is None:
@@ -268,11 +270,18 @@ class Runtime(RunReport):
         return self._aborted or self.gait.done or self.summary.fell or self.gait.abort_requested
 
     def _warm_up(self) -> None:
-        """Every task's compiled kernels, once, on throw-away data (nothing changes)."""
+        """Every task's compiled kernels, once, on throw-away data (nothing changes); then
+        `kernels_warm` holds what was loaded (core/kernels.py), which no tick should add to."""
+        t0 = time.perf_counter()
         self.gait.warm_up()
+        if self.estimator is not None:
+            self.estimator.warm_up()
         snap = self.mapper.warm_up(self.gait.first_pose_q)
         out = observe(self.gait.state, self.gait.gains)
         self.planner.warm_up(self.gait.snapshot(0.0), out.phase, out.stance, snap.height_at)
+        self.kernels_warm = kernel_signatures()
+        loaded = sum(1 for s in self.kernels_warm.values() if s)
+        log.info("%d compiled kernels ready in %.1f s", loaded, time.perf_counter() - t0)
 
     # --- tasks: read -> update -> write ---
 
