@@ -89,6 +89,8 @@ class GaitSnapshot:
     swing_id: np.ndarray  # swings started, per leg
     active_dx_m: np.ndarray  # the offsets of the foothold each leg stands on or swings to
     active_dy_m: np.ndarray
+    landed_dx_m: np.ndarray  # the offsets each grounded leg landed with
+    landed_dy_m: np.ndarray
     track_lift_m: np.ndarray  # y of the track each leg lifted off from
     track_land_m: np.ndarray  # y of the track each leg stands on or swings to
     foot_dz_m: float | None  # the level stance's foot height (None: off)

@@ -46,10 +46,10 @@ def test_corrections_apply_to_their_swing_latch_in_stance_and_reset_at_lift_off(
 
 
 def test_a_correction_moves_the_stroke_and_keeps_the_stride(gait, stairs):
-    base = gait._targets_now()
+    base = gait.cpg_targets()
     gait.active_dx = np.array([0.04, 0, 0, 0, 0, 0.0])
     gait.active_dy = np.array([0, 0, 0.03, 0, 0, 0.0])
-    moved = gait._targets_now()
+    moved = gait.cpg_targets()
     geom, track0 = gait.geom, gait.nominal.track_y_m
 
     def stroke(p, track):

@@ -7,15 +7,14 @@ seed 1, the run `daisy-run --sim --config configs/stairs.yaml --controller adapt
 --duration 38` makes, writes into DIR (default: docs/ under the current directory, so run it
 from the repository's root):
 
-    stairs.png  the simulated robot SNAPSHOT_S simulated seconds in, mid-climb (front legs on
-                the second tread, hind legs on the first), from behind on its left, 800 x 450
+    stairs.png  the simulated robot SNAPSHOT_S simulated seconds in, mid-climb (its feet from
+                the run-up to the third tread), from behind on its left, 800 x 450
     climb.png   the body's height over the stairs' profile, every touchdown, and each foot's
                 contacts, against the distance walked up to the picture
 
 The figures are ground truth from the simulator (the controller never sees it). About 10 s on
 two cores, a minute when the code changed since the last run (numba compiles the kernels again).
-Needs the `plot` extra (matplotlib) and, headless, EGL (MUJOCO_GL=egl, the default
-set here).
+Needs the `plot` extra (matplotlib) and, headless, EGL (MUJOCO_GL=egl, the default set here).
 """
 
 from __future__ import annotations
@@ -40,7 +39,7 @@ CONFIG = SHIPPED_CONFIGS / "stairs.yaml"
 CONTROLLER = "adaptive"
 SEED = 1
 # seed 1 is mid-climb then: body origin at x 1.26 m, short of the second riser (at 1.32 m),
-# hind legs on the first tread, a front leg lifted over the riser
+# the last footholds from the run-up (a back foot) to the third tread (the left front one)
 SNAPSHOT_S = 38.0
 RENDER_FILE = "stairs.png"
 PLOT_FILE = "climb.png"

@@ -87,7 +87,7 @@ class GaitOffsets:
             float(g.foot_forward_offset_m),
         )
 
-    def _targets_now(self, targets: GaitTargets | None = None) -> CpgParameters:
+    def cpg_targets(self, targets: GaitTargets | None = None) -> CpgParameters:
         """The CPG's parameter targets now: c_x and a (Eq. 10-11, `_stroke_now`) and the body
         shift of `targets` (default: the latest), c_y with the attitude correction (the walking
         tick adds it in its compiled call, the same sum)."""

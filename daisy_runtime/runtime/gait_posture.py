@@ -48,7 +48,7 @@ class GaitPosture:
         theta3 = elbow_ik(self.geom, p.c_x, p.c_y, track).theta3
         return actuator_from_paper(self.geom, np.stack([p.c_x, p.c_y, theta3], axis=1))
 
-    def _ramp(self, t_s: float) -> float:
+    def feed_forward_ramp(self, t_s: float) -> float:
         """The weight feed-forward's scale in [0, 1]: 1 once phased in with the load during the
         stand-up (`with_load`); with `after_standing` (HEBI's kit) 0 until standing, then a
         linear ramp over `effort_ramp_s`."""
@@ -109,7 +109,7 @@ class GaitPosture:
         standing, ramped."""
         carried = legs_loaded(self.geom, q, self.foot_radius_m, self.chassis_bottom_m)
         if self.scenario.startup.feed_forward == "after_standing":
-            carried = self._ramp(self._now_s) if self.phase is Phase.SIT_DOWN else 0.0
+            carried = self.feed_forward_ramp(self._now_s) if self.phase is Phase.SIT_DOWN else 0.0
         # all six feet share it: the body goes up and down on all six (posture.kit_stand_up)
         return self._feed_forward(fb.position_rad, np.ones(6), imu, carried).reshape(-1)
 
@@ -130,7 +130,7 @@ class GaitPosture:
         if safe is None:
             return
         if effort is None or np.ndim(effort) == 0:
-            scale = self._ramp(t_s) if effort is None else float(effort)
+            scale = self.feed_forward_ramp(t_s) if effort is None else float(effort)
             effort = scale * self._feed_forward(fb.position_rad, np.ones(6), imu).reshape(-1)
         velocity = np.zeros(18) if self._last_q is None else (safe - self._last_q) / self.dt
         self._send(safe, self.gate.velocity(velocity, t_s), effort)

@@ -282,7 +282,7 @@ class GaitTask(GaitOffsets, GaitPosture, GaitModulation, GaitGuards):
         gate. Returns the joint targets before the gate (18,) rad."""
         targets = self.targets
         cpg, offsets, command, gated = self._walk_kernel(
-            targets, imu, fb.position_rad, self._ramp(t_s)
+            targets, imu, fb.position_rad, self.feed_forward_ramp(t_s)
         )
         theta, p, n_sub, observed = cpg
         self.state = stepped_state(self.state, theta, p, self.dt)
@@ -371,6 +371,8 @@ class GaitTask(GaitOffsets, GaitPosture, GaitModulation, GaitGuards):
             swing_id=self.swing_id,
             active_dx_m=self.active_dx,
             active_dy_m=self.active_dy,
+            landed_dx_m=self._landed_dx,
+            landed_dy_m=self._landed_dy,
             track_lift_m=self.track_lift,
             track_land_m=self.track_land,
             foot_dz_m=self.foot_dz,
