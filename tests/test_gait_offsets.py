@@ -11,6 +11,7 @@ import pytest
 from daisy_runtime.core.kinematics import elbow_ik, forward_kinematics
 from daisy_runtime.core.robot_model import RobotModel
 from daisy_runtime.core.stroke import landing_params, landing_stack
+from daisy_runtime.core.walk_tick import foothold_offsets
 from daisy_runtime.perception.elevation_map import ElevationMap, MapSpec
 from daisy_runtime.perception.mapping import ground_pitch
 from daisy_runtime.ports import GaitTargets
@@ -22,27 +23,57 @@ def gait(stairs):
     return GaitTask(stairs, RobotModel.of(stairs.robot), adaptive=True)
 
 
-def test_corrections_apply_to_their_swing_latch_in_stance_and_reset_at_lift_off(gait):
+class Offsets:
+    """The per-swing offsets' state, stepped by `walk_tick.foothold_offsets` as the walking
+    tick steps it: each call is one tick with the stance it observed."""
+
+    def __init__(self, stance: np.ndarray):
+        self.stance = stance.copy()
+        self.swing_id = np.zeros(6, dtype=np.int64)
+        self.landed_dx, self.landed_dy, self.lift_dy = np.zeros(6), np.zeros(6), np.zeros(6)
+        self.active_dx, self.active_dy = np.zeros(6), np.zeros(6)
+
+    def tick(self, stance: np.ndarray, targets: GaitTargets) -> None:
+        (
+            self.swing_id,
+            self.landed_dx,
+            self.landed_dy,
+            self.lift_dy,
+            self.active_dx,
+            self.active_dy,
+        ) = foothold_offsets(
+            stance,
+            self.stance,
+            self.swing_id,
+            targets.swing_id,
+            targets.dx_m,
+            targets.dy_m,
+            self.landed_dx,
+            self.landed_dy,
+            self.lift_dy,
+        )
+        self.stance = stance.copy()
+
+
+def test_corrections_apply_to_their_swing_latch_in_stance_and_reset_at_lift_off():
     stance = np.array([False, True, True, False, False, True])  # tripod A in the air
-    gait._stance = stance.copy()
+    state = Offsets(stance)
     dx = np.array([0.05, 0.0, 0.0, -0.03, 0.02, 0.0])
-    gait.set_targets(GaitTargets(dx_m=dx, dy_m=np.zeros(6), swing_id=gait.swing_id.copy()))
-    gait._offsets(stance)
-    np.testing.assert_allclose(gait.active_dx, dx)  # in force for the swing legs
+    targets = GaitTargets(dx_m=dx, dy_m=np.zeros(6), swing_id=state.swing_id.copy())
+    state.tick(stance, targets)
+    np.testing.assert_allclose(state.active_dx, dx)  # in force for the swing legs
     landed = np.ones(6, dtype=bool)
-    gait._offsets(landed)  # tripod A lands with its corrections
-    np.testing.assert_allclose(gait.active_dx, dx)
-    gait.set_targets(replace(gait.targets, dx_m=np.full(6, 0.09)))  # a late update
-    gait._offsets(landed)
-    np.testing.assert_allclose(gait.active_dx, dx)  # grounded legs keep what they landed with
-    gait._offsets(stance)  # tripod A lifts off again: a new swing, its old corrections void
+    state.tick(landed, targets)  # tripod A lands with its corrections
+    np.testing.assert_allclose(state.active_dx, dx)
+    state.tick(landed, replace(targets, dx_m=np.full(6, 0.09)))  # a late update
+    np.testing.assert_allclose(state.active_dx, dx)  # grounded legs keep what they landed with
+    state.tick(stance, targets)  # tripod A lifts off again: a new swing, its old corrections void
     swing = ~stance
-    assert np.all(gait.swing_id[swing] == 1) and np.all(gait.swing_id[stance] == 0)
-    np.testing.assert_allclose(gait.active_dx[swing], 0.0)
+    assert np.all(state.swing_id[swing] == 1) and np.all(state.swing_id[stance] == 0)
+    np.testing.assert_allclose(state.active_dx[swing], 0.0)
     # the controller's next corrections, tagged with the new swing, apply again
-    gait.set_targets(replace(gait.targets, dx_m=dx, swing_id=gait.swing_id.copy()))
-    gait._offsets(stance)
-    np.testing.assert_allclose(gait.active_dx, dx)
+    state.tick(stance, replace(targets, dx_m=dx, swing_id=state.swing_id.copy()))
+    np.testing.assert_allclose(state.active_dx, dx)
 
 
 def test_a_correction_moves_the_stroke_and_keeps_the_stride(gait, stairs):

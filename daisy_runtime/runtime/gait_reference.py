@@ -1,17 +1,27 @@
-"""The teleop task's side of the gait: an operator's command made a `GaitReference`.
+"""The teleop task: an operator's command made a `GaitReference` for the gait.
 
-The command's speed becomes the CPG frequency, its body height a ramp at
-BODY_HEIGHT_RATE_MPS, walk false or zero speed a hold; the heading rate and the gait are
-passed on (the gait splits the strides and times the gait change to its touchdowns).
+The newest command counts, an expired one holds (the teleop watchdog says so once); a
+command beyond the limits is clamped with a log line; the walk command's rising edge is the
+go. While walking, the heading loop sets the turn rate, the command's speed becomes the CPG
+frequency, its body height a ramp at BODY_HEIGHT_RATE_MPS, walk false or zero speed a hold;
+the heading rate and the gait are passed on (the gait splits the strides and times the gait
+change to its touchdowns).
 """
 
 from __future__ import annotations
 
+import logging
+from dataclasses import replace
+
 import numpy as np
 
+from daisy_runtime.config import Scenario
 from daisy_runtime.messages import TeleopCommand
 from daisy_runtime.ports import GaitReference
-from daisy_runtime.runtime.teleop import BODY_HEIGHT_RATE_MPS
+from daisy_runtime.runtime.safety import Watchdogs
+from daisy_runtime.runtime.teleop import BODY_HEIGHT_RATE_MPS, HeadingHold, clamped, effective
+
+log = logging.getLogger(__name__)
 
 
 class TeleopModulation:
@@ -47,3 +57,53 @@ class TeleopModulation:
             body_height_m=self.body_height_m,
             gait=cmd.gait,
         )
+
+
+class TeleopTask:
+    """The operator's commands at the supervisor's rate. `update` returns (go, reference):
+    go when the walk command turns on (taken once standing), the reference while walking."""
+
+    def __init__(self, scenario: Scenario, source_name: str, watchdogs: Watchdogs):
+        self.expiry_s = scenario.teleop.expiry_s
+        self.source_name = source_name
+        self.watchdogs = watchdogs
+        self.modulation = TeleopModulation(scenario.cpg.omega0_rad_s, scenario.cpg.body_height_m)
+        self.heading = HeadingHold()
+        self.first_s: float | None = None  # when the first command was seen
+        self._last_clamped: TeleopCommand | None = None
+        self._walk_was_on = False  # the operator's last walk command (a go is its rising edge)
+
+    def update(
+        self, t_s: float, cmd: TeleopCommand | None, walking: bool, yaw_rad: float | None
+    ) -> tuple[bool, GaitReference | None]:
+        """cmd: the newest command (None: none yet); walking: the gait walks; yaw_rad: the
+        IMU's yaw (None: no IMU sample)."""
+        if cmd is not None and self.first_s is None:
+            self.first_s = t_s
+        eff, expired = effective(cmd, t_s, self.expiry_s)
+        age = t_s - cmd.stamp_s if cmd is not None else float("inf")
+        event = self.watchdogs.teleop(t_s, expired, age)
+        if event is not None:
+            level = logging.ERROR if event.tripped else logging.WARNING
+            log.log(
+                level,
+                "t=%.2f s: teleop watchdog (%s): %s: %s",
+                t_s,
+                self.source_name,
+                event.detail,
+                event.reaction,
+            )
+        eff, clamped_said = clamped(eff)
+        if clamped_said and eff != self._last_clamped:
+            log.warning("t=%.2f s: teleop command clamped: %s", t_s, "; ".join(clamped_said))
+        self._last_clamped = eff
+        on = eff.walk and eff.speed > 0
+        # a walk command left on after a re-sync is not a new go (the operator turns it off
+        # and on again), nor is one that comes back with a link that dropped
+        go = on and not self._walk_was_on
+        if not expired:
+            self._walk_was_on = on
+        if not walking:
+            return go, None
+        rate = self.heading.rate(t_s, eff.heading_rate_rad_s, yaw_rad, on)
+        return go, self.modulation.reference(replace(eff, heading_rate_rad_s=rate), t_s)

@@ -44,7 +44,7 @@ from daisy_runtime.perception.leg_odometry import LegOdometryEstimator
 from daisy_runtime.perception.mapping import ElevationMapper
 from daisy_runtime.planning.planner import FootholdPlanner
 from daisy_runtime.ports import GaitSnapshot, GaitTargets, Inputs
-from daisy_runtime.runtime.gait_reference import TeleopModulation
+from daisy_runtime.runtime.gait_reference import TeleopTask
 from daisy_runtime.runtime.gait_task import GaitTask, Phase
 from daisy_runtime.runtime.observers import OdometryObserver
 from daisy_runtime.runtime.reader import TickReader
@@ -53,7 +53,7 @@ from daisy_runtime.runtime.run_report import RunReport
 from daisy_runtime.runtime.safety import Watchdogs
 from daisy_runtime.runtime.scheduler import Scheduler, TaskSpec
 from daisy_runtime.runtime.summary import Observer, RunSummary
-from daisy_runtime.runtime.teleop import HeadingHold, TeleopSource, clamped, effective
+from daisy_runtime.runtime.teleop import TeleopSource
 from daisy_runtime.telemetry.telemetry import Tap, Telemetry
 
 log = logging.getLogger(__name__)
@@ -174,13 +174,11 @@ class Runtime(RunReport):
         self.started = threading.Event()  # set when start() has activated every driver
         self.driver_faults: list[tuple[float, str, str]] = []  # (t_s, device, code), errors
         self.fell_at_s: float | None = None
-        self._last_clamped = None
-        self._heading = HeadingHold()
-        self._modulation = TeleopModulation(scenario.cpg.omega0_rad_s, scenario.cpg.body_height_m)
-        self.teleop_first_s: float | None = None
+        self.teleop_task = (
+            None if teleop is None else TeleopTask(scenario, teleop.name, self.watchdogs)
+        )
         self._aborted = False
         self._sensor_checks: list[StartupCheck] = []
-        self._walk_was_on = False  # the operator's last walk command (a go is its rising edge)
         base = scenario.rates.base_rate_hz
         tasks = [TaskSpec("cpg", base, self._gait_tick)]
         if self.estimator is not None:  # kinematic odometry: every base tick
@@ -384,40 +382,20 @@ class Runtime(RunReport):
             self.request_stop("duration")
 
     def _teleop(self, t_s: float) -> None:
-        """The operator's newest command into the gait; an expired one holds (teleop.py)."""
+        """The operator's newest command into the gait (runtime/gait_reference.py)."""
         cmd = self.reader.read(t_s, ("teleop",))["teleop"]
-        if cmd is not None and self.teleop_first_s is None:
-            self.teleop_first_s = t_s
-        eff, expired = effective(cmd, t_s, self.scenario.teleop.expiry_s)
-        age = t_s - cmd.stamp_s if cmd is not None else float("inf")
-        event = self.watchdogs.teleop(t_s, expired, age)
-        if event is not None:
-            level = logging.ERROR if event.tripped else logging.WARNING
-            log.log(
-                level,
-                "t=%.2f s: teleop watchdog (%s): %s: %s",
-                t_s,
-                self.teleop.name,
-                event.detail,
-                event.reaction,
-            )
-        eff, clamped_said = clamped(eff)
-        if clamped_said and eff != self._last_clamped:
-            log.warning("t=%.2f s: teleop command clamped: %s", t_s, "; ".join(clamped_said))
-        self._last_clamped = eff
-        walking = eff.walk and eff.speed > 0
-        if walking and not self._walk_was_on:
-            # the walk command turned on is the go: taken once standing; one left on after a
-            # re-sync is not a new go (the operator turns it off and on again)
+        imu = self.gait_snapshot.imu if self.gait_snapshot is not None else None
+        yaw = None if imu is None else yaw_of(imu.orientation_wxyz)
+        go, ref = self.teleop_task.update(t_s, cmd, self.gait.phase is Phase.WALK, yaw)
+        if go:
             self.gait.request_go()
-        if not expired:  # a link that drops and comes back with walk on is not a new go
-            self._walk_was_on = walking
-        if self.gait.phase is Phase.WALK:
-            imu = self.gait_snapshot.imu if self.gait_snapshot is not None else None
-            yaw = None if imu is None else yaw_of(imu.orientation_wxyz)
-            rate = self._heading.rate(t_s, eff.heading_rate_rad_s, yaw, walking)
-            ref = self._modulation.reference(replace(eff, heading_rate_rad_s=rate), t_s)
+        if ref is not None:
             self.gait.set_reference(ref, t_s)
+
+    @property
+    def teleop_first_s(self) -> float | None:
+        """When the first teleop command was seen (s; None: none yet, or no teleop)."""
+        return None if self.teleop_task is None else self.teleop_task.first_s
 
     def _watch_sensors(self, t_s: float) -> None:
         """The supervisor's watchdogs (safety.py) and their reactions."""
