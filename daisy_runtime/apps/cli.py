@@ -11,7 +11,6 @@ Exit status: 0 success, 1 a dry run found a problem or the robot (or sim) failed
 from __future__ import annotations
 
 import argparse
-import json
 import logging
 import os
 import sys
@@ -222,10 +221,10 @@ def run_sim(parser: argparse.ArgumentParser, args: argparse.Namespace, scenario:
                 summary = runtime.run_stepped(duration, backend.world.step_to)
     except StartupError as exc:
         print(f"daisy-run: start-up failed: {exc}", file=sys.stderr)
-        if args.summary is not None:
-            args.summary.write_text(json.dumps(runtime.failed_start_summary(str(exc)), indent=2))
+        write_summary(args, runtime.failed_start_summary(str(exc)), scenario, None)
         return EXIT_CHECK_FAILED
-    report(args, summary, "simulated")
+    write_summary(args, summary, scenario, None)
+    report(summary, "simulated")
     return EXIT_OK
 
 
@@ -332,7 +331,7 @@ def run_robot(args: argparse.Namespace, scenario: Scenario) -> int:
     if rehearsal is not None:
         summary["network"] = rehearsal.received()
     write_summary(args, summary, scenario, log_file)
-    report(args, summary, "in the rehearsal" if args.rehearse else "on the robot")
+    report(summary, "in the rehearsal" if args.rehearse else "on the robot")
     return EXIT_OK
 
 

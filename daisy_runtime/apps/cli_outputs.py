@@ -46,6 +46,7 @@ def write_summary(
 ) -> None:
     """The summary to --summary, and beside the run's log with the resolved config's hash."""
     if args.summary is not None:
+        args.summary.parent.mkdir(parents=True, exist_ok=True)
         args.summary.write_text(json.dumps(summary, indent=2) + "\n")
     if log_file is not None and log_file.exists():
         from daisy_runtime.telemetry.run_logs import write_sidecars
@@ -107,9 +108,8 @@ def make_telemetry(
     return Telemetry(sink, queue_size=cfg.queue_size)
 
 
-def report(args: argparse.Namespace, summary: dict, where: str) -> None:
-    if args.summary is not None:
-        args.summary.write_text(json.dumps(summary, indent=2) + "\n")
+def report(summary: dict, where: str) -> None:
+    """The run's one line on stdout."""
     print(
         f"{summary['scenario']}: {summary['distance_m']:.3f} m in {summary['sim_time_s']:.1f} s "
         f"{where} ({summary['real_time_factor']}x real time), fell={summary['fell']}, "

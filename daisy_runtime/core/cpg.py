@@ -365,8 +365,8 @@ def step(
     Classical RK4 with as many equal substeps as the stiffness needs (at least one). On the
     limit cycle with Table I gains one substep of 20 ms suffices; after a random start or a
     parameter jump the cubic forcing is much stiffer and the step count rises for a few ticks.
-    The integration is compiled (numba): in plain numpy its ~40 small array operations per
-    substep were a third of the 50 Hz tick.
+    The integration is compiled (numba): it is ~40 small array operations per substep, whose
+    per-call overhead in numpy would take much of the 50 Hz tick.
     """
     theta, p, n_sub, observed = _step(
         state.theta, state.params.as_array(), targets.as_array(), *gains.step_args(dt_s)

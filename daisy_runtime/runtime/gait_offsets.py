@@ -63,9 +63,8 @@ class GaitOffsets:
         go from those it lifted off with to its own corrected ones with the (1 - cos psi) / 2
         profile of its theta1 sweep, as its track does (`swing_track`): the stroke under a
         lifting foot is the one it stood on, the stroke under a landing foot the corrected
-        one. Eq. 11's stroke switched at lift-off instead (the reset of IV-C) moved the
-        lifting foot by the whole reset within the CPG's tau: on the stairs, elbow commands of
-        7.5 rad/s against the X-series' 2.2, which the command gate cut."""
+        one. Eq. 11's stroke switched at lift-off (the reset of IV-C) would move the lifting
+        foot by the whole reset within the CPG's tau, faster than an elbow can follow."""
         out = self.last_output
         n, p, g = self.nominal, self.nominal_params, self.geom
         return stroke_now_kernel(

@@ -47,8 +47,7 @@ from daisy_runtime.messages import (  # noqa: F401 (the command and its limits)
 GAIT_RAMP_S = 4.0  # a gait change moves the phase lags over this long
 # and the duty factor over this long per 1/6: a duty change moves the locking phases of legs at
 # different psi by up to 2 pi x the change (cpg.py), and the coupling that catches up speeds
-# the swings (tripod -> wave over 4 s in all: swings at up to 3x omega_0, an elbow past its
-# speed limit)
+# the swings: ramped faster, an elbow goes past its speed limit
 GAIT_RAMP_PER_SIXTH_S = 4.0
 BODY_HEIGHT_RATE_MPS = 0.02  # and moving at most this fast
 
