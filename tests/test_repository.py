@@ -207,7 +207,11 @@ def test_readme_main_command_runs(tmp_path, monkeypatch):
     argv = first.split("daisy-run", 1)[1].split()
     monkeypatch.chdir(tmp_path)  # the summary lands here
     assert main(argv) == 0
-    summary = json.loads((tmp_path / "summary.json").read_text())
+    where = argv[argv.index("--summary") + 1]
+    summary = json.loads((tmp_path / where).read_text())
+    # in the checkout, where the command is run, that path is ignored: the tree stays clean
+    ignored = subprocess.run(["git", "check-ignore", "-q", where], cwd=REPO)
+    assert ignored.returncode == 0, f"{where} is not ignored by .gitignore"
     assert summary["scenario"] == "flat" and not summary["fell"] and summary["distance_m"] > 1.0
 
 
