@@ -13,6 +13,7 @@ import numpy as np
 
 from daisy_runtime.config import Scenario
 from daisy_runtime.drivers.interface import DriverSet
+from daisy_runtime.messages import ImuSample
 from daisy_runtime.sim.depth_camera import DepthCameraSpec, RayCastDepth
 from daisy_runtime.sim.fake_drivers import sim_drivers
 from daisy_runtime.sim.model import BASE_BODY, CAMERA
@@ -43,6 +44,14 @@ class SimObserver:
 
     def walking_started(self) -> None:
         self.world.arm_fall_detection()
+
+    def true_imu(self) -> ImuSample | None:
+        """The IMU site's exact sample the IMU driver sees now (no noise, exact orientation)."""
+        sample = self.world.imu.latest(self.world.time_s)
+        if sample is None:
+            return None
+        quat, gyro, acc, stamp = sample
+        return ImuSample(quat.copy(), gyro.copy(), acc.copy(), stamp)
 
 
 @dataclass

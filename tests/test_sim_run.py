@@ -71,6 +71,9 @@ def test_summary_has_every_documented_key(flat60):
         "body_acc_mean_mps2",
         "body_acc_std_mps2",
         "body_acc_peak_mps2",
+        "body_acc_true_mean_mps2",
+        "body_acc_true_std_mps2",
+        "body_acc_true_peak_mps2",
         "nan_commands",
         "limit_violations",
         "loops",
@@ -85,6 +88,23 @@ def test_summary_has_every_documented_key(flat60):
         10 * summary["sim_time_s"], abs=2
     )
     json.dumps(summary)
+
+
+def test_the_true_acceleration_is_the_imu_figure_without_the_sensor_noise(flat60):
+    """The ground-truth figure (the exact IMU site sample, gravity removed exactly) is what the
+    IMU-based one is with the accelerometer's noise off; with noise, the IMU's mean is above it
+    (noise adds to a magnitude) and its peak near it."""
+    summary, _, _ = flat60
+    scenario = load_scenario(CONFIGS / "flat.yaml")
+    sim = scenario.sim.model_copy(update={"imu_accel_noise_mps2": 0.0, "imu_gyro_noise_rad_s": 0.0})
+    quiet, *_ = run_flat(20.0, scenario=scenario.model_copy(update={"sim": sim}))
+    for stat in ("mean", "std", "peak"):
+        true, imu = quiet[f"body_acc_true_{stat}_mps2"], quiet[f"body_acc_{stat}_mps2"]
+        assert true == pytest.approx(imu, rel=1e-9), stat
+    assert summary["body_acc_mean_mps2"] > summary["body_acc_true_mean_mps2"] > 0.0
+    assert summary["body_acc_true_peak_mps2"] == pytest.approx(
+        summary["body_acc_peak_mps2"], rel=0.2
+    )
 
 
 def test_stepped_runs_are_deterministic():

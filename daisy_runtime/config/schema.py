@@ -46,6 +46,8 @@ from daisy_runtime.config.robot import (  # noqa: F401 (moved there)
     _n_tuple,
     gains_xml_problem,
 )
+from daisy_runtime.config.sim_depth import DepthRealism
+from daisy_runtime.config.sim_motion import ImuRealism, OdometryRealism
 
 # --- robot file -----------------------------------------------------------------------------------
 
@@ -278,6 +280,12 @@ class Simulation(Model):
     # open-loop trial on a fixed course (the stairs) is the same run.
     start_jitter_m: float = Field(default=0.0, ge=0, le=0.2)
     start_jitter_yaw_deg: float = Field(default=0.0, ge=0, le=20)
+    # ideal: the sensors above as they are (exact orientation, Gaussian depth noise only);
+    # realistic: also the artefacts and errors of the models below
+    sensors: Literal["realistic", "ideal"] = "ideal"
+    depth_model: DepthRealism = Field(default_factory=DepthRealism)
+    imu_model: ImuRealism = Field(default_factory=ImuRealism)
+    odometry_model: OdometryRealism = Field(default_factory=OdometryRealism)
 
 
 class TelemetryConfig(Model):

@@ -6,7 +6,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from daisy_runtime.messages import OdometrySample
+from daisy_runtime.messages import ImuSample, OdometrySample
 
 
 class OdometryObserver:
@@ -33,3 +33,6 @@ class OdometryObserver:
 
     def walking_started(self) -> None:
         pass
+
+    def true_imu(self) -> ImuSample | None:
+        return None  # no ground truth on the robot

@@ -38,6 +38,9 @@ class Observer(Protocol):
     def walking_started(self) -> None:
         """The robot stands and walks: a chassis contact from now on is a fall."""
 
+    def true_imu(self) -> ImuSample | None:
+        """The body IMU's exact sample now (simulator ground truth); None where unknown."""
+
 
 def body_acceleration(imu: ImuSample) -> float:
     """|acceleration| of the body (m/s^2): specific force rotated to the world, plus gravity."""
@@ -54,6 +57,7 @@ class RunSummary:
     seed: int
     observer: Observer
     acc_samples: list[float] = field(default_factory=list)
+    acc_true_samples: list[float] = field(default_factory=list)  # from the exact IMU sample
     nan_commands: int = 0
     limit_violations: int = 0
     step_limited: int = 0
@@ -91,8 +95,13 @@ class RunSummary:
     def on_tick(self, t_s: float, imu: ImuSample | None) -> None:
         """Called by the 50 Hz task while walking: the body acceleration (sampled at 50 Hz as
         in the paper's Table III)."""
-        if self.walking_since_s is not None and imu is not None:
+        if self.walking_since_s is None:
+            return
+        if imu is not None:
             self.acc_samples.append(body_acceleration(imu))
+        true = self.observer.true_imu()
+        if true is not None:
+            self.acc_true_samples.append(body_acceleration(true))
 
     def on_supervise(self, t_s: float) -> None:
         """Called by the supervisor (10 Hz) while walking: goal and stage times, falls."""
@@ -127,6 +136,7 @@ class RunSummary:
         touchdowns, failed = self._touchdowns_at_stop or self.observer.touchdown_counts()
         t0, f0 = self._touchdowns_at_walk
         acc = np.asarray(self.acc_samples) if self.acc_samples else np.zeros(1)
+        true = np.asarray(self.acc_true_samples) if self.acc_true_samples else None
         return {
             "scenario": self.scenario,
             "controller": self.controller,
@@ -147,6 +157,10 @@ class RunSummary:
             "body_acc_mean_mps2": float(acc.mean()),
             "body_acc_std_mps2": float(acc.std()),
             "body_acc_peak_mps2": float(acc.max()),
+            # from the simulator's exact body motion (None on the robot)
+            "body_acc_true_mean_mps2": None if true is None else float(true.mean()),
+            "body_acc_true_std_mps2": None if true is None else float(true.std()),
+            "body_acc_true_peak_mps2": None if true is None else float(true.max()),
             "nan_commands": self.nan_commands,
             "limit_violations": self.limit_violations,
             "step_limited": self.step_limited,
