@@ -150,6 +150,8 @@ def test_two_trial_run_is_reproducible_and_writes_everything(tmp_path):
     assert len(trace["body_path"]) > 100 and trace["footholds"] and trace["body_acc_mps2_50hz"]
     assert set(a["aggregates"]) == {"open-loop", "adaptive"}
     assert a["aggregates"]["adaptive"]["trials"] == 2
+    assert a["seeds_role"] == "development" and a["seeds"] == "3-4"
+    assert len(a["commit"]) == 40 and isinstance(a["dirty"], bool)  # the checkout's HEAD
     report = (tmp_path / "a" / "report.md").read_text()
     assert "| open-loop |" in report and "| 83.2 | 10 | 50 |" in report
     for png in ("obstacles_paths.png", "obstacles_acceleration.png"):
@@ -185,3 +187,37 @@ def test_limit_cycle_writes_fig3(tmp_path):
     doc = json.loads((tmp_path / "results.json").read_text())
     assert 0.0 < doc["settle_s"] < 2 * 3.1416  # converges within a period, as Fig. 3 shows
     assert (tmp_path / "limit_cycle.png").read_bytes()[:4] == b"\x89PNG"
+
+
+@pytest.mark.parametrize(
+    ("argv", "words"),
+    [
+        (
+            ["stairs", "--seed-base", "1010", "--trials", "2"],
+            "reporting seeds: run them with --reporting",
+        ),
+        (
+            ["obstacles", "--seed-base", "1990", "--trials", "20"],
+            "obstacles experiment's reporting",
+        ),
+        (["stairs", "--reporting", "--trials", "5"], "--reporting runs seeds 1000-1019"),
+        (["obstacles", "--reporting", "--seed-base", "1"], "--reporting runs seeds 2000-2019"),
+    ],
+)
+def test_reporting_seeds_are_only_run_as_such(argv, words, capsys):
+    """Nothing is tuned on the reported seeds by accident: asked for by hand they are refused,
+    and --reporting runs exactly them."""
+    with pytest.raises(SystemExit) as exc:
+        experiment.main([*argv, "--duration", "1"])
+    assert exc.value.code == 2 and words in capsys.readouterr().err
+
+
+def test_the_reporting_seeds_are_fixed_and_apart_from_development():
+    from daisy_runtime.apps.experiment_seeds import DEVELOPMENT_SEEDS, REPORTING_SEEDS, seed_problem
+
+    assert REPORTING_SEEDS["stairs"] == range(1000, 1020)
+    assert REPORTING_SEEDS["obstacles"] == range(2000, 2020)
+    for kept in REPORTING_SEEDS.values():
+        assert not set(kept) & set(DEVELOPMENT_SEEDS)
+    assert seed_problem("stairs", 1000, 20, reporting=True) is None
+    assert seed_problem("stairs", 1, 999, reporting=False) is None

@@ -44,6 +44,7 @@ from daisy_runtime.apps.experiment_report import (  # noqa: F401 (moved there)
     report,
     verdict,
 )
+from daisy_runtime.apps.experiment_seeds import REPORTING_SEEDS, code_version, seed_problem
 from daisy_runtime.apps.scenarios import load_scenario
 from daisy_runtime.config import SHIPPED_CONFIGS, ConfigError, Scenario
 
@@ -253,8 +254,15 @@ def tasks_for(
 def parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="daisy-experiment", description=__doc__.splitlines()[0])
     p.add_argument("experiment", choices=("obstacles", "stairs", "limit-cycle"))
-    p.add_argument("--trials", type=int, default=5, metavar="N", help="seeds per controller")
-    p.add_argument("--seed-base", type=int, default=1, metavar="S", help="first seed")
+    p.add_argument("--trials", type=int, default=None, metavar="N", help="seeds per controller")
+    p.add_argument(
+        "--seed-base", type=int, default=None, metavar="S", help="first seed (development: 1-999)"
+    )
+    p.add_argument(
+        "--reporting",
+        action="store_true",
+        help="the reported seeds (stairs 1000-1019, obstacles 2000-2019), nothing else",
+    )
     p.add_argument(
         "--out",
         type=Path,
@@ -304,10 +312,18 @@ def main(argv: list[str] | None = None) -> int:
     ap = parser()
     args = ap.parse_args(sys.argv[1:] if argv is None else argv)
     out = args.out or Path("experiments") / args.experiment
-    if args.trials < 1 or args.workers < 1:
-        ap.error("--trials and --workers must be at least 1")
     if args.experiment == "limit-cycle":
         return _limit_cycle(out)
+    kept = REPORTING_SEEDS[args.experiment]
+    if args.seed_base is None:
+        args.seed_base = kept.start if args.reporting else 1
+    if args.trials is None:
+        args.trials = len(kept) if args.reporting else 5
+    if args.trials < 1 or args.workers < 1:
+        ap.error("--trials and --workers must be at least 1")
+    problem = seed_problem(args.experiment, args.seed_base, args.trials, args.reporting)
+    if problem is not None:
+        ap.error(problem)
     config = args.config or SHIPPED_CONFIGS / CONFIGS[args.experiment]
     try:
         scenario = load_scenario(config)
@@ -341,6 +357,8 @@ def main(argv: list[str] | None = None) -> int:
         "config": str(config),
         "trials": args.trials,
         "seeds": seeds,
+        "seeds_role": "reporting" if args.reporting else "development",
+        **code_version(),
         "duration_s": duration,
         "sweep": None if sweep is None else {"key": sweep[0], "values": sweep[1]},
         "aggregates": aggregates,
