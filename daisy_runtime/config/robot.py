@@ -179,6 +179,9 @@ class DepthCamera(Model):
     range_min_m: float = Field(gt=0)
     range_max_m: float = Field(gt=0, le=20)
     fov_deg: _n_tuple(float, 2, gt=0, lt=180)
+    # The depth error the map assumes, sigma(z) = noise_at_1m_m * z^2 (m at 1 m): stereo's
+    # z^2 s / (f B) at the stream's focal length f (configs/daisy.yaml shows the working)
+    noise_at_1m_m: float = Field(gt=0, le=0.1)
     # The robot's device (the simulator ignores these): serial number (None: the only D435i
     # connected), depth stream (a D435i mode), the SDK filters before the point cloud, and
     # whether the D435i's own IMU is the body IMU (else the HEBI base modules' IMUs are).

@@ -100,6 +100,10 @@ sensors:
     range_min_m: 0.3
     range_max_m: 3.0
     fov_deg: [87.0, 58.0]
+    # z^2 s / (f B) at 1 m: subpixel s = 0.08 px (Intel's depth tuning guide), baseline
+    # B = 49.9 mm and f = 209.1 px at 424 x 240 (librealsense's D435i unit dump), the stream
+    # below (decimation after it is not counted: a bound, not a fit)
+    noise_at_1m_m: 0.0077
   tracking_camera:
     model: T265
     # Not in the sources: assumed just below the D435i, looking ahead.

@@ -86,7 +86,7 @@ class ElevationMapper:
             MapSpec(
                 size_m=scenario.map.size_m,
                 resolution_m=scenario.map.resolution_m,
-                noise_at_1m_m=scenario.sim.depth_noise_at_1m_m,
+                noise_at_1m_m=scenario.robot.sensors.depth_camera.noise_at_1m_m,
             )
         )
         self.field_spec = FieldSpec(
