@@ -81,6 +81,10 @@ def test_the_adaptive_controller_corrects_swing_footholds(obstacle_run):
     assert np.all(np.abs(targets.dy_m) <= runtime.scenario.controller.max_offset_m[1] + 1e-12)
     assert runtime.gait.gate.counts.nan_commands == 0
     assert not runtime.observer.fallen()
+    # Eq. 9's steps: every correction was a descent step first, some cut to max_step_m
+    assert stats.descent_steps >= stats.corrections
+    assert stats.clipped_steps <= stats.descent_steps
+    assert stats.clipped_fraction == stats.clipped_steps / stats.descent_steps
 
 
 def test_open_loop_builds_the_map_but_never_corrects():

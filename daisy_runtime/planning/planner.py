@@ -41,12 +41,18 @@ ESCAPE_TRIES = 8  # fallback candidates checked for reach, best first
 class PlannerStats:
     predictions: int = 0
     corrections: int = 0
-    clipped_steps: int = 0
+    descent_steps: int = 0  # Eq. 9 steps computed for active footholds (before any veto)
+    clipped_steps: int = 0  # of them, cut to max_step_m
     clamped_offsets: int = 0
     body_shifts: int = 0
     unsupported: int = 0  # predicted support polygons no x-shift could fix
     unreachable: int = 0  # correction steps refused: the corrected stroke is out of reach
     escapes: int = 0  # stalled unsafe footholds sent to a clear spot inside the bounds
+
+    @property
+    def clipped_fraction(self) -> float | None:
+        """How often Eq. 9's step was cut to max_step_m (None: no step yet)."""
+        return self.clipped_steps / self.descent_steps if self.descent_steps else None
 
 
 class FootholdPlanner:
@@ -163,6 +169,7 @@ class FootholdPlanner:
         step_b, clipped = correction_step(grad, yaw, self.limits)
         step_b = self._escape(field, pred, active, step_b, yaw)
         self.stats.clipped_steps += int((clipped & active).sum())
+        self.stats.descent_steps += int(active.sum())
         dx = self._dx + step_b[:, 0]
         dy = self._dy + step_b[:, 1]
         max_dx, max_dy = self.limits.max_offset_m

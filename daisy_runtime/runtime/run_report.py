@@ -48,7 +48,11 @@ class RunReport:
         out["handover_peak_speed_rad_s"] = self.gait.handover_peak_rad_s
         out["standing_height_m"] = self.standing_height_m
         out["phases"] = [{"time_s": t, "phase": p} for t, p in self.gait.phases]
-        out["controller_stats"] = {**asdict(self.mapper.stats), **asdict(self.planner.stats)}
+        out["controller_stats"] = {
+            **asdict(self.mapper.stats),
+            **asdict(self.planner.stats),
+            "clipped_fraction": self.planner.stats.clipped_fraction,
+        }
         out["safety_events"] = [asdict(e) for e in self.watchdogs.events]
         if self.telemetry is not None:
             out["telemetry"] = asdict(self.telemetry.stats)
