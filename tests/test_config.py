@@ -230,7 +230,7 @@ def test_all_errors_of_both_files_are_reported_at_once(tmp_path):
     scenario = read("stairs.yaml")
     set_key(scenario, "cpg.stride_m", -1)
     set_key(scenario, "rates.foothold_rate_hz", 7)
-    set_key(scenario, "controller.zeta_m4", "big")
+    set_key(scenario, "controller.zeta", "big")
     robot = read("daisy.yaml")
     set_key(robot, "geometry.lower_link_m", -0.3)
     del_key(robot, "masses")
@@ -238,7 +238,7 @@ def test_all_errors_of_both_files_are_reported_at_once(tmp_path):
     for fragment in [
         "cpg.stride_m",
         "rates",
-        "controller.zeta_m4",
+        "controller.zeta",
         "geometry.lower_link_m",
         "masses",
     ]:

@@ -89,20 +89,20 @@ def test_verdict_says_worse_and_explains_gate_cuts():
 
 
 def test_sweep_overrides_name_what_is_wrong(stairs):
-    key, values = experiment.parse_sweep("controller.zeta_m4=1e-4,2.5e-4")
-    assert key == "controller.zeta_m4" and values == [1e-4, 2.5e-4]
-    changed = experiment.with_override(stairs, key, 2.5e-4)
-    assert changed.controller.zeta_m4 == 2.5e-4 and stairs.controller.zeta_m4 != 2.5e-4
+    key, values = experiment.parse_sweep("controller.zeta=0.25,0.5")
+    assert key == "controller.zeta" and values == [0.25, 0.5]
+    changed = experiment.with_override(stairs, key, 0.5)
+    assert changed.controller.zeta == 0.5 and stairs.controller.zeta != 0.5
     with pytest.raises(
         ValueError,
-        match=r"no key 'zeta' in controller \(did you mean "
-        r"controller.zeta_m4\?\)",
+        match=r"no key 'zeta_m4' in controller \(did you mean "
+        r"controller.zeta\?\)",
     ):
-        experiment.with_override(stairs, "controller.zeta", 0.25)  # the example
+        experiment.with_override(stairs, "controller.zeta_m4", 1e-4)  # the key before its rename
     with pytest.raises(ValueError, match="no key 'zetta' in controller"):
         experiment.with_override(stairs, "controller.zetta", 1.0)
-    with pytest.raises(ValueError, match="controller.zeta_m4=5.0"):
-        experiment.with_override(stairs, "controller.zeta_m4", 5.0)  # le=1
+    with pytest.raises(ValueError, match="controller.zeta=5000.0"):
+        experiment.with_override(stairs, "controller.zeta", 5000.0)  # le=1000
     with pytest.raises(ValueError, match="KEY=V1,V2"):
         experiment.parse_sweep("controller.zeta")
 

@@ -163,7 +163,9 @@ def test_stairs_threshold_marks_noisy_risers_not_noisy_treads():
 
     ctrl = load_scenario(CONFIGS / "stairs.yaml").controller
     assert ctrl.field == "gradient"
-    assert ctrl.danger_threshold == pytest.approx(0.03 / RES)
+    assert ctrl.danger_threshold_m == 0.03  # the paper's, per cell
+    spec = FieldSpec.per_cell("gradient", ctrl.danger_threshold_m, ctrl.eta, RES)
+    assert spec.threshold == pytest.approx(0.03 / RES)  # as a slope
     rng = np.random.default_rng(7)
     h = np.zeros((N, N))
     risers = (10, 20, 30, 40, 50)  # five 10-cell (0.5 m) treads
@@ -174,7 +176,7 @@ def test_stairs_threshold_marks_noisy_risers_not_noisy_treads():
     for start in risers:
         near[start - 1 : start + 1] = True  # the two cells either side of each riser
     tread = np.broadcast_to(~near, (N, N))
-    g = danger_map(h, RES, FieldSpec(kind="gradient", threshold=ctrl.danger_threshold))
+    g = danger_map(h, RES, spec)
     assert np.all(g[:, near] > 0)
     assert np.mean(g[tread] > 0) < 0.01
     literal = danger_map(h, RES, FieldSpec(kind="gradient", threshold=0.03))

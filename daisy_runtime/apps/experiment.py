@@ -59,13 +59,13 @@ TIMING_KEYS = ("wall_time_s", "real_time_factor", "loops")  # machine-bound: not
 
 
 def parse_sweep(text: str) -> tuple[str, list]:
-    """'controller.zeta_m4=1e-4,2e-4' -> ('controller.zeta_m4', [1e-4, 2e-4]) (YAML scalars)."""
+    """'controller.zeta=0.25,0.5' -> ('controller.zeta_m4', [1e-4, 2e-4]) (YAML scalars)."""
     import yaml
 
     key, sep, values = text.partition("=")
     if not sep or not key or not values:
         raise ValueError(
-            f"--sweep {text!r}: expected KEY=V1,V2,... (e.g. controller.zeta_m4=1e-4,2e-4)"
+            f"--sweep {text!r}: expected KEY=V1,V2,... (e.g. controller.zeta=0.25,0.5)"
         )
 
     def scalar(v: str):
@@ -289,7 +289,7 @@ def parser() -> argparse.ArgumentParser:
         "--sweep",
         default=None,
         metavar="KEY=V1,V2,...",
-        help="repeat over config values, e.g. controller.zeta_m4=1e-4,2e-4",
+        help="repeat over config values, e.g. controller.zeta=0.25,0.5",
     )
     p.add_argument(
         "--duration",

@@ -149,11 +149,13 @@ class Controller(Model):
     """High-level vision-based controller (Section IV, Table I)."""
 
     field: str = Field(min_length=1)  # a potential field registered by name (Eq. 6-7)
-    danger_threshold: float = Field(default=0.03, gt=0)  # gradient (1) or height (m)
-    # Eq. 9's step. The paper's zeta = 0.25 is in its code's units; with P in 1/m^2 (Eq. 7 in
-    # metres) the step has units m^4.
-    zeta_m4: float = Field(default=1e-4, gt=0, le=1)
-    eta_m2: float = Field(default=0.05, gt=0, le=10)  # Eq. 7: sigma^2 = eta / g
+    # Eq. 6-7 and 9 in the paper's units, those of its released code, which works on the map's
+    # grid indices: the threshold in metres (of height change per cell for the gradient field,
+    # above the ground for the height field), Eq. 7's sigma^2 = eta / g in cells^2 with g in
+    # metres per cell, Eq. 9's step zeta dP/dX in cells. Table I: eta 0.05, zeta 0.25.
+    danger_threshold_m: float = Field(default=0.03, gt=0, le=1)
+    eta: float = Field(default=0.05, gt=0, le=10)
+    zeta: float = Field(default=0.25, gt=0, le=1000)
     unknown_danger: float = Field(default=0.0, ge=0, le=100)  # g of never-seen cells
     max_step_m: float = Field(default=0.02, gt=0, le=0.2)  # per foothold and tick
     max_offset_m: _n_tuple(float, 2, gt=0, le=0.5) = (0.12, 0.06)  # |dX|, |dY| per swing
@@ -162,7 +164,7 @@ class Controller(Model):
     converged_step_m: float = Field(default=0.003, gt=0, le=0.1)
     # corrections stop once a swing passes this fraction of its flight (the paper: footholds
     # converge within the first half of the swing), so nothing moves just before touchdown
-    correct_until_swing: float = Field(default=0.7, gt=0, le=1)
+    correct_until_swing: float = Field(default=0.5, gt=0, le=1)
     # the local-optimum fallback: a descent stalled on a foothold closer than this to a
     # dangerous cell (m, the foot radius and the touchdown's scatter) searches the bounds once
     safe_clearance_m: float = Field(default=0.06, ge=0, le=0.5)

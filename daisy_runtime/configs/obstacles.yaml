@@ -22,11 +22,7 @@ cpg:
 
 controller:
   field: height          # potential field from cell heights (Section V)
-  danger_threshold: 0.03 # m above the ground
-  # Eq. 7's eta: Table I's 0.05 with this field's g = (h - ground) / cell (1.6 for a box)
-  # spreads each box cell's Gaussian over 0.18 m and drives corrections into their bounds;
-  # 0.02 (sigma 0.11 m) keeps them where the boxes are.
-  eta_m2: 0.02
+  danger_threshold_m: 0.03 # above the ground (Section V); eta and zeta: Table I's
   # Eq. 9 moves a foothold only while it is within this distance (m) of a box cell (the foot
   # radius and the touchdown's scatter, as safe_clearance_m): the Gaussians' tails otherwise
   # move clear footholds too, for no fewer failed footholds and higher impact peaks (measured,

@@ -89,11 +89,12 @@ class ElevationMapper:
                 noise_at_1m_m=scenario.robot.sensors.depth_camera.noise_at_1m_m,
             )
         )
-        self.field_spec = FieldSpec(
-            kind=ctrl.field,
-            threshold=ctrl.danger_threshold,
-            eta_m2=ctrl.eta_m2,
-            unknown_g=ctrl.unknown_danger,
+        self.field_spec = FieldSpec.per_cell(  # Eq. 6-7 in the paper's per-cell units
+            ctrl.field,
+            ctrl.danger_threshold_m,
+            ctrl.eta,
+            scenario.map.resolution_m,
+            ctrl.unknown_danger,
         )
         self.perception: Perception | None = None
         self.last_frame: DepthFrame | None = None  # the last depth frame fused (telemetry)

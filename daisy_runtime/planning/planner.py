@@ -67,7 +67,10 @@ class FootholdPlanner:
         ctrl = scenario.controller
         self.geom = model.geom
         self.geom_k = tiled_legs(self.geom, ctrl.prediction_samples)
-        self.limits = CorrectionLimits(ctrl.zeta_m4, ctrl.max_step_m, tuple(ctrl.max_offset_m))
+        # Eq. 9 in the paper's per-cell units: a step of zeta dP/dX cells over cell indices is
+        # zeta res^4 dP/dX metres with P in 1/m^2 (potential_field.FieldSpec.per_cell)
+        zeta_m4 = ctrl.zeta * scenario.map.resolution_m**4
+        self.limits = CorrectionLimits(zeta_m4, ctrl.max_step_m, tuple(ctrl.max_offset_m))
         self.prediction: Prediction | None = None
         # the last step's footholds, world xy (6, 2): predicted moved by the step taken (NaN:
         # no prediction; telemetry)

@@ -79,6 +79,17 @@ class FieldSpec:
         if not (self.threshold >= 0 and self.eta_m2 > 0 and self.unknown_g >= 0):
             raise ValueError("need threshold >= 0, eta_m2 > 0, unknown_g >= 0")
 
+    @classmethod
+    def per_cell(
+        cls, kind: str, threshold_m: float, eta: float, resolution_m: float, unknown_g=0.0
+    ) -> FieldSpec:
+        """The paper's reading (its released code works on grid indices): Eq. 6's threshold in
+        metres (of height change per cell for the gradient field, above the ground for the
+        height field) and Eq. 7's sigma^2 = eta / g in cells^2 with g in metres per cell. In
+        this module's units (g a slope, sigma in m): threshold / res and eta_m2 = eta * res."""
+        threshold = threshold_m / resolution_m if kind == "gradient" else threshold_m
+        return cls(kind, threshold, eta * resolution_m, unknown_g)
+
 
 @dataclass(frozen=True, eq=False)
 class PotentialField:
