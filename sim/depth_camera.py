@@ -37,6 +37,13 @@ excluded, not those of its children. The renderer draws no sites, tendons or ran
 Noise: Gaussian, sigma(z) = noise_sigma_at_1m_m * z**2 (stereo error grows with z^2), drawn
 from the `rng` given to `render` (none without one), only on pixels with a valid return. The
 range gate is applied after the noise, so every output pixel is 0 or inside the range.
+
+Realistic (`sim.sensors: realistic`, `RayCastDepth(realism=...)`): the ray cast is the true
+depth, rendered from the nominal mount moved by `mount_offset` (the seed's calibration error,
+`depth_artefacts.draw_mount_offset`), and `depth_artefacts.realistic_depth` turns it into the
+D435i's image (stereo shadows, flying pixels, z^2 noise from the stereo geometry instead of
+`noise_sigma_at_1m_m`, holes, 1 mm steps, MinZ). `camera_pose` and the world's
+`body_from_camera` stay the nominal mount's: the controller never sees the offsets.
 """
 
 from __future__ import annotations
@@ -45,11 +52,21 @@ import math
 import os
 import sys
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import mujoco
 import numpy as np
 
 from daisy_runtime.drivers.interface import CameraIntrinsics
+from daisy_runtime.sim.depth_artefacts import (
+    StereoModel,
+    mount_transform,
+    realistic_depth,
+    stereo_model,
+)
+
+if TYPE_CHECKING:
+    from daisy_runtime.config.sim_depth import DepthRealism
 
 GEOM_GROUPS = np.array([1, 1, 1, 0, 0, 0], dtype=np.uint8)  # geom groups the camera sees
 
@@ -142,6 +159,10 @@ class RayCastDepth:
     rotates them to the world (one matrix product) and casts them all with one mj_multiRay.
     After `render`, `geomid` (height, width) holds the geom each ray hit (-1: none; before the
     range gate).
+
+    `realism` (None: the ideal camera above): the D435i's artefacts (module docstring), with
+    the rays cast from the mount moved by `mount_offset` ((3,) m optical frame, pitch rad nose
+    down; None: none).
     """
 
     def __init__(
@@ -150,8 +171,12 @@ class RayCastDepth:
         camera_name: str,
         spec: DepthCameraSpec,
         exclude_body: str | None = None,
+        realism: DepthRealism | None = None,
+        mount_offset: tuple[np.ndarray, float] | None = None,
     ):
         self.model, self.spec = model, spec
+        self.realism = realism
+        self.mount_offset = mount_offset
         self._cid = _camera_id(model, camera_name)
         _check_camera(model, self._cid, spec)
         self._exclude = -1
@@ -170,12 +195,23 @@ class RayCastDepth:
         self._geomid = np.empty(n, dtype=np.int32)
         self._dist = np.empty(n, dtype=np.float64)
         self.geomid = np.full((spec.height, spec.width), -1, dtype=np.int32)  # last hit geoms
+        self._stereo: StereoModel | None = None
+        self._mount: tuple[np.ndarray, np.ndarray] | None = None
+        if realism is not None:
+            self._stereo = stereo_model(
+                realism, spec.width, k.fx, spec.range_min_m, spec.range_max_m
+            )
+            if mount_offset is not None:
+                self._mount = mount_transform(mount_offset)
 
     def render(self, data: mujoco.MjData, rng: np.random.Generator | None = None) -> np.ndarray:
         cid = self._cid
         rot = data.cam_xmat[cid].reshape(3, 3) @ optical_from_mujoco_camera()
-        vec = (self._dirs @ rot.T).ravel()
         pnt = np.array(data.cam_xpos[cid], dtype=np.float64)
+        if self._mount is not None:
+            pnt = pnt + rot @ self._mount[1]
+            rot = rot @ self._mount[0]
+        vec = (self._dirs @ rot.T).ravel()
         mujoco.mj_multiRay(
             self.model,
             data,
@@ -192,7 +228,10 @@ class RayCastDepth:
         )
         depth = np.where(self._geomid >= 0, self._dist * self._zcomp, 0.0)
         self.geomid = self._geomid.reshape(self.spec.height, self.spec.width).copy()
-        return _finish(depth.reshape(self.spec.height, self.spec.width), self.spec, rng)
+        depth = depth.reshape(self.spec.height, self.spec.width)
+        if self._stereo is not None:
+            return realistic_depth(depth, self._stereo, rng)
+        return _finish(depth, self.spec, rng)
 
 
 def _check_gl_backend() -> None:

@@ -14,6 +14,7 @@ import numpy as np
 from daisy_runtime.config import Scenario
 from daisy_runtime.drivers.interface import DriverSet
 from daisy_runtime.messages import ImuSample
+from daisy_runtime.sim.depth_artefacts import draw_mount_offset
 from daisy_runtime.sim.depth_camera import DepthCameraSpec, RayCastDepth
 from daisy_runtime.sim.fake_drivers import sim_drivers
 from daisy_runtime.sim.model import BASE_BODY, CAMERA
@@ -85,11 +86,25 @@ def make_world(
         scenario.scenario.terrain, seed, foot_radius_m=scenario.robot.geometry.foot_radius_m
     )
     spec = depth_spec(scenario) if depth_camera else None
+    # realistic: the D435i's artefacts, and the mount's calibration error drawn from the seed
+    # (the ray caster renders from it; the drivers keep the robot file's nominal mount)
+    realism = scenario.sim.depth_model if scenario.sim.sensors == "realistic" else None
+    if realism is not None and realism.stereo_width_px is None:  # the robot's stream's stereo
+        width = scenario.robot.sensors.depth_camera.stream[0]
+        realism = realism.model_copy(update={"stereo_width_px": width})
+    offset = draw_mount_offset(realism, seed) if realism is not None else None
     factory = (
-        (lambda model: RayCastDepth(model, CAMERA, spec, exclude_body=BASE_BODY)) if spec else None
+        (
+            lambda model: RayCastDepth(
+                model, CAMERA, spec, BASE_BODY, realism=realism, mount_offset=offset
+            )
+        )
+        if spec
+        else None
     )
     world = SimWorld(scenario, terrain, seed, depth_renderer_factory=factory, gains=gains)
     world.depth_spec = spec
+    world.depth_mount_offset = offset  # ground truth, for tests; None: the nominal mount
     return world
 
 
