@@ -27,9 +27,12 @@ from daisy_runtime.drivers.realsense import (
     body_from_t265,
     level_origin,
     t265_body_pose,
-    t265_covariance,
     t265_supported,
     t265_unsupported_message,
+)
+from daisy_runtime.drivers.realsense_conventions import (
+    PATH_STEP_M,
+    t265_covariance,
     tracker_confidence,
 )
 
@@ -44,7 +47,7 @@ class T265Odometry(_RealSenseDriver, Odometry):
     none). Needs pyrealsense2 2.53.1 or older: configure() fails with one fault otherwise.
     """
 
-    PATH_STEP_M = 0.01  # path length grows in steps at least this long (jitter is not travel)
+    PATH_STEP_M = PATH_STEP_M  # the path length grows in steps at least this long
 
     def __init__(
         self,

@@ -5,9 +5,14 @@
   feedback arrives at the group's feedback rate after the feedback latency; NaN fields mean
   "not commanded"; no command for longer than the command lifetime lets the modules go. The
   modules' own reports (M-stop, lifetime lock, supply, windings) through `status()`.
-- `SimImu`: orientation, angular rate and specific force from MuJoCo's sensors, with noise.
+- `SimImu`: orientation, angular rate and specific force from MuJoCo's sensors, with noise;
+  with `sim.sensors: realistic` the robot's IMU source's errors (sim/imu_model.py): the
+  orientation an attitude filter would estimate, the gyro's bias, the sensor's low-pass.
 - `SimOdometry`: a T265-like pose: ground truth plus white noise and a drift that grows with the
-  distance walked (position random walk and yaw bias per metre), covariance growing with it.
+  distance walked (position random walk and yaw bias per metre), covariance growing with it;
+  with `sim.sensors: realistic` also the T265's failure modes (sim/odometry_model.py): a
+  distance-proportional drift, relocalisation jumps, confidence drops, roll and pitch error,
+  reported as the real driver reports them.
 - `SimDepthCamera`: D435i depth frames rendered by ray casting at the camera's frame rate.
 
 Timestamps are the simulation clock. The runtime never sees MuJoCo: only these drivers.
@@ -36,8 +41,29 @@ from daisy_runtime.drivers.interface import (
     Odometry,
     OdometrySample,
 )
+from daisy_runtime.drivers.realsense_conventions import (
+    PATH_STEP_M,
+    t265_covariance,
+    tracker_confidence,
+)
+from daisy_runtime.sim.imu_model import (
+    HEBI_BASE_MODULES,
+    ImuErrorState,
+    imu_error_params,
+    imu_step,
+    new_imu_state,
+    rotvec_quat,
+)
 from daisy_runtime.sim.module_health import CRITICAL_C
+from daisy_runtime.sim.odometry_model import T265State, new_t265_state, t265_step
 from daisy_runtime.sim.world import SimWorld
+
+
+def _own_rng(rng: np.random.Generator, tag: int) -> np.random.Generator:
+    """A generator of its own, seeded from `rng`'s state without drawing from it: the
+    realistic sensors' randomness leaves every existing stream as it was (same seed, same
+    draws; `ideal` stays bit for bit as before)."""
+    return np.random.default_rng([rng.bit_generator.state["state"]["state"], tag])
 
 
 def _latest(driver, channel, code: str, what: str):
@@ -165,6 +191,13 @@ class SimImu(Imu):
         self._acc_sigma = sim.imu_accel_noise_mps2
         self._rng = np.random.default_rng(world.rng.integers(2**63))
         self._sample: ImuSample | None = None
+        self._real: ImuErrorState | None = None  # sensors: realistic (sim/imu_model.py)
+        if sim.sensors == "realistic":
+            # the D435i's one BMI055, or the six HEBI base modules averaged (drivers/robot.py)
+            d435i = world.scenario.robot.sensors.depth_camera.use_imu
+            self._real_params = imu_error_params(sim.imu_model, 1 if d435i else HEBI_BASE_MODULES)
+            self._real_rng = _own_rng(self._rng, 0x1A0)
+            self._real = new_imu_state(self._real_params, self._real_rng)
 
     def read(self) -> ImuSample | None:
         """The newest sample. Its noise is drawn once per sample, as a real sensor's is: reading
@@ -176,6 +209,11 @@ class SimImu(Imu):
         if self.world.faults and self.world.faults.active("imu_nan", self.world.time_s):
             nan = np.full(3, np.nan)
             return ImuSample(np.full(4, np.nan), nan, nan.copy(), stamp)
+        if self._real is not None and (self._sample is None or self._sample.stamp_s != stamp):
+            q, w, a = imu_step(
+                self._real, self._real_params, quat, gyro, acc, stamp, self._real_rng
+            )
+            self._sample = ImuSample(q, w, a, stamp)
         if self._sample is None or self._sample.stamp_s != stamp:
             self._sample = ImuSample(
                 orientation_wxyz=quat.copy(),
@@ -204,6 +242,12 @@ class SimOdometry(Odometry):
         self._last_true = world.body_pose()[0]  # drift accumulates along the path from here
         self._last_stamp = None
         self._sample: OdometrySample | None = None
+        self._real: T265State | None = None  # sensors: realistic (sim/odometry_model.py)
+        if sim.sensors == "realistic":
+            self._real_params = sim.odometry_model
+            self._real_rng = _own_rng(self._rng, 0x0D0)
+            self._real = new_t265_state(self._real_params, self._real_rng, world.time_s)
+            self._path_m, self._path_from = 0.0, None  # as the real driver measures its path
 
     def read(self) -> OdometrySample | None:
         sample = _latest(self, self.world.odometry, "no_pose", "odometry pose")
@@ -226,14 +270,42 @@ class SimOdometry(Odometry):
         c, s = math.cos(self._yaw), math.sin(self._yaw)
         drifted = np.array([c * pos[0] - s * pos[1], s * pos[0] + c * pos[1], pos[2]])
         jump = faults.odometry_offset(now) if faults else 0.0
-        self._sample = OdometrySample(
+        ideal = OdometrySample(
             position_m=drifted + self._drift + jump + self._rng.normal(0.0, self._noise, 3),
             orientation_wxyz=quat_mul(yaw_quat(self._yaw), quat),
             covariance=cov,
             confidence=1.0,
             stamp_s=stamp,
         )
+        self._sample = ideal if self._real is None else self._t265(ideal, pos, stamp)
         return self._sample
+
+    def _t265(self, ideal: OdometrySample, true_pos, stamp: float) -> OdometrySample | None:
+        """The ideal pose with the T265's errors, reported as drivers/realsense_t265.py
+        reports a pose: confidence and covariance from the tracker's level and the path the
+        reported positions made; during a confidence drop no new pose (the last one stays,
+        with its stamp, as the real driver's newest sample does)."""
+        assert self._real is not None
+        fresh, level, dpos, tilt = t265_step(
+            self._real, self._real_params, true_pos, stamp, self._real_rng
+        )
+        if not fresh:
+            return self._sample
+        position = ideal.position_m + dpos
+        if self._path_from is None:
+            self._path_from = position
+        step = float(np.linalg.norm(position - self._path_from))
+        if step >= PATH_STEP_M:
+            self._path_m += step
+            self._path_from = position
+        tilt_q = rotvec_quat(np.array([tilt[0], tilt[1], 0.0]))  # world-frame roll, pitch error
+        return OdometrySample(
+            position_m=position,
+            orientation_wxyz=quat_mul(tilt_q, ideal.orientation_wxyz),
+            covariance=t265_covariance(level, self._path_m),
+            confidence=tracker_confidence(level),
+            stamp_s=stamp,
+        )
 
 
 class SimDepthCamera(DepthCamera):

@@ -36,8 +36,9 @@ def test_vendor_sdks_only_in_drivers_and_sim():
 
 
 # What each layer may import of the project (its own folder always): the folder rules of
-# docs/architecture.md. "drivers.interface" and "drivers.hebi_conventions" (the SDK's documented
-# values, which the simulated HEBI network speaks too) are the drivers' shared surface.
+# docs/architecture.md. "drivers.interface", "drivers.hebi_conventions" and
+# "drivers.realsense_conventions" (the SDKs' documented values and how the drivers report them,
+# which the simulated HEBI network and T265 speak too) are the drivers' shared surface.
 LAYER_RULES = {
     "messages": set(),
     "config": set(),
@@ -46,7 +47,14 @@ LAYER_RULES = {
     "perception": {"config", "messages", "ports", "core", "planning.potential_field"},
     "planning": {"config", "messages", "ports", "core", "perception"},
     "drivers": {"drivers", "messages", "config", "core"},
-    "sim": {"drivers.interface", "drivers.hebi_conventions", "messages", "config", "core"},
+    "sim": {
+        "drivers.interface",
+        "drivers.hebi_conventions",
+        "drivers.realsense_conventions",
+        "messages",
+        "config",
+        "core",
+    },
     "runtime": {
         "config",
         "messages",
