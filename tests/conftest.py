@@ -42,3 +42,9 @@ def robot():
 @pytest.fixture(scope="session")
 def geom(robot) -> LegGeometry:
     return leg_geometry(robot)
+
+
+def ideal(scenario):
+    """The scenario with the simulator's ideal sensors (exact orientation, Gaussian depth noise
+    only): for tests of a mechanism that need exact inputs."""
+    return scenario.model_copy(update={"sim": scenario.sim.model_copy(update={"sensors": "ideal"})})

@@ -337,6 +337,8 @@ def test_cli_check_config_prints_resolved_yaml(capsys):
     assert resolved["cpg"]["beta"] == 150.0  # a Table I default, filled in
     assert resolved["robot"]["hebi"]["family"] == "Daisy"  # the robot file, resolved
     assert resolved["scenario"]["terrain"]["step_heights_m"] == [0.145, 0.145, 0.145, 0.16, 0.16]
+    assert resolved["sim"]["sensors"] == "realistic"  # the simulator's default: the robot's errors
+    assert resolved["controller"]["zeta"] == 0.25 and resolved["controller"]["eta"] == 0.05
 
 
 def test_cli_check_config_accepts_a_robot_file(capsys):

@@ -18,7 +18,7 @@ from daisy_runtime.sim.depth_camera import DepthCameraSpec, RayCastDepth, camera
 from daisy_runtime.sim.launch import depth_spec, make_sim, make_world
 from daisy_runtime.sim.model import BASE_BODY, CAMERA
 
-from .conftest import CONFIGS
+from .conftest import CONFIGS, ideal
 
 B = 0.0499  # the D435i's baseline (DepthRealism's default)
 # only the deterministic artefacts (no rng is given to these renders anyway)
@@ -300,16 +300,16 @@ def test_controller_keeps_the_nominal_mount(obstacles):
         np.testing.assert_allclose(t[:3, 2], (math.cos(p), 0.0, -math.sin(p)), atol=1e-12)
         np.testing.assert_allclose(t[:3, 0], (0.0, -1.0, 0.0), atol=1e-12)
         np.testing.assert_array_equal(t, world.body_from_camera())
-    assert make_world(obstacles, 1).depth_mount_offset is None
+    assert make_world(ideal(obstacles), 1).depth_mount_offset is None
 
 
 # --- ideal is today's camera ------------------------------------------------------------------------
 
 
-def test_ideal_is_the_default_and_renders_exactly_as_before(obstacles):
-    assert Simulation().sensors == "ideal"
-    assert obstacles.sim.sensors == "ideal"
-    world = make_world(obstacles, 4)
+def test_realistic_is_the_default_and_ideal_renders_exactly_as_before(obstacles):
+    assert Simulation().sensors == "realistic"
+    assert obstacles.sim.sensors == "realistic"
+    world = make_world(ideal(obstacles), 4)
     assert world._depth.realism is None and world._depth.mount_offset is None
     plain = RayCastDepth(world.model, CAMERA, depth_spec(obstacles), exclude_body=BASE_BODY)
     for s in range(3):
@@ -317,7 +317,7 @@ def test_ideal_is_the_default_and_renders_exactly_as_before(obstacles):
         np.testing.assert_array_equal(a, plain.render(world.data, np.random.default_rng(s)))
         assert a.dtype == np.float32
     # realistic differs on the same world and state
-    real = make_world(realistic(obstacles), 4)
+    real = make_world(obstacles, 4)
     r = real._depth.render(real.data, np.random.default_rng(0))
     assert not np.array_equal(r, a)
     assert np.all((r == 0) | ((r >= 0.3) & (r <= 3.0)))

@@ -48,9 +48,9 @@ def quiet_imu(**update) -> ImuRealism:
     return ImuRealism().model_copy(update={**zero, **update})
 
 
-def test_ideal_is_the_default_and_the_realistic_keys_have_defaults():
+def test_realistic_is_the_default_and_its_keys_have_defaults():
     scenario = load_scenario(CONFIGS / "flat.yaml")
-    assert scenario.sim.sensors == "ideal"
+    assert scenario.sim.sensors == "realistic"
     assert scenario.robot.sensors.depth_camera.use_imu is False  # the HEBI base modules
     odo = OdometryRealism.model_validate({"drop_s": [2, 4]})
     assert odo.drop_s == (2.0, 4.0)

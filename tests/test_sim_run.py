@@ -92,11 +92,13 @@ def test_summary_has_every_documented_key(flat60):
 
 def test_the_true_acceleration_is_the_imu_figure_without_the_sensor_noise(flat60):
     """The ground-truth figure (the exact IMU site sample, gravity removed exactly) is what the
-    IMU-based one is with the accelerometer's noise off; with noise, the IMU's mean is above it
+    IMU-based one is with the ideal accelerometer's noise off; with noise, the IMU's mean is above it
     (noise adds to a magnitude) and its peak near it."""
     summary, _, _ = flat60
     scenario = load_scenario(CONFIGS / "flat.yaml")
-    sim = scenario.sim.model_copy(update={"imu_accel_noise_mps2": 0.0, "imu_gyro_noise_rad_s": 0.0})
+    sim = scenario.sim.model_copy(
+        update={"imu_accel_noise_mps2": 0.0, "imu_gyro_noise_rad_s": 0.0, "sensors": "ideal"}
+    )
     quiet, *_ = run_flat(20.0, scenario=scenario.model_copy(update={"sim": sim}))
     for stat in ("mean", "std", "peak"):
         true, imu = quiet[f"body_acc_true_{stat}_mps2"], quiet[f"body_acc_{stat}_mps2"]

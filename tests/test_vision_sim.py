@@ -10,7 +10,7 @@ from daisy_runtime.perception.depth import camera_points
 from daisy_runtime.runtime.runtime import Runtime
 from daisy_runtime.sim.launch import make_sim
 
-from .conftest import CONFIGS
+from .conftest import CONFIGS, ideal
 
 
 def walk_obstacles(controller: str, seed: int, seconds: float):
@@ -152,7 +152,7 @@ def test_on_stairs_only_footholds_near_an_edge_descend():
     step edges, not the treads' noise, and Eq. 9 moves a swing foothold only while its
     prediction is within descent_clearance_m of a dangerous cell; clear footholds keep their
     offsets (the descent used to drag them across the treads to the bounds)."""
-    scenario = load_scenario(CONFIGS / "stairs.yaml")
+    scenario = ideal(load_scenario(CONFIGS / "stairs.yaml"))  # the edges alone: exact depth
     need = scenario.controller.descent_clearance_m
     assert need > 0
     backend = make_sim(scenario, 3)

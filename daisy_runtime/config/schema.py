@@ -282,9 +282,10 @@ class Simulation(Model):
     # open-loop trial on a fixed course (the stairs) is the same run.
     start_jitter_m: float = Field(default=0.0, ge=0, le=0.2)
     start_jitter_yaw_deg: float = Field(default=0.0, ge=0, le=20)
-    # ideal: the sensors above as they are (exact orientation, Gaussian depth noise only);
-    # realistic: also the artefacts and errors of the models below
-    sensors: Literal["realistic", "ideal"] = "ideal"
+    # realistic: the sensors above with the artefacts and errors of the models below (the
+    # robot's); ideal: as above only (exact orientation, Gaussian depth noise), for tests that
+    # need exact inputs
+    sensors: Literal["realistic", "ideal"] = "realistic"
     depth_model: DepthRealism = Field(default_factory=DepthRealism)
     imu_model: ImuRealism = Field(default_factory=ImuRealism)
     odometry_model: OdometryRealism = Field(default_factory=OdometryRealism)
