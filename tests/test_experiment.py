@@ -221,3 +221,41 @@ def test_the_reporting_seeds_are_fixed_and_apart_from_development():
         assert not set(kept) & set(DEVELOPMENT_SEEDS)
     assert seed_problem("stairs", 1000, 20, reporting=True) is None
     assert seed_problem("stairs", 1, 999, reporting=False) is None
+
+
+def test_each_ablation_row_turns_its_mechanisms_off(stairs):
+    from daisy_runtime.apps.experiment_ablation import ABLATIONS
+
+    off = experiment.ablated(stairs, "paper")
+    assert off.cpg.comoving_parameters is False and off.cpg.level_stance is False
+    assert off.controller.descent_clearance_m == 0.0 and off.controller.safe_clearance_m == 0.0
+    for name, overrides in ABLATIONS.items():
+        row = experiment.ablated(stairs, name)
+        changed = {k for k, _ in overrides}
+        for key, value in overrides:
+            section, field = key.split(".")
+            assert getattr(getattr(row, section), field) == value, (name, key)
+        # everything else is the scenario's
+        for key in {k for o in ABLATIONS.values() for k, _ in o} - changed:
+            section, field = key.split(".")
+            assert getattr(getattr(row, section), field) == getattr(getattr(stairs, section), field)
+
+
+def test_ablate_writes_the_table_with_a_row_per_mechanism(tmp_path):
+    """`daisy-experiment obstacles --ablate` (one seed, short runs): the adaptive controller once
+    per row, beside both controllers, and report.md's ablation table lists every row."""
+    from daisy_runtime.apps.experiment_ablation import ABLATIONS
+
+    out = tmp_path / "ablate"
+    argv = ["obstacles", "--ablate", "--trials", "1", "--duration", "12", "--workers", "2"]
+    assert experiment.main([*argv, "--out", str(out)]) == 0
+    doc = json.loads((out / "results.json").read_text())
+    rows = [(t["controller"], t["sweep"] and t["sweep"]["value"]) for t in doc["results"]]
+    assert ("open-loop", None) in rows and ("adaptive", None) in rows
+    assert sorted(v for c, v in rows if v is not None) == sorted(ABLATIONS)
+    assert all(c == "adaptive" for c, v in rows if v is not None)
+    report = (out / "report.md").read_text()
+    table = report[report.index("## Ablation") :]
+    for name in ABLATIONS:
+        assert f"| adaptive, {name} |" in table
+    assert "| open-loop |" in table and "| adaptive |" in table

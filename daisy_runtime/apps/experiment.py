@@ -31,6 +31,8 @@ from concurrent.futures import ProcessPoolExecutor, as_completed
 from multiprocessing import get_context
 from pathlib import Path
 
+from daisy_runtime.apps.experiment_ablation import ABLATIONS, ablation_table, row_overrides
+from daisy_runtime.apps.experiment_ablation import KEY as ABLATE_KEY
 from daisy_runtime.apps.experiment_paper import (  # noqa: F401 (moved there)
     PAPER,
 )
@@ -104,6 +106,13 @@ def with_override(scenario: Scenario, key: str, value) -> Scenario:
 # --- one trial (in a worker process) -------------------------------------------------------------
 
 
+def ablated(scenario: Scenario, row: str) -> Scenario:
+    """The scenario with an ablation row's overrides (experiment_ablation.ABLATIONS)."""
+    for key, value in row_overrides(row):
+        scenario = with_override(scenario, key, value)
+    return scenario
+
+
 def run_trial(task: dict) -> dict:
     """One stepped run; `task` = experiment, config, controller, seed, duration_s, sweep (key,
     value or None). Returns the run's summary with `trace` (body path at 10 Hz, footholds, body
@@ -117,7 +126,9 @@ def run_trial(task: dict) -> dict:
     from daisy_runtime.sim.launch import make_sim
 
     scenario = load_scenario(task["config"])
-    if task["sweep"] is not None:
+    if task["sweep"] is not None and task["sweep"][0] == ABLATE_KEY:
+        scenario = ablated(scenario, task["sweep"][1])
+    elif task["sweep"] is not None:
         scenario = with_override(scenario, *task["sweep"])
     backend = make_sim(scenario, task["seed"])
     path: list[tuple[float, float, float]] = []
@@ -235,6 +246,14 @@ def tasks_for(
     duration_s: float,
     sweep: tuple[str, list] | None,
 ) -> list[dict]:
+    if sweep is not None and sweep[0] == ABLATE_KEY:  # the rows run the adaptive controller
+        rows = [
+            {**base, "controller": "adaptive", "sweep": (ABLATE_KEY, name)}
+            for name in sweep[1]
+            for base in tasks_for(experiment, config, trials, seed_base, duration_s, None)
+            if base["controller"] == "adaptive"
+        ]
+        return tasks_for(experiment, config, trials, seed_base, duration_s, None) + rows
     values = [None] if sweep is None else [(sweep[0], v) for v in sweep[1]]
     return [
         {
@@ -292,6 +311,11 @@ def parser() -> argparse.ArgumentParser:
         help="repeat over config values, e.g. controller.zeta=0.25,0.5",
     )
     p.add_argument(
+        "--ablate",
+        action="store_true",
+        help="also the adaptive controller with each mechanism beyond the paper off in turn",
+    )
+    p.add_argument(
         "--duration",
         type=float,
         default=None,
@@ -328,7 +352,16 @@ def main(argv: list[str] | None = None) -> int:
     try:
         scenario = load_scenario(config)
         sweep = None if args.sweep is None else parse_sweep(args.sweep)
-        if sweep is not None:
+        if args.ablate:
+            if sweep is not None:
+                ap.error("--ablate and --sweep cannot be combined")
+            sweep = (ABLATE_KEY, list(ABLATIONS))
+            for name in ABLATIONS:
+                ablated(scenario, name)  # every row checked before any run
+            sweep_checked = True
+        else:
+            sweep_checked = False
+        if sweep is not None and not sweep_checked:
             for value in sweep[1]:
                 with_override(scenario, sweep[0], value)  # every value checked before any run
     except ConfigError as exc:
@@ -366,7 +399,10 @@ def main(argv: list[str] | None = None) -> int:
         "results": results,
     }
     (out / "results.json").write_text(json.dumps(doc, indent=1) + "\n")
-    (out / "report.md").write_text(report(args.experiment, aggregates, args.trials, seeds, elapsed))
+    text = report(args.experiment, aggregates, args.trials, seeds, elapsed)
+    if args.ablate:
+        text += "\n" + "\n".join(ablation_table(aggregates, PAPER[args.experiment]))
+    (out / "report.md").write_text(text)
     written = [out / "results.json", out / "report.md"]
     try:
         written += plots(args.experiment, results, out)
