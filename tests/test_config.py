@@ -364,3 +364,34 @@ def test_the_schemas_names_are_the_algorithms():
 
     assert set(GAIT_NAMES) == set(GAIT_LAGS)
     assert set(SHIPPED_DANGER_FIELDS) <= set(DANGER_FIELDS)  # each shipped name has its field
+
+
+def test_the_paper_profile_turns_every_mechanism_beyond_the_paper_off(tmp_path):
+    from daisy_runtime.config.profiles import PAPER_FORM
+
+    text = (
+        (CONFIGS / "stairs.yaml")
+        .read_text()
+        .replace("robot: daisy.yaml", f"robot: {CONFIGS / 'daisy.yaml'}")
+    )
+    paper = tmp_path / "paper.yaml"
+    paper.write_text(
+        text.replace("controller:\n", "controller:\n  profile: paper\n", 1)
+        .replace("  descent_clearance_m: 0.06\n", "")
+        .replace("  safe_clearance_m: 0.0\n", "")
+    )
+    default, off = load_scenario(CONFIGS / "stairs.yaml"), load_scenario(paper)
+    assert off.controller.profile == "paper" and default.controller.profile == "default"
+    for section, key, value in (o for row in PAPER_FORM.values() for o in row):
+        assert getattr(getattr(off, section), key) == value
+    assert default.controller.descent_clearance_m != off.controller.descent_clearance_m
+    # a file that sets one of the profile's keys otherwise is refused, naming both
+    clash = tmp_path / "clash.yaml"
+    clash.write_text(text.replace("controller:\n", "controller:\n  profile: paper\n", 1))
+    with pytest.raises(ConfigError) as exc:
+        load_scenario(clash)
+    assert any(
+        "controller.descent_clearance_m: controller.profile: paper sets it to 0.0, the file to 0.06"
+        in p
+        for p in exc.value.problems
+    )

@@ -7,12 +7,12 @@ from __future__ import annotations
 
 import math
 
-# row -> the overrides that turn the mechanism off (the paper's form)
+from daisy_runtime.config.profiles import PAPER_FORM
+
+# row -> the overrides that turn the mechanism off (the paper's form, config/profiles.py)
 ABLATIONS: dict[str, tuple[tuple[str, object], ...]] = {
-    "comoving parameters off": (("cpg.comoving_parameters", False),),
-    "level-stance offset off": (("cpg.level_stance", False),),
-    "descent clearance off": (("controller.descent_clearance_m", 0.0),),
-    "escape search off": (("controller.safe_clearance_m", 0.0),),
+    f"{name} off": tuple((f"{section}.{key}", value) for section, key, value in keys)
+    for name, keys in PAPER_FORM.items()
 }
 ABLATIONS["paper"] = tuple(o for row in list(ABLATIONS.values()) for o in row)
 NO_SWITCH = ("normalised Eq. 3 phase", "blended resets", "support veto")

@@ -71,7 +71,9 @@ def aggregate(trials: list[dict]) -> dict:
             # from the simulator's ground truth (no sensor in the figure)
             "body_acc_true_mean_mps2": _mean_std(x.get("body_acc_true_mean_mps2") for x in s),
             "body_acc_true_peak_mps2": _mean_std(x.get("body_acc_true_peak_mps2") for x in s),
-            "walked": sum(x.get("distance_m", 1.0) > 0.1 for x in s),  # trials that stood and walked
+            "walked": sum(
+                x.get("distance_m", 1.0) > 0.1 for x in s
+            ),  # trials that stood and walked
             "body_acc_p99_mps2": _mean_std(
                 float(np.percentile(t["trace"]["body_acc_mps2_50hz"] or [0.0], 99)) for t in group
             ),

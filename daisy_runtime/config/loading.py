@@ -12,6 +12,7 @@ from pydantic import (
     ValidationError,
 )
 
+from daisy_runtime.config.profiles import apply_profile
 from daisy_runtime.config.schema import FaultSpec, Robot, Scenario  # noqa: F401
 
 # the robot and scenario files shipped in the package (package data)
@@ -122,6 +123,7 @@ def load_scenario(
     if "robot_file" in data:  # filled in by the loader; a file must not set it
         problems.append(f"{path}: robot_file: unknown key (name the robot file with 'robot:')")
         del data["robot_file"]
+    problems.extend(apply_profile(path, data))
     robot_ref = data.pop("robot", None)
     robot_data: Any = None
     if robot_ref is None:

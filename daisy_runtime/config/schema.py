@@ -149,6 +149,8 @@ class Controller(Model):
     """High-level vision-based controller (Section IV, Table I)."""
 
     field: str = Field(min_length=1)  # a potential field registered by name (Eq. 6-7)
+    # paper: every mechanism beyond the paper off (config/profiles.py: PAPER_FORM)
+    profile: Literal["default", "paper"] = "default"
     # Eq. 6-7 and 9 in the paper's units, those of its released code, which works on the map's
     # grid indices: the threshold in metres (of height change per cell for the gradient field,
     # above the ground for the height field), Eq. 7's sigma^2 = eta / g in cells^2 with g in
