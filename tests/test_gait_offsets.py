@@ -204,3 +204,25 @@ def test_ground_pitch_follows_the_mapped_slope(slope_deg):
     snap = replace(snap, height_m=height, variance_m2=np.full_like(height, 1e-4))
     pitch = ground_pitch(snap, np.zeros(3), 0.0)
     assert pitch == pytest.approx(-np.radians(slope_deg), abs=1e-6)  # > 0 is nose down
+
+
+def test_without_blended_resets_a_swing_takes_its_corrected_stroke_at_lift_off(stairs):
+    """controller.blended_resets off (the paper's form): Eq. 11's stroke for the corrected
+    offsets from lift-off on, whatever the swing's phase; grounded legs are as with the blend."""
+    from daisy_runtime.core.cpg import CpgOutput
+
+    paper = stairs.model_copy(
+        update={"controller": stairs.controller.model_copy(update={"blended_resets": False})}
+    )
+    gait = GaitTask(paper, RobotModel.of(paper.robot), adaptive=True)
+    gait._landed_dx = np.array([-0.1, 0.0, 0.0, 0.0, 0.0, 0.0])
+    gait.active_dx = np.array([0.05, 0.0, 0.0, 0.0, 0.0, 0.0])  # leg 1 in the air
+    corrected = landing_stack(gait.snapshot(0.0), gait.geom, gait.active_dx, np.zeros(6))
+    stance = np.array([False, True, True, True, True, True])
+    for psi in (0.0, np.pi / 2, np.pi):
+        phase = np.where(stance, 4.0, psi)
+        gait.last_output = CpgOutput(
+            *(np.zeros(6),) * 2, phase, np.ones(6), stance, np.zeros(6), np.ones(6), substeps=1
+        )
+        np.testing.assert_allclose(gait.cpg_targets().as_array()[:3, 0], corrected[:3, 0])
+    assert paper.controller.support_veto and not paper.controller.blended_resets

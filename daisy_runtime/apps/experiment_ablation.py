@@ -15,7 +15,7 @@ ABLATIONS: dict[str, tuple[tuple[str, object], ...]] = {
     for name, keys in PAPER_FORM.items()
 }
 ABLATIONS["paper"] = tuple(o for row in list(ABLATIONS.values()) for o in row)
-NO_SWITCH = ("normalised Eq. 3 phase", "blended resets", "support veto")
+NO_SWITCH = ("normalised Eq. 3 phase",)
 KEY = "ablate"  # the sweep key a row's trials carry
 
 

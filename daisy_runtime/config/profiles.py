@@ -12,6 +12,8 @@ PAPER_FORM: dict[str, tuple[tuple[str, str, Any], ...]] = {
     "level-stance offset": (("cpg", "level_stance", False),),
     "descent clearance": (("controller", "descent_clearance_m", 0.0),),
     "escape search": (("controller", "safe_clearance_m", 0.0),),
+    "blended resets": (("controller", "blended_resets", False),),
+    "support veto": (("controller", "support_veto", False),),
 }
 
 

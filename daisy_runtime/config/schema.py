@@ -175,6 +175,12 @@ class Controller(Model):
     # so the wide tails of the Gaussians do not drag safe footholds to their bounds. 0: every
     # foothold descends (the paper's literal Eq. 9).
     descent_clearance_m: float = Field(default=0.0, ge=0, le=0.5)
+    # Beyond the paper, each with its paper form off (config/profiles.py): a swing's stroke goes
+    # from the one it lifted off with to its corrected one with the theta1 sweep (off: Eq. 11's
+    # stroke switched at lift-off, the reset of IV-C); steps that would leave the landing legs
+    # no support polygon Eq. 14's shift can reach are refused (off: taken)
+    blended_resets: bool = True
+    support_veto: bool = True
     body_margin_m: float = Field(default=0.08, ge=0, le=0.3)  # Eq. 14: CoM inside by this
     body_shift_max_m: float = Field(default=0.10, ge=0, le=0.5)
     body_shift_rate_mps: float = Field(default=0.05, gt=0, le=1)

@@ -186,7 +186,8 @@ class FootholdPlanner:
         reachable = self._reachable(dx, dy)
         self.stats.unreachable += int((active & ~reachable).sum())
         active = active & reachable  # a step the leg could not follow is not taken
-        active = self._keep_support(pred, active, step_b, dx, dy, odo, rot)
+        if ctrl.support_veto:
+            active = self._keep_support(pred, active, step_b, dx, dy, odo, rot)
         c, s_ = np.cos(yaw), np.sin(yaw)
         step_w = np.where(active[:, None], step_b @ np.array([[c, s_], [-s_, c]]), 0.0)
         self.corrected_xy_m = pred.foothold_xy_m + step_w

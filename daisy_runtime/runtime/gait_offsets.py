@@ -67,12 +67,14 @@ class GaitOffsets:
         foot by the whole reset within the CPG's tau, faster than an elbow can follow."""
         out = self.last_output
         n, p, g = self.nominal, self.nominal_params, self.geom
+        # without blended resets a swing's stroke is its corrected one from lift-off on
+        blended = self.scenario.controller.blended_resets
         return stroke_now_kernel(
             _NO_PHASE if out is None else out.phase,
             _ALL_DOWN if out is None else out.stance,
-            self._landed_dx,
+            self._landed_dx if blended else self.active_dx,
             self.active_dx,
-            self.lift_dy,
+            self.lift_dy if blended else self.active_dy,
             self.active_dy,
             self.stride_landed,
             self.stride_target,
