@@ -21,6 +21,7 @@ from daisy_runtime.core.cpg import (
 )
 from daisy_runtime.core.gaits import GAIT_LAGS, duty_factor, phase_matrix
 from daisy_runtime.core.kinematics import forward_kinematics
+from daisy_runtime.core.limit_cycle import fig3_gains
 from daisy_runtime.core.locomotion import (
     cpg_gains,
     initial_phases,
@@ -144,16 +145,7 @@ def test_without_coupling_the_legs_do_not_lock():
 
 def fig3_oscillator():
     """One oscillator in the authors' units (scale 1: a = 2, b = 6 are Fig. 3's numbers)."""
-    gains = CpgGains(
-        omega0_rad_s=1.0,
-        alpha=np.array([0.3]),
-        beta=np.array([150.0]),
-        mu=1.0,
-        coupling=0.0,
-        phase_matrix=np.zeros((1, 1)),
-        parameter_tau_s=0.1,
-        scale=1.0,
-    )
+    gains = fig3_gains()
     first = CpgParameters(
         a=np.array([2.0]), b=np.array([6.0]), c_x=np.array([0.0]), c_y=np.zeros(1)
     )

@@ -20,10 +20,9 @@ def _params(p: dict) -> CpgParameters:
     return CpgParameters(a=p["a"] * one, b=p["b"] * one, c_x=p["c_x"] * one, c_y=0.0 * one)
 
 
-def simulate(switch_at_s: float, after_s: float) -> dict[str, np.ndarray | float]:
-    """(theta1, theta2) before and after the switch at switch_at_s (oscillator units), and
-    `settle_s`: how long after the switch |H - mu^2| stays >= 0.05 (s)."""
-    gains = CpgGains(
+def fig3_gains() -> CpgGains:
+    """One uncoupled oscillator in the authors' units (scale 1) with Table I's alpha and beta."""
+    return CpgGains(
         omega0_rad_s=1.0,
         alpha=np.array([0.3]),
         beta=np.array([150.0]),
@@ -33,6 +32,12 @@ def simulate(switch_at_s: float, after_s: float) -> dict[str, np.ndarray | float
         parameter_tau_s=0.1,
         scale=1.0,
     )
+
+
+def simulate(switch_at_s: float, after_s: float) -> dict[str, np.ndarray | float]:
+    """(theta1, theta2) before and after the switch at switch_at_s (oscillator units), and
+    `settle_s`: how long after the switch |H - mu^2| stays >= 0.05 (s)."""
+    gains = fig3_gains()
     first, second = _params(FIRST), _params(SECOND)
     state = CpgState(theta=np.array([[1.9, 0.0]]), params=first)
     before, after, h_after = [state.theta[0].copy()], [], []

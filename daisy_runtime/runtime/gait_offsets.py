@@ -68,7 +68,7 @@ class GaitOffsets:
         out = self.last_output
         n, p, g = self.nominal, self.nominal_params, self.geom
         # without blended resets a swing's stroke is its corrected one from lift-off on
-        blended = self.scenario.controller.blended_resets
+        blended = self.blended_resets
         return stroke_now_kernel(
             _NO_PHASE if out is None else out.phase,
             _ALL_DOWN if out is None else out.stance,

@@ -160,6 +160,7 @@ class GaitTask(GaitOffsets, GaitPosture, GaitModulation, GaitGuards):
         self.gait_name = scenario.cpg.gait
         self._stance_before = np.ones(6, dtype=bool)  # at the last reference
         self.body_height_m = float(cpg.body_height_m)
+        self.blended_resets = scenario.controller.blended_resets  # read every tick (offsets)
         self._silent_logged = False
         self._stance = observe(self.state, self.gains).stance
         self._phase_start_s: float | None = None
