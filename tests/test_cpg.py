@@ -7,6 +7,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from daisy_runtime.config import load_scenario
 from daisy_runtime.core.cpg import (
     CpgGains,
     CpgParameters,
@@ -28,6 +29,8 @@ from daisy_runtime.core.locomotion import (
     joint_command,
     nominal_parameters,
 )
+
+from .conftest import CONFIGS
 
 DT = 0.02  # the 50 Hz base tick
 
@@ -425,3 +428,62 @@ def test_walk_command_is_the_functions_it_composes(stairs, geom):
     np.testing.assert_array_equal(got[4], held)
     np.testing.assert_allclose(got[5], share, atol=1e-12)
     np.testing.assert_allclose(got[6].reshape(-1), effort, atol=1e-9)
+
+
+def _locked_errors(normalised: bool) -> tuple[float, float]:
+    """Largest gait phase error over two periods after 20 s of locking, measured on Eq. 3's
+    raw angle and on the ellipse's psi, for a tripod whose legs have different a (rad)."""
+    from dataclasses import replace
+
+    from daisy_runtime.core.cpg import phase
+
+    gains = replace(table1_gains(), normalised_phase=normalised)
+    params = replace(daisy_params(), a=np.array([0.12, 0.3, 0.2, 0.35, 0.25, 0.16]))
+    state = initial_state(params, np.random.default_rng(1).uniform(0, 2 * np.pi, 6))
+    state, _ = run(state, params, gains, 20.0)
+    raw = psi = 0.0
+    for _ in range(int(round(2 * 2 * np.pi / DT))):
+        state, out = step(state, params, gains, DT)
+        raw_err = phase_error(phase(state.theta, params, normalised=False), gains.phase_matrix)
+        raw = max(raw, float(np.abs(raw_err).max()))
+        psi = max(psi, float(np.abs(phase_error(out.phase, gains.phase_matrix)).max()))
+    return raw, psi
+
+
+def test_the_raw_eq3_phase_locks_the_raw_angle_not_the_ellipses():
+    """cpg.normalised_phase False couples the paper's raw arctan: the raw angles' differences
+    are the gait's (up to the small error of legs whose raw angles turn at different speeds),
+    the ellipse phases' are not; the normalised form is the other way round."""
+    raw_off, psi_off = _locked_errors(normalised=False)
+    raw_on, psi_on = _locked_errors(normalised=True)
+    assert raw_off < 0.1 and psi_on < 0.01  # each locks the phase it couples
+    assert psi_off > 0.3 and raw_on > 0.3  # and they are different states
+
+
+def test_the_paper_profile_couples_the_raw_phase(tmp_path):
+    text = (CONFIGS / "stairs.yaml").read_text()
+    paper = tmp_path / "paper.yaml"
+    paper.write_text(
+        text.replace("robot: daisy.yaml", f"robot: {CONFIGS / 'daisy.yaml'}")
+        .replace("controller:\n", "controller:\n  profile: paper\n", 1)
+        .replace("  descent_clearance_m: 0.06\n", "")
+        .replace("  safe_clearance_m: 0.0\n", "")
+    )
+    default, off = load_scenario(CONFIGS / "stairs.yaml"), load_scenario(paper)
+    assert default.cpg.normalised_phase is True and cpg_gains(default.cpg).normalised_phase
+    assert off.cpg.normalised_phase is False and not cpg_gains(off.cpg).normalised_phase
+
+
+def test_both_phase_forms_share_one_compiled_step():
+    """The flag is a bool in the kernels' arguments: the warm-up's specialisation of the step
+    serves both values, so switching it compiles nothing inside a tick."""
+    from dataclasses import replace
+
+    from daisy_runtime.core.cpg import _step
+
+    params = daisy_params()
+    state = initial_state(params, initial_phases("tripod"))
+    step(state, params, table1_gains(), DT)
+    before = list(_step.signatures)
+    step(state, params, replace(table1_gains(), normalised_phase=False), DT)
+    assert list(_step.signatures) == before

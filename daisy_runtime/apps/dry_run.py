@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from daisy_runtime.config import Scenario
-from daisy_runtime.core.cpg import CpgState, initial_state, phase_error, step
+from daisy_runtime.core.cpg import CpgState, initial_state, phase, phase_error, step
 from daisy_runtime.core.locomotion import (
     cpg_gains,
     initial_phases,
@@ -81,9 +81,11 @@ def dry_run(scenario: Scenario, duration_s: float, seed: int | None = None) -> D
         unreachable += int(not cmd.reachable.all())
         max_sub = max(max_sub, out.substeps)
         stance_sum += float(out.stance.mean())
-    final_err = (
-        float(np.abs(phase_error(out.phase, gains.phase_matrix, gains.duty)).max()) if out else 0.0
-    )
+    final_err = 0.0
+    if out is not None:
+        # the phase Eq. 3 locks: psi, or the raw angle with cpg.normalised_phase off
+        psi = out.phase if gains.normalised_phase else phase(state.theta, state.params, False)
+        final_err = float(np.abs(phase_error(psi, gains.phase_matrix, gains.duty)).max())
     return DryRunReport(
         duration_s=ticks * dt,
         ticks=ticks,

@@ -15,7 +15,7 @@ ABLATIONS: dict[str, tuple[tuple[str, object], ...]] = {
     for name, keys in PAPER_FORM.items()
 }
 ABLATIONS["paper"] = tuple(o for row in list(ABLATIONS.values()) for o in row)
-NO_SWITCH = ("normalised Eq. 3 phase",)
+NO_SWITCH: tuple[str, ...] = ()  # every mechanism beyond the paper has its switch
 KEY = "ablate"  # the sweep key a row's trials carry
 
 
@@ -31,12 +31,16 @@ def _fmt(stat: dict | None, digits: int = 1) -> str:
 
 def ablation_table(aggregates: dict, paper: dict) -> list[str]:
     """report.md's ablation table: one row per run set, the paper's figures last."""
+    unswitched = (
+        f" Mechanisms with no switch yet, so not ablated: {', '.join(NO_SWITCH)}."
+        if NO_SWITCH
+        else ""
+    )
     lines = [
         "## Ablation",
         "",
         "Each adaptive row turns one mechanism beyond the paper off (`paper`: all of them). "
-        "Acceleration from the simulator's ground truth (`body_acc_true_*`). Mechanisms with no "
-        f"switch yet, so not ablated: {', '.join(NO_SWITCH)}.",
+        f"Acceleration from the simulator's ground truth (`body_acc_true_*`).{unswitched}",
         "",
         "| row | success | failed footholds | time to goal (s) | acc. mean (m/s^2) | "
         "acc. peak, mean of trials (m/s^2) | note |",

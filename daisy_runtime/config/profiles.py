@@ -14,6 +14,7 @@ PAPER_FORM: dict[str, tuple[tuple[str, str, Any], ...]] = {
     "escape search": (("controller", "safe_clearance_m", 0.0),),
     "blended resets": (("controller", "blended_resets", False),),
     "support veto": (("controller", "support_veto", False),),
+    "normalised Eq. 3 phase": (("cpg", "normalised_phase", False),),
 }
 
 

@@ -100,6 +100,9 @@ class Cpg(Model):
     # carry the oscillator state with its limit cycle as a, b, c_x, c_y change (see cpg.py);
     # false is the paper's literal dynamics, where a change of c_x shifts the phase
     comoving_parameters: bool = True
+    # Eq. 3 couples the ellipse's normalised phase, so legs with different a lock in step
+    # (core/cpg.py); false: the paper's raw arctan((theta2 - c_y) / (theta1 - c_x))
+    normalised_phase: bool = True
     step_height_rad: float = Field(default=0.8, gt=0, le=1.5)  # b
     stride_m: float = Field(default=0.13, gt=0, le=0.5)  # s
     # Centre of each stroke (deg, paper joint space). Eq. 15 gives -30, -30, 0, 0, 15, 15; read

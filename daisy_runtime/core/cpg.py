@@ -21,7 +21,12 @@ Phase. psi_i = atan2((theta2 - c_y) / b, (theta1 - c_x) / a), the ellipse's own 
 psi). Eq. 3 writes the raw arctan((theta2 - c_y) / (theta1 - c_x)); the normalised angle is the
 same on a circle and, on an ellipse, is the quantity that decides stance and swing, so legs with
 different a lock in step rather than at an a-dependent offset. psi in (0, pi) is swing (the
-oscillator is above the ground level c_y); psi in [pi, 2 pi) is stance.
+oscillator is above the ground level c_y); psi in [pi, 2 pi) is stance. `normalised_phase`
+False couples the raw angle instead, the paper's literal Eq. 3 (radians: atan2(b e1, a e0) of
+the normalised position e): only what Eq. 3 and the locking phase see changes; the rotation
+rate is still that of psi, and the outputs (phase, stance, Eq. 8's remaining swing) are psi's.
+The raw angles of legs with different a turn at different speeds, so they lock only up to an
+error the coupling keeps small, never exactly.
 
 Duty factor. The paper's oscillator turns at one speed, so each leg stands for exactly half its
 cycle: right for the tripod, not for a tetrapod (4 legs down) or a wave (5 down). For a duty
@@ -67,6 +72,7 @@ class GainArgs(NamedTuple):
     cos_m: np.ndarray  # cos and sin of the phase matrix
     sin_m: np.ndarray
     duty: float
+    normalised: bool  # Eq. 3 couples psi (True) or the raw angle (module docstring)
 
 
 class StepArgs(NamedTuple):
@@ -97,6 +103,8 @@ class CpgGains:
     # False: the paper's literal Eq. 1 + 13, the forcing pulls the state onto the new cycle.
     comoving: bool = False
     duty: float = 0.5  # beta, the fraction of the cycle in stance (module docstring)
+    # True: Eq. 3 couples the ellipse's phase psi; False: the paper's raw arctan (docstring)
+    normalised_phase: bool = True
 
     def __post_init__(self):
         if not 0.0 < self.duty < 1.0:
@@ -115,6 +123,7 @@ class CpgGains:
             np.cos(self.phase_matrix),  # the coupling's cos and sin of the phase matrix
             np.sin(self.phase_matrix),
             float(self.duty),
+            bool(self.normalised_phase),  # always a bool: one compiled specialisation
         )
 
     def step_args(self, dt_s: float) -> StepArgs:
@@ -195,8 +204,12 @@ def initial_state(params: CpgParameters, psi0: np.ndarray) -> CpgState:
     return CpgState(theta=theta, params=params)
 
 
-def phase(theta: np.ndarray, params: CpgParameters) -> np.ndarray:
-    """Normalised oscillator phase psi (n,) in [0, 2 pi)."""
+def phase(theta: np.ndarray, params: CpgParameters, normalised: bool = True) -> np.ndarray:
+    """Normalised oscillator phase psi (n,) in [0, 2 pi); normalised False: Eq. 3's raw angle
+    atan2(theta2 - c_y, theta1 - c_x) (theta in radians)."""
+    if not normalised:
+        raw = np.arctan2(theta[:, 1] - params.c_y, theta[:, 0] - params.c_x)
+        return np.mod(raw, 2.0 * np.pi)
     x = (theta[:, 0] - params.c_x) / params.a
     y = (theta[:, 1] - params.c_y) / params.b
     return np.mod(np.arctan2(y, x), 2.0 * np.pi)
@@ -258,30 +271,36 @@ def _locking_direction(x, y, duty):
 
 
 @njit(cache=True)
-def _phase_rates(e0, e1, omega0, lam, cos_m, sin_m, duty):
+def _phase_rates(e0, e1, a, b, omega0, lam, cos_m, sin_m, duty, normalised):
     """dpsi/dt (n,) at normalised positions e0, e1 (n,): Eq. 3 with the natural frequency of
     the duty factor and the Kuramoto coupling of the locking phases (through cos_m, sin_m of
-    the phase matrix, see `_coupling_sum`)."""
+    the phase matrix, see `_coupling_sum`), taken from psi or, normalised False, from the raw
+    angle atan2(b e1, a e0) (a, b (n,) in any one unit for both)."""
     n = e0.shape[0]
     u0, u1, natural = np.empty(n), np.empty(n), np.empty(n)
     for i in range(n):
-        u0[i], u1[i], slope = _locking_direction(e0[i], e1[i], duty)
+        if normalised:
+            u0[i], u1[i], slope = _locking_direction(e0[i], e1[i], duty)
+        else:  # Eq. 3's raw arctan((theta2 - c_y) / (theta1 - c_x)), the paper's literal form
+            u0[i], u1[i], slope = _locking_direction(a[i] * e0[i], b[i] * e1[i], duty)
         # w = Omega / (dphi/dpsi), Omega = 2 (1 - duty) omega_0: omega_0 in swing
         natural[i] = 2.0 * (1.0 - duty) * omega0 / slope
     return natural + lam * _coupling_sum(u0, u1, cos_m, sin_m)
 
 
 @njit(cache=True)
-def _derivative(x, p, omega0, alpha, beta, mu, lam, cos_m, sin_m, duty, out):
+def _derivative(x, p, gains, out):
     """Eq. 1 in oscillator units into out (n, 2): x (n, 2) state, p (4, n) scaled a, b, c_x,
-    c_y; the rotation at Eq. 3's rate (`_phase_rates`), the forcing toward H = mu^2 (alpha along
-    theta1, beta along theta2)."""
+    c_y, gains a GainArgs; the rotation at Eq. 3's rate (`_phase_rates`), the forcing toward
+    H = mu^2 (alpha along theta1, beta along theta2)."""
+    omega0, alpha, beta, mu, lam, cos_m, sin_m, duty, normalised = gains
     n = x.shape[0]
     e0, e1 = np.empty(n), np.empty(n)
     for i in range(n):
         e0[i] = (x[i, 0] - p[2, i]) / p[0, i]  # on the unit circle at the limit cycle
         e1[i] = (x[i, 1] - p[3, i]) / p[1, i]
-    rate = _phase_rates(e0, e1, omega0, lam, cos_m, sin_m, duty)  # Eq. 3
+    # Eq. 3
+    rate = _phase_rates(e0, e1, p[0], p[1], omega0, lam, cos_m, sin_m, duty, normalised)
     for i in range(n):
         a, b = p[0, i], p[1, i]
         rot = a * b * rate[i]  # (ab/2) omega * 2
@@ -296,8 +315,7 @@ def _integrate(theta, p_rad, target_rad, k, n_sub, h, blend, comoving, gains):
     """n_sub classical RK4 substeps of h (s) of Eq. 1, in oscillator units (radians times k),
     with the parameters following their targets exactly (dp/dt = (p_target - p) / tau,
     `blend` = 1 - exp(-h / tau)); returns the new (theta (n, 2), p (4, n)) in radians.
-    gains = (omega0, alpha, beta, mu, lambda, cos_m, sin_m, duty)."""
-    omega0, alpha, beta, mu, lam, cos_m, sin_m, duty = gains
+    gains a GainArgs."""
     n = theta.shape[0]
     x = theta * k
     p = p_rad * k
@@ -323,20 +341,20 @@ def _integrate(theta, p_rad, target_rad, k, n_sub, h, blend, comoving, gains):
         else:
             p_next = p
             p_mid = p
-        _derivative(x, p, omega0, alpha, beta, mu, lam, cos_m, sin_m, duty, k1)
+        _derivative(x, p, gains, k1)
         xs[:] = x + 0.5 * h * k1
-        _derivative(xs, p_mid, omega0, alpha, beta, mu, lam, cos_m, sin_m, duty, k2)
+        _derivative(xs, p_mid, gains, k2)
         xs[:] = x + 0.5 * h * k2
-        _derivative(xs, p_mid, omega0, alpha, beta, mu, lam, cos_m, sin_m, duty, k3)
+        _derivative(xs, p_mid, gains, k3)
         xs[:] = x + h * k3
-        _derivative(xs, p_next, omega0, alpha, beta, mu, lam, cos_m, sin_m, duty, k4)
+        _derivative(xs, p_next, gains, k4)
         x += (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
         p = p_next
     return x / k, p / k
 
 
 @njit(cache=True)
-def _fastest_rate(theta, p_rad, k, omega0, alpha, beta, mu, lam, duty):
+def _fastest_rate(theta, p_rad, k, omega0, alpha, beta, mu, lam, duty, normalised):
     """Upper estimate (1/s) of the largest eigenvalue of Eq. 1's Jacobian at theta (rad; the
     oscillators run at k times that).
 
@@ -345,16 +363,19 @@ def _fastest_rate(theta, p_rad, k, omega0, alpha, beta, mu, lam, duty):
     """
     x, p = theta * k, p_rad * k
     n = x.shape[0]
-    forcing = 0.0
+    forcing, stretch = 0.0, 1.0
     for i in range(n):
         a, b = p[0, i], p[1, i]
         h = ((x[i, 0] - p[2, i]) / a) ** 2 + ((x[i, 1] - p[3, i]) / b) ** 2
         f = max(alpha[i] * 2.0 / a**2, beta[i] * 2.0 / b**2) * (abs(mu * mu - h) + 2.0 * h)
         forcing = max(forcing, f)
+        if not normalised:  # the raw angle turns up to max(a/b, b/a) times as fast as psi
+            stretch = max(stretch, a / b, b / a)
     # Rotation along the cycle is at |omega| <= w + lambda n (w: omega_0, in stance times
-    # (1 - duty) / duty); the Kuramoto term relaxes phase errors at up to lambda n.
+    # (1 - duty) / duty); the Kuramoto term relaxes phase errors at up to lambda n (times the
+    # raw angle's stretch when it couples).
     natural = abs(omega0) * max(1.0, (1.0 - duty) / duty)
-    return forcing + natural + 2.0 * lam * n
+    return forcing + natural + 2.0 * lam * n * stretch
 
 
 def step(
@@ -386,25 +407,27 @@ def _step(theta, p_rad, target_rad, k, dt, tau, max_substeps, comoving, gains):
     """`step`'s numerics in one compiled call: the substep count from the stiffness, RK4 with
     exact parameter blending (`_integrate`), and the outputs of the new state (`_observe`,
     CpgOutput's fields in order)."""
-    omega0, alpha, beta, mu, lam, cos_m, sin_m, duty = gains
-    rate = _fastest_rate(theta, p_rad, k, omega0, alpha, beta, mu, lam, duty)
+    omega0, alpha, beta, mu, lam, cos_m, sin_m, duty, normalised = gains
+    rate = _fastest_rate(theta, p_rad, k, omega0, alpha, beta, mu, lam, duty, normalised)
     n_sub = min(max(int(np.ceil(dt * rate / _STEP_RATE_FRACTION)), 1), max_substeps)
     h = dt / n_sub
     blend = 1.0 - np.exp(-h / tau)  # exact over one substep
     x, p = _integrate(theta, p_rad, target_rad, k, n_sub, h, blend, comoving, gains)
-    return x, p, n_sub, _observe(x, p[0], p[1], p[2], p[3], omega0, lam, cos_m, sin_m, duty)
+    observed = _observe(x, p[0], p[1], p[2], p[3], omega0, lam, cos_m, sin_m, duty, normalised)
+    return x, p, n_sub, observed
 
 
 def observe(state: CpgState, gains: CpgGains, substeps: int = 0) -> CpgOutput:
     """Outputs of a CPG state: clamped joint commands, phase, stance and remaining swing."""
     p = state.params
-    omega0, _, _, _, lam, cos_m, sin_m, duty = gains.kernel_args
-    observed = _observe(state.theta, p.a, p.b, p.c_x, p.c_y, omega0, lam, cos_m, sin_m, duty)
+    omega0, _, _, _, lam, cos_m, sin_m, duty, normalised = gains.kernel_args
+    args = (omega0, lam, cos_m, sin_m, duty, normalised)
+    observed = _observe(state.theta, p.a, p.b, p.c_x, p.c_y, *args)
     return CpgOutput.of(observed, substeps)
 
 
 @njit(cache=True)
-def _observe(theta, a, b, c_x, c_y, omega0, lam, cos_m, sin_m, duty):
+def _observe(theta, a, b, c_x, c_y, omega0, lam, cos_m, sin_m, duty, normalised):
     """The outputs of a state, CpgOutput's fields but the substeps, each (n,): theta1,
     theta2 clamped at c_y, psi in [0, 2 pi), Eq. 3's rate dpsi/dt, stance (psi >= pi), the
     swing phase remaining (pi - psi in swing, 0 in stance) and H."""
@@ -422,7 +445,7 @@ def _observe(theta, a, b, c_x, c_y, omega0, lam, cos_m, sin_m, duty):
         theta2[i] = max(theta[i, 1], c_y[i])  # ground contact clamp (Section V)
         stance[i] = psi[i] >= np.pi
         remaining[i] = 0.0 if stance[i] else np.pi - psi[i]
-    omega = _phase_rates(e0, e1, omega0, lam, cos_m, sin_m, duty)
+    omega = _phase_rates(e0, e1, a, b, omega0, lam, cos_m, sin_m, duty, normalised)
     return theta1, theta2, psi, omega, stance, remaining, h
 
 

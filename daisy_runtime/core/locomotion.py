@@ -62,6 +62,7 @@ def cpg_gains(cfg: Cpg, n_legs: int = 6) -> CpgGains:
         scale=cfg.oscillator_scale,
         comoving=cfg.comoving_parameters,
         duty=duty_factor(cfg.gait),
+        normalised_phase=cfg.normalised_phase,
     )
 
 
