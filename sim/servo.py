@@ -92,10 +92,11 @@ class Strategy4:
         self.w_nl = np.asarray(no_load_speed_rad_s, float)
         self.peak = np.asarray(peak_nm, float)
 
-    def torque(self, q, v, q_target, v_target, tau_target) -> np.ndarray:
-        """(18,) N m at the output for positions q (rad), speeds v (rad/s) and the targets
-        (NaN: that loop off)."""
-        g, stall = self.gains, self.stall
+    def loops(self, q, v, q_target, v_target, tau_target) -> tuple:
+        """The position and velocity loops and the effort loop's target for positions q (rad),
+        speeds v (rad/s, after the spring on the real module) and the targets (NaN: that loop
+        off): (tau_star N m, effort_on, effort feed-forward PWM, velocity loop PWM)."""
+        g = self.gains
         has_q, has_v, has_e = ~np.isnan(q_target), ~np.isnan(v_target), ~np.isnan(tau_target)
         v_ref = np.where(has_v, v_target, 0.0)
         e_q = np.where(has_q, q_target - q, 0.0)
@@ -111,7 +112,6 @@ class Strategy4:
         tau_star = np.clip(
             np.where(has_e, tau_target, 0.0) + out_p, g.effort_min_target, g.effort_max_target
         )
-        effort_on = has_q | has_e
         pwm_v = (
             np.clip(
                 g.velocity_feed_forward * v_ref / self.w_nl + g.velocity_kp * (v_ref - v),
@@ -120,11 +120,28 @@ class Strategy4:
             )
             * has_v
         )
+        ff = g.effort_feed_forward * tau_star / self.stall
+        return tau_star, has_q | has_e, ff, pwm_v
+
+    def motor_pwm(self, tau_star, effort_on, ff, pwm_v, tau_sensed) -> tuple:
+        """The PWM the module applies with the effort loop closed on the sensed torque
+        tau_sensed (N m): (pwm, unsaturated) where `unsaturated` marks modules whose effort
+        loop and PWM are both inside their clips (the loop's gain acts)."""
+        g = self.gains
+        raw_e = (ff + g.effort_kp * (tau_star - tau_sensed)) * effort_on
+        pwm_e = np.clip(raw_e, g.effort_min_output, g.effort_max_output)
+        raw = pwm_e + pwm_v
+        pwm = np.clip(raw, -1.0, 1.0)
+        return pwm, (pwm_e == raw_e) & (pwm == raw)
+
+    def torque(self, q, v, q_target, v_target, tau_target) -> np.ndarray:
+        """(18,) N m at a rigid output for positions q (rad), speeds v (rad/s) and the targets
+        (NaN: that loop off)."""
+        g, stall = self.gains, self.stall
+        tau_star, effort_on, ff, pwm_v = self.loops(q, v, q_target, v_target, tau_target)
         back_emf = v / self.w_nl
         # pwm_e depends on the torque it makes: solve tau = stall (pwm_e + pwm_v - back_emf)
-        ff = g.effort_feed_forward * tau_star / stall
-        tau = stall * (ff + g.effort_kp * tau_star + pwm_v - back_emf) / (1.0 + stall * g.effort_kp)
-        pwm_e = (ff + g.effort_kp * (tau_star - tau)) * effort_on
-        pwm_e = np.clip(pwm_e, g.effort_min_output, g.effort_max_output)
-        pwm = np.clip(pwm_e + pwm_v, -1.0, 1.0)
+        kp = g.effort_kp * effort_on
+        tau = stall * (ff + kp * tau_star + pwm_v - back_emf) / (1.0 + stall * kp)
+        pwm, _ = self.motor_pwm(tau_star, effort_on, ff, pwm_v, tau)
         return np.clip(stall * (pwm - back_emf), -self.peak, self.peak)

@@ -26,6 +26,7 @@ import numpy as np
 
 from daisy_runtime.config import Scenario
 from daisy_runtime.drivers.interface import ActuatorCommand
+from daisy_runtime.sim.body_draws import BodyDraw, apply_body, draw_body
 from daisy_runtime.sim.faults import SimFaults
 from daisy_runtime.sim.model import (
     BASE_BODY,
@@ -36,6 +37,7 @@ from daisy_runtime.sim.model import (
     build_model,
 )
 from daisy_runtime.sim.module_health import FAILING_MODULE, ModuleHealth
+from daisy_runtime.sim.series_spring import SeriesSpring
 from daisy_runtime.sim.servo import ServoGains, Strategy4
 
 _EPS = 1e-9
@@ -54,18 +56,32 @@ class Touchdown:
     dangerous: bool
 
 
-class Channel:
-    """Samples that become readable `latency_s` after they were taken."""
+class Latency:
+    """A link's delay (s): `latency_s`, plus up to `jitter_s` more (uniform) with realistic
+    physics; a sample never overtakes the one sent before it."""
 
-    def __init__(self, latency_s: float, maxlen: int = 64):
-        self.latency_s = latency_s
+    def __init__(self, latency_s: float, jitter_s: float = 0.0, rng=None):
+        self.latency_s, self.jitter_s, self._rng = latency_s, jitter_s, rng
+        self._last = -np.inf
+
+    def arrival(self, stamp_s: float) -> float:
+        extra = self._rng.uniform(0.0, self.jitter_s) if self.jitter_s > 0 else 0.0
+        self._last = max(self._last, stamp_s + self.latency_s + extra)
+        return self._last
+
+
+class Channel:
+    """Samples that become readable after their link's latency."""
+
+    def __init__(self, latency: Latency, maxlen: int = 64):
+        self.latency = latency
         self._queue: collections.deque = collections.deque(maxlen=maxlen)
         self._latest = None
         self._lock = threading.Lock()  # real time: several task threads read one channel
 
     def push(self, stamp_s: float, sample) -> None:
         with self._lock:
-            self._queue.append((stamp_s + self.latency_s, sample))
+            self._queue.append((self.latency.arrival(stamp_s), sample))
 
     def latest(self, now_s: float):
         """The newest sample visible at now_s (or the last one seen), None before the first."""
@@ -109,6 +125,9 @@ class SimWorld:
         self.rng = np.random.default_rng(seed)
         self.lock = threading.RLock()  # MjData: one thread at a time (step_to)
         self.model = build_model(scenario, terrain.mjcf)
+        realistic = scenario.sim.physics == "realistic"
+        # realistic: the seed's robot (sim/body_draws.py) and the modules' series springs
+        self.body_draw = self._realistic_body(scenario.sim.body_model, seed) if realistic else None
         self.data = mujoco.MjData(self.model)
         rest = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_KEY, REST_KEY)
         mujoco.mj_resetDataKeyframe(self.model, self.data, rest)
@@ -146,10 +165,21 @@ class SimWorld:
         self._cmd_eff = np.full(18, np.nan)
         self._cmd_time = -np.inf
         self._apply(self._cmd_pos, self._cmd_vel, self._cmd_eff)
-        self.command_latency_s = sim.command_latency_s
-        self.feedback = Channel(sim.feedback_latency_s)
-        self.imu = Channel(sim.feedback_latency_s)
-        self.odometry = Channel(sim.feedback_latency_s)
+        jitter = sim.body_model.latency_jitter_s if realistic else 0.0
+        links = np.random.default_rng([seed, 0x1A7E]).spawn(4)  # their own streams
+        self.command_link = Latency(sim.command_latency_s, jitter, links[0])
+        self.feedback = Channel(Latency(sim.feedback_latency_s, jitter, links[1]))
+        self.imu = Channel(Latency(sim.feedback_latency_s, jitter, links[2]))
+        self.odometry = Channel(Latency(sim.feedback_latency_s, jitter, links[3]))
+        self.spring: SeriesSpring | None = None
+        if self.body_draw is not None:
+            draw, realism = self.body_draw, sim.body_model
+            motor_inertia = (1.0 - realism.output_armature_fraction) * tile(
+                robot.joint_dynamics.armature_kgm2
+            )
+            peak = tile(robot.joint_limits.effort_max_nm)
+            self.spring = SeriesSpring(draw.k_low_nm_rad, draw.k_full_nm_rad, peak, motor_inertia)
+            self.spring.reset(self.data.qpos[self._qadr], self.data.qvel[self._vadr])
         self._depth_period = 1.0 / sim.depth_rate_hz
         self._depth_frame = None  # (depth image, stamp) of the newest frame rendered
         self._periods = {
@@ -189,6 +219,20 @@ class SimWorld:
         }
         self._sample(force=True)
 
+    def _realistic_body(self, realism, seed: int) -> BodyDraw:
+        """The seed's mass, centre of mass, friction and spring stiffness, and compliant feet,
+        written into the model before any data is made from it."""
+        m, robot = self.model, self.scenario.robot
+        half = np.asarray(robot.masses.body_size_m[:2], float) / 2
+        draw = draw_body(realism, seed, half)
+        ids = lambda kind, names: [mujoco.mj_name2id(m, kind, n) for n in names]  # noqa: E731
+        feet = ids(mujoco.mjtObj.mjOBJ_GEOM, [f"L{i + 1}_foot" for i in range(6)])
+        joints = ids(mujoco.mjtObj.mjOBJ_JOINT, robot.hebi.module_names)
+        base = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, BASE_BODY)
+        dofs = np.array([m.jnt_dofadr[j] for j in joints])
+        apply_body(m, mujoco.MjData(m), draw, realism, base, feet, dofs)
+        return draw
+
     def _module_bodies(self, robot) -> list[tuple[int, np.ndarray]]:
         """Per module: the body its housing is fixed to and the turn (wxyz) from that body."""
         m = self.model
@@ -210,10 +254,10 @@ class SimWorld:
         return float(self.data.time)
 
     def submit(self, command: ActuatorCommand, stamp_s: float) -> None:
-        """A command sent at stamp_s; it reaches the servos command_latency_s later."""
+        """A command sent at stamp_s; it reaches the servos after the command link's latency."""
         self._pending.append(
             (
-                stamp_s + self.command_latency_s,
+                self.command_link.arrival(stamp_s),
                 np.array(command.position_rad, dtype=float),
                 np.array(command.velocity_rad_s, dtype=float),
                 np.array(command.effort_nm, dtype=float),
@@ -238,6 +282,8 @@ class SimWorld:
         fault_now = self.fault_clock()
         powered = not self.faults or self.faults.active("mstop", fault_now) is None
         d.ctrl[:] = self.servo_torque(now, fault_now) if powered else 0.0  # M-stop: let go
+        if not powered and self.spring is not None:  # unpowered, the spring relaxes
+            self.spring.reset(d.qpos[self._qadr], d.qvel[self._vadr])
         if self.faults:
             w, x, y, z = d.xquat[self._base]
             yaw = math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
@@ -271,11 +317,15 @@ class SimWorld:
         q = self.data.qpos[self._qadr]
         qd = self.data.qvel[self._vadr]
         if self.lifetime_expired(now_s):  # no live target: PWM 0
-            nan = np.full(18, np.nan)
-            tau = self.servo.torque(q, qd, nan, nan, nan)
+            targets = (np.full(18, np.nan),) * 3
         else:
-            tau = self.servo.torque(q, qd, self._cmd_pos, self._cmd_vel, self._cmd_eff)
-        tau = np.clip(tau, -self.effort_limit, self.effort_limit)
+            targets = (self._cmd_pos, self._cmd_vel, self._cmd_eff)
+        if self.spring is None:
+            tau = self.servo.torque(q, qd, *targets)
+            tau = np.clip(tau, -self.effort_limit, self.effort_limit)
+        else:  # the effort limit bounds the motor; the output feels the spring
+            limit = np.minimum(self.servo.peak, self.effort_limit)
+            tau = self.spring.step(self.servo, q, qd, targets, self.model.opt.timestep, limit)
         if self.faults:  # a module whose drive failed: its joint goes slack, untracked
             t = self.data.time if fault_now_s is None else fault_now_s
             if self.faults.active("tracking_error", t) is not None:
@@ -372,6 +422,16 @@ class SimWorld:
         """Angle between the body's z axis and the world's vertical (deg)."""
         zz = self.data.xmat[self._base][8]
         return float(np.degrees(np.arccos(np.clip(zz, -1.0, 1.0))))
+
+    def move_joint_by_hand(self, module: int, angle_rad: float) -> None:
+        """Sets module `module`'s joint (0..17) to angle_rad as a hand would, the module
+        unpowered: with series springs the motor side turns with it (the spring relaxed)."""
+        with self.lock:
+            self.data.qpos[self._qadr[module]] = angle_rad
+            if self.spring is not None:
+                self.spring.theta_m[module] = angle_rad
+                self.spring.omega_m[module] = self.data.qvel[self._vadr[module]]
+            mujoco.mj_forward(self.model, self.data)
 
     def joint_dof(self, module: int) -> int:
         """The dof address of module `module`'s joint (0..17, module order)."""

@@ -26,10 +26,14 @@ def run_with(
     duration_s: float = 15.0,
     controller: str = "adaptive",
     odometry: str = "legs",
+    physics: str = "realistic",
 ):
     """A stepped adaptive run on the box field with these faults; (summary, runtime, audit).
-    odometry: the robot file's (`t265` for the tracking camera's faults)."""
+    odometry: the robot file's (`t265` for the tracking camera's faults); physics: sim.physics."""
     scenario = load_scenario(CONFIGS / "obstacles.yaml")
+    scenario = scenario.model_copy(
+        update={"sim": scenario.sim.model_copy(update={"physics": physics})}
+    )
     robot = scenario.robot.model_copy(
         update={"sensors": scenario.robot.sensors.model_copy(update={"odometry": odometry})}
     )
@@ -337,7 +341,10 @@ MODULE_WATCHDOGS = [
     "spec,watchdog", MODULE_WATCHDOGS, ids=[s.kind for s, _ in MODULE_WATCHDOGS]
 )
 def test_module_watchdogs_stop_the_walk_in_time_and_sit_down(spec, watchdog):
-    summary, runtime, _ = run_with(spec, controller="open-loop")
+    # rigid servos: on compliant feet and series springs a slack shoulder tips the body past
+    # the tilt limit before the tracking watchdog's 0.5 s (a defined reaction the judge
+    # accepts; tests/test_sim_body.py has the springs)
+    summary, runtime, _ = run_with(spec, controller="open-loop", physics="ideal")
     entry = the_fault(summary)
     assert entry["handled"] is True and entry["reacted_s"] - T0 <= entry["deadline_s"], entry
     assert trips(runtime, watchdog)[0].tripped

@@ -153,8 +153,7 @@ def test_a_refused_start_up_sends_no_gains_and_no_motion(flat, fault, check, wor
 
 def test_a_robot_not_in_its_rest_pose_is_refused_naming_the_joint(flat):
     world, lookup = network(flat)
-    with world.lock:
-        world.data.qpos[world._qadr[10]] += 0.6  # L4_J2_shoulder
+    world.move_joint_by_hand(10, world.data.qpos[world._qadr[10]] + 0.6)  # L4_J2_shoulder
     world.step_to(0.03)
     act = driver(flat, lookup)
     assert not act.configure()
@@ -167,8 +166,7 @@ def test_a_robot_not_in_its_rest_pose_is_refused_naming_the_joint(flat):
 
 def test_a_base_joint_outside_half_pi_is_refused(flat):
     world, lookup = network(flat)
-    with world.lock:
-        world.data.qpos[world._qadr[BASE_JOINTS[3]]] = 1.9  # L4_J1_base
+    world.move_joint_by_hand(BASE_JOINTS[3], 1.9)  # L4_J1_base
     world.step_to(0.03)
     act = driver(flat, lookup)
     assert not act.configure()

@@ -141,6 +141,9 @@ def test_actuators_accept_commands_only_when_active():
 
 def test_command_latency_lifetime_and_feedback_rate():
     scenario = load_scenario(CONFIGS / "flat.yaml")
+    # exact latencies and rigid servos: the torque at an instant is the servo law's alone
+    sim = scenario.sim.model_copy(update={"physics": "ideal"})
+    scenario = scenario.model_copy(update={"sim": sim})
     backend = make_sim(scenario, 0, depth_camera=False)
     world, act = backend.world, backend.drivers.actuators
     act.configure(), act.activate()

@@ -270,6 +270,21 @@ class Robot(Model):
                     )
         return self
 
+    @model_validator(mode="after")
+    def _speed_limit_under_no_load_speed(self) -> Robot:
+        lim, hebi = self.__dict__.get("joint_limits"), self.__dict__.get("hebi")
+        if lim is None or hebi is None:
+            return self
+        for j, (v, w) in enumerate(
+            zip(lim.velocity_max_rad_s, hebi.no_load_speed_rad_s, strict=True)
+        ):
+            if v > w:  # the motor line gives no torque at its no-load speed
+                raise ValueError(
+                    f"joint_limits.velocity_max_rad_s: joint {j + 1}'s {v} rad/s exceeds the "
+                    f"module's no-load speed hebi.no_load_speed_rad_s {w} rad/s"
+                )
+        return self
+
     def rest_q(self) -> np.ndarray:
         """(18,) the rest pose in module order, rad."""
         return np.asarray(self.rest_pose_rad, dtype=float).reshape(-1)

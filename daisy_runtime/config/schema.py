@@ -46,6 +46,7 @@ from daisy_runtime.config.robot import (  # noqa: F401 (moved there)
     _n_tuple,
     gains_xml_problem,
 )
+from daisy_runtime.config.sim_body import BodyRealism
 from daisy_runtime.config.sim_depth import DepthRealism
 from daisy_runtime.config.sim_motion import ImuRealism, OdometryRealism
 
@@ -300,6 +301,11 @@ class Simulation(Model):
     depth_model: DepthRealism = Field(default_factory=DepthRealism)
     imu_model: ImuRealism = Field(default_factory=ImuRealism)
     odometry_model: OdometryRealism = Field(default_factory=OdometryRealism)
+    # realistic: the X-series' series springs, compliant feet, and per-seed mass, centre of
+    # mass, friction and latency jitter (the model below); ideal: rigid servos and contacts,
+    # `foot_friction` and the latencies above exactly, for tests that need exact physics
+    physics: Literal["realistic", "ideal"] = "realistic"
+    body_model: BodyRealism = Field(default_factory=BodyRealism)
 
 
 class TelemetryConfig(Model):

@@ -23,7 +23,10 @@ joint_limits:
   # HEBI module angles, [base, shoulder, elbow] of every leg (the authors' URDF).
   position_min_rad: [-1.5708, -1.5708, -3.1415]
   position_max_rad: [1.5708, 1.5708, 3.1415]
-  velocity_max_rad_s: [2.209, 2.209, 2.209]
+  # At most the modules' no-load speeds (hebi.no_load_speed_rad_s, where the motor line's torque
+  # is zero; the config refuses more): the X8-16 shoulder's 1.571 rad/s (hebi_description's
+  # limit); the X8-9 joints keep the authors' URDF's 2.209 rad/s, under their 3.142.
+  velocity_max_rad_s: [2.209, 1.571, 2.209]
   # HEBI peak torques of X8-9, X8-16, X8-9 (the URDF says 30 N m for all three).
   effort_max_nm: [20.0, 38.0, 20.0]
 
