@@ -12,8 +12,10 @@ The effort loop closes on the torque it produces, so `tau` is solved in closed f
 (at the physics step the firmware's kHz loop is one instant). A NaN target turns its loop off;
 with no position, velocity or effort target the motor sits at PWM 0 and only its back-EMF
 brakes it. Not simulated: integral terms and the loops' output low-pass filters (the firmware
-runs them at a rate HEBI does not publish; a kHz loop's lag is under the 5 ms physics step),
-and the series spring (the output is rigid). A gains file that sets an integral term is refused.
+runs them at a rate HEBI does not publish; a kHz loop's lag is under the 5 ms physics step).
+A gains file that sets an integral term is refused. With `sim.physics: ideal` the output is
+rigid; with `realistic` it is the series spring's (sim/series_spring.py has the model): the
+effort loop closes on the spring's torque, and the motor side is a state.
 
 Motor line: tau_stall and w_nl per module type from the robot file (`hebi.stall_torque_nm`,
 `hebi.no_load_speed_rad_s`, estimates cited there).
@@ -25,6 +27,7 @@ from dataclasses import dataclass, fields, replace
 
 import hebi
 import numpy as np
+from numba import njit
 
 N = 18
 
@@ -77,6 +80,85 @@ class ServoGains:
         return replace(self, **new)
 
 
+# ServoGains' fields in this order are the rows of the kernel's gains matrix
+_ROWS = tuple(f.name for f in fields(ServoGains))
+(_KP, _KD, _P_MIN, _P_MAX, _V_KP, _V_FF, _V_MIN, _V_MAX) = range(8)
+(_E_KP, _E_FF, _E_MIN_T, _E_MAX_T, _E_MIN, _E_MAX) = range(8, 14)
+
+
+@njit(cache=True)
+def spring_torque(d, k_low, k_full, d_full):
+    """A series spring's torque (N m) at deflection d (rad): tangent stiffness rising linearly
+    from k_low at rest to k_full at d_full (the peak torque), linear with k_full beyond."""
+    if abs(d) <= d_full:
+        return k_low * d + (k_full - k_low) * d * abs(d) / (2.0 * d_full)
+    sign = 1.0 if d > 0 else -1.0
+    return sign * 0.5 * (k_low + k_full) * d_full + k_full * (d - sign * d_full)
+
+
+@njit(cache=True)
+def spring_stiffness(d, k_low, k_full, d_full):
+    """The spring's tangent stiffness (N m/rad) at deflection d (rad)."""
+    return k_low + (k_full - k_low) * min(abs(d) / d_full, 1.0)
+
+
+@njit(cache=True)
+def _clip(x, lo, hi):
+    return min(max(x, lo), hi)
+
+
+@njit(cache=True)
+def _servo_step(q, v, q_t, v_t, e_t, g, stall, w_nl, limit, spring, state, dt, out):
+    """Strategy 4 (module docstring) for each module into out (N m at the output). q, v: the
+    output's position (rad) and speed (rad/s); q_t, v_t, e_t: targets (NaN: that loop off); g:
+    the gains matrix (_ROWS); limit: the motor's torque bound. spring (4, n): k_low, k_full,
+    d_full, motor inertia, or an empty array for a rigid output; state (2, n): the motor
+    side's angle and speed, stepped in place over dt (s) with backward Euler."""
+    elastic = spring.shape[0] > 0
+    for i in range(q.shape[0]):
+        has_q, has_v, has_e = not np.isnan(q_t[i]), not np.isnan(v_t[i]), not np.isnan(e_t[i])
+        v_ref = v_t[i] if has_v else 0.0
+        out_p = 0.0
+        if has_q:  # d on error: the error's rate is the commanded speed minus the measured one
+            raw = g[_KP, i] * (q_t[i] - q[i]) + g[_KD, i] * (v_ref - v[i])
+            out_p = _clip(raw, g[_P_MIN, i], g[_P_MAX, i])
+        tau_star = _clip((e_t[i] if has_e else 0.0) + out_p, g[_E_MIN_T, i], g[_E_MAX_T, i])
+        pwm_v = 0.0
+        if has_v:
+            raw = g[_V_FF, i] * v_ref / w_nl[i] + g[_V_KP, i] * (v_ref - v[i])
+            pwm_v = _clip(raw, g[_V_MIN, i], g[_V_MAX, i])
+        ff = g[_E_FF, i] * tau_star / stall[i]
+        kp = g[_E_KP, i] if (has_q or has_e) else 0.0
+        if not elastic:
+            # pwm_e depends on the torque it makes: solve tau = stall (pwm_e + pwm_v - back_emf)
+            back_emf = v[i] / w_nl[i]
+            tau = stall[i] * (ff + kp * tau_star + pwm_v - back_emf) / (1.0 + stall[i] * kp)
+            raw_e = (ff + kp * (tau_star - tau)) if (has_q or has_e) else 0.0
+            pwm_e = _clip(raw_e, g[_E_MIN, i], g[_E_MAX, i])
+            pwm = _clip(pwm_e + pwm_v, -1.0, 1.0)
+            out[i] = _clip(stall[i] * (pwm - back_emf), -limit[i], limit[i])
+            continue
+        k_low, k_full, d_full, inertia = spring[0, i], spring[1, i], spring[2, i], spring[3, i]
+        d0 = state[0, i] - q[i]
+        tau0 = spring_torque(d0, k_low, k_full, d_full)  # what the module senses
+        raw_e = (ff + kp * (tau_star - tau0)) if (has_q or has_e) else 0.0
+        pwm_e = _clip(raw_e, g[_E_MIN, i], g[_E_MAX, i])
+        pwm = _clip(pwm_e + pwm_v, -1.0, 1.0)
+        motor0 = stall[i] * (pwm - state[1, i] / w_nl[i])
+        saturated = abs(motor0) >= limit[i]
+        gain = kp if (pwm_e == raw_e and pwm == pwm_e + pwm_v and not saturated) else 0.0
+        damping = 0.0 if saturated else stall[i] / w_nl[i]
+        drive = _clip(motor0, -limit[i], limit[i]) if saturated else stall[i] * (pwm + gain * tau0)
+        k_t = spring_stiffness(d0, k_low, k_full, d_full)
+        jdt = inertia / dt
+        # J (w1 - w0) / dt = drive - (1 + stall g) tau_s(d0 + dt w1) - D w1, tau_s linearised
+        load = 1.0 + stall[i] * gain
+        omega = (jdt * state[1, i] + drive - load * tau0) / (jdt + damping + load * k_t * dt)
+        state[1, i] = omega
+        state[0, i] += dt * omega
+        out[i] = spring_torque(state[0, i] - q[i], k_low, k_full, d_full)
+
+
 class Strategy4:
     """The 18 simulated servos: torque from targets and the measured state."""
 
@@ -91,57 +173,43 @@ class Strategy4:
         self.stall = np.asarray(stall_torque_nm, float)
         self.w_nl = np.asarray(no_load_speed_rad_s, float)
         self.peak = np.asarray(peak_nm, float)
+        self._rigid = np.empty((0, self.stall.shape[0]))
+        self._no_state = np.empty((2, 0))
 
-    def loops(self, q, v, q_target, v_target, tau_target) -> tuple:
-        """The position and velocity loops and the effort loop's target for positions q (rad),
-        speeds v (rad/s, after the spring on the real module) and the targets (NaN: that loop
-        off): (tau_star N m, effort_on, effort feed-forward PWM, velocity loop PWM)."""
-        g = self.gains
-        has_q, has_v, has_e = ~np.isnan(q_target), ~np.isnan(v_target), ~np.isnan(tau_target)
-        v_ref = np.where(has_v, v_target, 0.0)
-        e_q = np.where(has_q, q_target - q, 0.0)
-        # d on error: the error's rate is the commanded speed minus the measured one
-        out_p = (
-            np.clip(
-                g.position_kp * e_q + g.position_kd * (v_ref - v) * has_q,
-                g.position_min_output,
-                g.position_max_output,
-            )
-            * has_q
-        )
-        tau_star = np.clip(
-            np.where(has_e, tau_target, 0.0) + out_p, g.effort_min_target, g.effort_max_target
-        )
-        pwm_v = (
-            np.clip(
-                g.velocity_feed_forward * v_ref / self.w_nl + g.velocity_kp * (v_ref - v),
-                g.velocity_min_output,
-                g.velocity_max_output,
-            )
-            * has_v
-        )
-        ff = g.effort_feed_forward * tau_star / self.stall
-        return tau_star, has_q | has_e, ff, pwm_v
+    @property
+    def gains(self) -> ServoGains:
+        return self._gains
 
-    def motor_pwm(self, tau_star, effort_on, ff, pwm_v, tau_sensed) -> tuple:
-        """The PWM the module applies with the effort loop closed on the sensed torque
-        tau_sensed (N m): (pwm, unsaturated) where `unsaturated` marks modules whose effort
-        loop and PWM are both inside their clips (the loop's gain acts)."""
-        g = self.gains
-        raw_e = (ff + g.effort_kp * (tau_star - tau_sensed)) * effort_on
-        pwm_e = np.clip(raw_e, g.effort_min_output, g.effort_max_output)
-        raw = pwm_e + pwm_v
-        pwm = np.clip(raw, -1.0, 1.0)
-        return pwm, (pwm_e == raw_e) & (pwm == raw)
+    @gains.setter
+    def gains(self, gains: ServoGains) -> None:
+        self._gains = gains
+        self._matrix = np.stack([np.asarray(getattr(gains, name), float) for name in _ROWS])
 
     def torque(self, q, v, q_target, v_target, tau_target) -> np.ndarray:
         """(18,) N m at a rigid output for positions q (rad), speeds v (rad/s) and the targets
         (NaN: that loop off)."""
-        g, stall = self.gains, self.stall
-        tau_star, effort_on, ff, pwm_v = self.loops(q, v, q_target, v_target, tau_target)
-        back_emf = v / self.w_nl
-        # pwm_e depends on the torque it makes: solve tau = stall (pwm_e + pwm_v - back_emf)
-        kp = g.effort_kp * effort_on
-        tau = stall * (ff + kp * tau_star + pwm_v - back_emf) / (1.0 + stall * kp)
-        pwm, _ = self.motor_pwm(tau_star, effort_on, ff, pwm_v, tau)
-        return np.clip(stall * (pwm - back_emf), -self.peak, self.peak)
+        out = np.empty(self.stall.shape[0])
+        args = (np.asarray(x, float) for x in (q, v, q_target, v_target, tau_target))
+        rigid, no_state = self._rigid, self._no_state
+        _servo_step(
+            *args, self._matrix, self.stall, self.w_nl, self.peak, rigid, no_state, 0.0, out
+        )
+        return out
+
+    def warm_up(self) -> None:
+        """Loads both compiled paths before the first physics step (no compilation inside a
+        real-time step)."""
+        n = self.stall.shape[0]
+        zero, nan = np.zeros(n), np.full(n, np.nan)
+        self.torque(zero, zero, zero, nan, nan)
+        spring = np.stack([np.full(n, 50.0), np.full(n, 500.0), np.full(n, 0.1), np.ones(n)])
+        self.elastic(zero, zero, (zero, nan, nan), spring, np.zeros((2, n)), 0.005, self.peak)
+
+    def elastic(self, q, v, targets, spring: np.ndarray, state: np.ndarray, dt, limit):
+        """(18,) N m from series springs (spring (4, 18): k_low, k_full, d_full, motor inertia)
+        whose motor sides (state (2, 18): angle rad, speed rad/s) step over dt (s) in place;
+        limit (18,): the motors' torque bound."""
+        out = np.empty(self.stall.shape[0])
+        args = (np.asarray(x, float) for x in (q, v, *targets))
+        _servo_step(*args, self._matrix, self.stall, self.w_nl, limit, spring, state, dt, out)
+        return out

@@ -152,6 +152,7 @@ class SimWorld:
             tile(robot.hebi.no_load_speed_rad_s),
             tile(robot.joint_limits.effort_max_nm),
         )
+        self.servo.warm_up()
         self.health = ModuleHealth(
             tile(robot.hebi.stall_torque_nm), self.faults, lambda: self.fault_clock()
         )
@@ -180,6 +181,7 @@ class SimWorld:
             peak = tile(robot.joint_limits.effort_max_nm)
             self.spring = SeriesSpring(draw.k_low_nm_rad, draw.k_full_nm_rad, peak, motor_inertia)
             self.spring.reset(self.data.qpos[self._qadr], self.data.qvel[self._vadr])
+            self.spring.stiffness(self.spring.torque(np.zeros(18)))  # load both kernels now
         self._depth_period = 1.0 / sim.depth_rate_hz
         self._depth_frame = None  # (depth image, stamp) of the newest frame rendered
         self._periods = {
@@ -429,7 +431,7 @@ class SimWorld:
         with self.lock:
             self.data.qpos[self._qadr[module]] = angle_rad
             if self.spring is not None:
-                self.spring.theta_m[module] = angle_rad
+                self.spring.theta_m[module] = angle_rad  # views of its state
                 self.spring.omega_m[module] = self.data.qvel[self._vadr[module]]
             mujoco.mj_forward(self.model, self.data)
 

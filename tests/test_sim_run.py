@@ -254,9 +254,11 @@ def test_depth_frames_see_the_ground_at_the_camera_rate():
 @pytest.mark.wallclock
 def test_realtime_clock_runs_the_same_tasks():
     scenario = load_scenario(CONFIGS / "flat.yaml")
+    # a 0.5 s stand-up on rigid servos: series springs lift the chassis only after about 1 s
     scenario = scenario.model_copy(
         update={
-            "startup": scenario.startup.model_copy(update={"stand_up_s": 0.5, "sit_down_s": 0.5})
+            "startup": scenario.startup.model_copy(update={"stand_up_s": 0.5, "sit_down_s": 0.5}),
+            "sim": scenario.sim.model_copy(update={"physics": "ideal"}),
         }
     )
     backend = make_sim(scenario, 0, depth_camera=False)
