@@ -52,6 +52,9 @@ from daisy_runtime.config import SHIPPED_CONFIGS, ConfigError, Scenario
 
 CONTROLLERS = ("open-loop", "adaptive")
 CONFIGS = {"obstacles": "obstacles.yaml", "stairs": "stairs.yaml"}
+# the terrain each experiment scores and reports on: `--config` may name any course of it
+# (configs/stairs_steep.yaml, stairs_mixed.yaml, obstacles_dense.yaml: beyond the paper's)
+TERRAIN_KINDS = {"obstacles": "boxes", "stairs": "stairs"}
 DURATION_S = {"obstacles": 150.0, "stairs": 150.0}
 EXIT_OK, EXIT_USAGE = 0, 2
 TIMING_KEYS = ("wall_time_s", "real_time_factor", "loops")  # machine-bound: not reproducible
@@ -270,6 +273,26 @@ def tasks_for(
     ]
 
 
+def course_problem(experiment: str, scenario: Scenario, config: Path) -> str | None:
+    """What is wrong with running `experiment` on the scenario's course (None: nothing): its
+    terrain must be the kind the experiment scores."""
+    kind, wanted = scenario.scenario.terrain.kind, TERRAIN_KINDS[experiment]
+    if kind == wanted:
+        return None
+    other = [name for name, k in TERRAIN_KINDS.items() if k == kind]
+    hint = f": run it as `daisy-experiment {other[0]} --config {config}`" if other else ""
+    return f"{config} is a {kind!r} course, not the {experiment} experiment's {wanted!r}{hint}"
+
+
+def course_note(experiment: str, scenario: Scenario, config: Path) -> str:
+    """report.md's line for a course other than the paper's."""
+    return (
+        f"Course: {config} (`{scenario.scenario.name}`), not the paper's "
+        f"(configs/{CONFIGS[experiment]}): the paper's figures below are from its own course, "
+        "and the notes that describe our copy of the paper's course do not describe this one."
+    )
+
+
 def parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="daisy-experiment", description=__doc__.splitlines()[0])
     p.add_argument("experiment", choices=("obstacles", "stairs", "limit-cycle"))
@@ -327,7 +350,8 @@ def parser() -> argparse.ArgumentParser:
         type=Path,
         default=None,
         metavar="FILE",
-        help="scenario file (default: configs/obstacles.yaml or stairs.yaml)",
+        help="scenario file of the experiment's terrain (default: configs/obstacles.yaml or "
+        "stairs.yaml; also stairs_steep.yaml, stairs_mixed.yaml, obstacles_dense.yaml)",
     )
     return p
 
@@ -370,6 +394,10 @@ def main(argv: list[str] | None = None) -> int:
     except ValueError as exc:
         print(f"daisy-experiment: {exc}", file=sys.stderr)
         return EXIT_USAGE
+    problem = course_problem(args.experiment, scenario, config)
+    if problem is not None:
+        print(f"daisy-experiment: {problem}", file=sys.stderr)
+        return EXIT_USAGE
     duration = args.duration or DURATION_S[args.experiment]
     tasks = tasks_for(args.experiment, config, args.trials, args.seed_base, duration, sweep)
     started = time.perf_counter()
@@ -400,6 +428,9 @@ def main(argv: list[str] | None = None) -> int:
     }
     (out / "results.json").write_text(json.dumps(doc, indent=1) + "\n")
     text = report(args.experiment, aggregates, args.trials, seeds, elapsed)
+    if Path(config).resolve() != (SHIPPED_CONFIGS / CONFIGS[args.experiment]).resolve():
+        head, sep, rest = text.partition("\n\n")  # after the title
+        text = f"{head}{sep}{course_note(args.experiment, scenario, config)}\n\n{rest}"
     if args.ablate:
         text += "\n" + "\n".join(ablation_table(aggregates, PAPER[args.experiment]))
     (out / "report.md").write_text(text)
