@@ -45,7 +45,7 @@ class GaitTargets:
     dy_m: np.ndarray = field(default_factory=lambda: np.zeros(6))
     swing_id: np.ndarray = field(default_factory=lambda: np.zeros(6, dtype=int))
     body_shift_m: float = 0.0
-    pitch_target_rad: float = 0.0  # attitude target (the adaptive controller only)
+    pitch_target_rad: float = 0.0  # attitude target (adaptive; the open loop's fixed pitch)
 
     def __post_init__(self):
         # one dtype and layout each, as the compiled walking tick takes them

@@ -131,7 +131,9 @@ print(json.dumps({"loaded": sum(1 for v in warm.values() if v),
 
 
 @pytest.mark.parametrize(
-    ("config", "controller"), [("stairs", "adaptive"), ("obstacles", "open-loop")]
+    ("config", "controller"),
+    # the stairs' open loop runs the attitude correction toward its fixed pitch
+    [("stairs", "adaptive"), ("obstacles", "open-loop"), ("stairs", "open-loop")],
 )
 def test_no_tick_loads_or_compiles_a_kernel_the_warm_up_did_not(config, controller):
     """The warm-up calls every kernel a run's ticks call, with the same argument types: a

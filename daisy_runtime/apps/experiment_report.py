@@ -247,9 +247,10 @@ def _common(experiment: str, aggregates: dict) -> list[str]:
     lines += ["", "Differences from the paper and why:", ""]
     lines.append(
         "- Trials: a seed draws where the robot is put down (the scenario's "
-        "sim.start_jitter_m and start_jitter_yaw_deg) and the sensors' noise; the open loop "
-        "ignores the sensors, so its spread comes from the start alone. The paper's trials "
-        "were 5 per controller on one robot; ours are many, on one model of it."
+        "sim.start_jitter_m and start_jitter_yaw_deg), the sensors' noise and, with "
+        "sim.physics realistic, the body's draws; the open loop reads no sensor but the IMU and "
+        "its pose estimate, for its fixed pitch (controller.fixed_pitch_deg, when set). The "
+        "paper's trials were 5 per controller on one robot; ours are many, on one model of it."
     )
     for key, a in aggregates.items():
         if a["failures"]:

@@ -88,6 +88,8 @@ def _problems(path: Path, error: ValidationError, prefix: tuple[Any, ...] = ()) 
             lines.append(f"{path}: {where}: required key is missing")
         elif err["type"] == "extra_forbidden":
             lines.append(f"{path}: {where}: unknown key")
+        elif not loc:  # a check across sections: its message names its keys, the input is all
+            lines.append(f"{path}: {msg}")
         else:
             lines.append(f"{path}: {where}: {msg} (got {err['input']!r})")
     return lines

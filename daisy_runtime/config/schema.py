@@ -15,6 +15,7 @@ holding ALL problems found, each naming the file, the key path and what was expe
 
 from __future__ import annotations
 
+import math
 from typing import Annotated, Literal
 
 from pydantic import (
@@ -185,6 +186,11 @@ class Controller(Model):
     # no support polygon Eq. 14's shift can reach are refused (off: taken)
     blended_resets: bool = True
     support_veto: bool = True
+    # The open loop's body pitch (the paper's Section V baseline, its body-pose correction
+    # "fixed to match the stairs' average slope"; core/fixed_pose.py): deg, ZYX, > 0 nose down,
+    # or `terrain`, the stairs' average slope nose up; reached through `attitude` from the
+    # first riser on, level before. null: no pose correction. The adaptive controller ignores it.
+    fixed_pitch_deg: Annotated[float, Field(ge=-45, le=45)] | Literal["terrain"] | None = None
     body_margin_m: float = Field(default=0.08, ge=0, le=0.3)  # Eq. 14: CoM inside by this
     body_shift_max_m: float = Field(default=0.10, ge=0, le=0.5)
     body_shift_rate_mps: float = Field(default=0.05, gt=0, le=1)
@@ -253,6 +259,11 @@ class Stairs(Model):
                 f"{len(self.step_heights_m)}: one tread per step"
             )
         return self
+
+    @property
+    def average_slope_deg(self) -> float:
+        """The flight's average slope (deg): atan(sum of the rises / sum of the treads)."""
+        return math.degrees(math.atan2(sum(self.step_heights_m), sum(self.tread_depths_m)))
 
 
 class Slope(Model):
@@ -446,3 +457,13 @@ class Scenario(Model):
     telemetry: TelemetryConfig = TelemetryConfig()
     faults: list[FaultSpec] = Field(default_factory=list)  # injected in simulation only
     teleop: TeleopConfig = TeleopConfig()
+
+    @model_validator(mode="after")
+    def _pitch_from_terrain(self) -> Scenario:
+        kind = self.scenario.terrain.kind
+        if self.controller.fixed_pitch_deg == "terrain" and kind != "stairs":
+            raise ValueError(
+                f"controller.fixed_pitch_deg: 'terrain' is the stairs' average slope, but "
+                f"scenario.terrain is {kind!r} (give the pitch in degrees, or null)"
+            )
+        return self

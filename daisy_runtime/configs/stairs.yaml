@@ -44,6 +44,11 @@ controller:
   # paper's descent on about half the swings (5 of seeds 1-10 reached the top with it, 8
   # without); not measured again with the threshold above.
   safe_clearance_m: 0.0
+  # The open loop (the paper's baseline, Section V): no foothold correction and the body-pose
+  # correction "fixed to match the stairs' average slope", here 19.6 degrees nose up (rise over
+  # run of the whole flight), from the first riser on, level before. The adaptive controller
+  # ignores it and keeps `attitude.pitch_target` below.
+  fixed_pitch_deg: terrain
   attitude:
     # Level, not parallel to the stairs (`map_slope`): a body pitched with the slope carries its
     # CoM, 0.3 m above the feet, about 0.12 m downhill at 24 degrees, out of the tripod that
@@ -53,6 +58,7 @@ controller:
 
 sim:
   # The robot is put down as an operator would: within 5 cm and 3 degrees of the mark, drawn
-  # from the run's seed, so seeds differ for the open loop too (it ignores the noisy sensors).
+  # from the run's seed, so seeds differ for the open loop too (its only sensors are the IMU and
+  # the pose estimate its fixed pitch reads).
   start_jitter_m: 0.05
   start_jitter_yaw_deg: 3.0

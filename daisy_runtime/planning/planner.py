@@ -5,7 +5,8 @@ step down the potential (Eq. 9) per swing leg whose predicted foothold lies near
 (within `descent_clearance_m`, when set; a clear foothold is left where it is), bounded, and,
 once the corrections have converged, shift the body over the support polygon of the predicted
 footholds (Eq. 14). The result is a new `GaitTargets` (the 50 Hz task never waits). The open
-loop runs the same map task (as in the paper) but not this one.
+loop runs the same map task (as in the paper) but not this one: with `controller.fixed_pitch_deg`
+set, the task gives it only its fixed body pitch target (core/fixed_pose.py).
 """
 
 from __future__ import annotations
@@ -16,6 +17,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from daisy_runtime.config import Scenario
+from daisy_runtime.core.fixed_pose import FixedPitch, fixed_pitch_rad
 from daisy_runtime.core.robot_model import RobotModel
 from daisy_runtime.core.rotations import quat_to_matrix, yaw_of
 from daisy_runtime.core.stroke import landing_params, reachable
@@ -87,6 +89,9 @@ class FootholdPlanner:
         self._escaped = np.zeros(6, dtype=bool)  # the fallback is tried once per swing
         self._body_shift = 0.0
         self._shift_target = 0.0
+        # the open loop's fixed body pitch (None: no pose correction, or adaptive)
+        open_pose = not adaptive and fixed_pitch_rad(scenario) is not None
+        self.fixed_pitch = FixedPitch(scenario) if open_pose else None
 
     def _reachable(self, dx: np.ndarray, dy: np.ndarray) -> np.ndarray:
         return reachable(self._gait, self.geom, dx, dy, self.scenario.controller.min_reach_m)
@@ -120,9 +125,11 @@ class FootholdPlanner:
         """One foothold step on the inputs (the pose, the map, the gait's snapshot and the
         targets in force); returns new targets, or None when it takes no step."""
         gait, perception = inputs.gait, inputs.perception
-        if not self.adaptive or perception is None or gait is None or not gait.walking:
+        if self.fallback is not None or gait is None or not gait.walking:
             return None
-        if self.fallback is not None:
+        if not self.adaptive:
+            return self._open_loop_pose(inputs)
+        if perception is None:
             return None
         odo = inputs.odometry
         out = gait.output
@@ -206,6 +213,17 @@ class FootholdPlanner:
             if ctrl.attitude.pitch_target == "map_slope"
             else 0.0,
         )
+
+    def _open_loop_pose(self, inputs: Inputs) -> GaitTargets | None:
+        """The open loop's only target: its fixed body pitch (rad), once the pose estimate puts
+        the front at the first riser, level before (core/fixed_pose.py); None: unchanged."""
+        odo = inputs.odometry
+        if self.fixed_pitch is None or not usable(odo):
+            return None
+        pitch = self.fixed_pitch.target_rad(odo.position_m, quat_to_matrix(odo.orientation_wxyz))
+        if pitch == inputs.targets.pitch_target_rad:
+            return None
+        return replace(inputs.targets, pitch_target_rad=pitch)
 
     def _escape(self, field: PotentialField, pred: Prediction, active, step_b, yaw) -> np.ndarray:
         """The local-optimum fallback (`escape_candidates`): a leg whose bounded descent step

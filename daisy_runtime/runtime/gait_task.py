@@ -29,6 +29,7 @@ from daisy_runtime.core.cpg import (
     observe,
     stepped_state,
 )
+from daisy_runtime.core.fixed_pose import fixed_pitch_rad
 from daisy_runtime.core.locomotion import (
     cpg_gains,
     initial_phases,
@@ -125,7 +126,9 @@ class GaitTask(GaitOffsets, GaitPosture, GaitModulation, GaitGuards):
             st.effort_ramp_s,
         )
         att = scenario.controller.attitude
-        self.attitude_on = adaptive and att.enabled
+        # the open loop corrects its attitude only toward a fixed pitch (core/fixed_pose.py)
+        fixed = fixed_pitch_rad(scenario) is not None
+        self.attitude_on = att.enabled and (adaptive or fixed)
         self.min_reach_m = scenario.controller.min_reach_m
         self.attitude_gains = AttitudeGains(
             att.rate_per_s, att.restore_per_s, float(np.radians(att.limit_deg))
