@@ -36,6 +36,7 @@ controller:                 # as stairs.yaml (the reasons and measurements are t
   danger_threshold_m: 0.03  # Eq. 6's 0.03, metres of height change per map cell
   descent_clearance_m: 0.06 # Eq. 9 moves a foothold only within this of a dangerous cell
   safe_clearance_m: 0.0     # no local-optimum fallback
+  fixed_pitch_deg: terrain  # open loop: pitch fixed to the flight's average slope (Section V)
   attitude:
     pitch_target: level     # a body pitched with the slope tips backward (stairs.yaml)
 
