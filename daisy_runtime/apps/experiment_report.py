@@ -205,9 +205,9 @@ def report(experiment: str, aggregates: dict, trials: int, seeds: str, elapsed_s
             "16 cm risers, 35-52 cm treads) but not its exact course, gait speed or "
             "start; a part's time is from walking start to the first riser of the 26 deg "
             "part, then from there to the top.",
-            "- Body acceleration: the simulated IMU's body acceleration with gravity "
-            "removed, at 50 Hz, includes impacts that MuJoCo's rigid contacts make "
-            "sharper than the real robot's; compare controllers, not absolute values.",
+            "- Body acceleration: the table's is the simulated IMU's, gravity removed, at "
+            "50 Hz; the ground truth's (`body_acc_true_*` in results.json, what the claims "
+            "are judged on) comes from `python -m daisy_runtime.apps.experiment_claims`.",
             "- A trial that does not reach a part's end counts as a failure of that part "
             "(and of every later one).",
         ]
