@@ -75,9 +75,11 @@ def test_first_signal_sits_down_the_second_stops_at_once(flat, sig):
         if abs(t - 5.0) < 1e-9 or abs(t - 6.0) < 1e-9:
             os.kill(os.getpid(), sig)
 
+    # restored to what they were (a shell's background job inherits SIGINT ignored)
+    before = signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGTERM)
     with stop_controls(rt, estop_key=None):
         summary = rt.run_stepped(60.0, advance)
-    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler, "handlers restored"
+    assert (signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGTERM)) == before
     after_first = [p for t, p in phases if 5.1 < t < 6.0]
     assert after_first and all(p is Phase.SIT_DOWN for p in after_first)
     assert phases[-1][0] < 6.1, "the second signal ended the run at once"
