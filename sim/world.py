@@ -181,7 +181,7 @@ class SimWorld:
             peak = tile(robot.joint_limits.effort_max_nm)
             self.spring = SeriesSpring(draw.k_low_nm_rad, draw.k_full_nm_rad, peak, motor_inertia)
             self.spring.reset(self.data.qpos[self._qadr], self.data.qvel[self._vadr])
-            self.spring.stiffness(self.spring.torque(np.zeros(18)))  # load both kernels now
+            self.spring.stiffness(self.spring.torque(np.zeros(18)))  # loads both curve kernels
         self._depth_period = 1.0 / sim.depth_rate_hz
         self._depth_frame = None  # (depth image, stamp) of the newest frame rendered
         self._periods = {
@@ -315,7 +315,8 @@ class SimWorld:
         return now_s - self._cmd_time > self.command_lifetime_s
 
     def servo_torque(self, now_s: float, fault_now_s: float | None = None) -> np.ndarray:
-        """HEBI strategy 4 on the current command (18,) N m."""
+        """HEBI strategy 4 on the current command (18,) N m at the outputs. With series
+        springs this is the physics step's: it advances the motor sides by one timestep."""
         q = self.data.qpos[self._qadr]
         qd = self.data.qvel[self._vadr]
         if self.lifetime_expired(now_s):  # no live target: PWM 0
