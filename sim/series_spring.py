@@ -81,5 +81,4 @@ class SeriesSpring:
         """One physics step of dt (s): the motor side driven by strategy 4 (targets: position,
         velocity, effort, NaN = off) against the spring, whose torque on the output (18,) N m
         is returned. limit_nm (18,): the motor's torque bound (peak and the effort limit)."""
-        limit = np.asarray(limit_nm, float)
-        return servo.elastic(q, v, targets, self.spring, self.state, dt, limit)
+        return servo.elastic(q, v, targets, self.spring, self.state, dt, limit_nm)

@@ -185,15 +185,14 @@ class Strategy4:
         self._gains = gains
         self._matrix = np.stack([np.asarray(getattr(gains, name), float) for name in _ROWS])
 
-    def torque(self, q, v, q_target, v_target, tau_target) -> np.ndarray:
+    def torque(self, q, v, q_target, v_target, tau_target, limit=None) -> np.ndarray:
         """(18,) N m at a rigid output for positions q (rad), speeds v (rad/s) and the targets
-        (NaN: that loop off)."""
+        (NaN: that loop off), within +-limit (18,) N m (default: the peak torques)."""
         out = np.empty(self.stall.shape[0])
         args = (np.asarray(x, float) for x in (q, v, q_target, v_target, tau_target))
         rigid, no_state = self._rigid, self._no_state
-        _servo_step(
-            *args, self._matrix, self.stall, self.w_nl, self.peak, rigid, no_state, 0.0, out
-        )
+        bound = self.peak if limit is None else limit
+        _servo_step(*args, self._matrix, self.stall, self.w_nl, bound, rigid, no_state, 0.0, out)
         return out
 
     def warm_up(self) -> None:

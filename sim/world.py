@@ -157,6 +157,8 @@ class SimWorld:
             tile(robot.hebi.stall_torque_nm), self.faults, lambda: self.fault_clock()
         )
         self.effort_limit = np.full(18, np.inf)  # the modules' effort safety limit (N m)
+        self._motor_limit = self.servo.peak.copy()  # the lower of the peak and that limit
+        self._no_targets = (np.full(18, np.nan),) * 3  # the lifetime expired: PWM 0
         self.on_stand = False  # another program holds the modules: our commands are ignored
         self.command_lifetime_s = robot.hebi.command_lifetime_s
         sim = scenario.sim
@@ -305,6 +307,7 @@ class SimWorld:
         self.servo.gains = gains
         if effort_limit_nm is not None:
             self.effort_limit = np.asarray(effort_limit_nm, float)
+            self._motor_limit = np.minimum(self.servo.peak, self.effort_limit)
 
     @property
     def commanded_position(self) -> np.ndarray:
@@ -320,14 +323,15 @@ class SimWorld:
         q = self.data.qpos[self._qadr]
         qd = self.data.qvel[self._vadr]
         if self.lifetime_expired(now_s):  # no live target: PWM 0
-            targets = (np.full(18, np.nan),) * 3
+            targets = self._no_targets
         else:
             targets = (self._cmd_pos, self._cmd_vel, self._cmd_eff)
+        # the peak torque and the effort limit bound the motor (with springs, the output
+        # feels the spring's torque instead)
+        limit = self._motor_limit
         if self.spring is None:
-            tau = self.servo.torque(q, qd, *targets)
-            tau = np.clip(tau, -self.effort_limit, self.effort_limit)
-        else:  # the effort limit bounds the motor; the output feels the spring
-            limit = np.minimum(self.servo.peak, self.effort_limit)
+            tau = self.servo.torque(q, qd, *targets, limit=limit)
+        else:
             tau = self.spring.step(self.servo, q, qd, targets, self.model.opt.timestep, limit)
         if self.faults:  # a module whose drive failed: its joint goes slack, untracked
             t = self.data.time if fault_now_s is None else fault_now_s

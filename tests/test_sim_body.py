@@ -10,6 +10,7 @@ import pytest
 
 from daisy_runtime.config import SHIPPED_CONFIGS, load_scenario
 from daisy_runtime.config.sim_body import BodyRealism
+from daisy_runtime.drivers.interface import ActuatorCommand
 from daisy_runtime.sim.body_draws import draw_body
 from daisy_runtime.sim.launch import make_world
 from daisy_runtime.sim.series_spring import SeriesSpring
@@ -92,8 +93,6 @@ def test_realistic_world_senses_effort_from_the_spring_and_the_output_is_complia
     over a stiffness in the published bounds (never rigidly zero)."""
     world = make_world(flat, seed=3, depth_camera=False)
     assert world.spring is not None
-    from daisy_runtime.drivers.interface import ActuatorCommand
-
     q0 = world.data.qpos[world._qadr].copy()
     target = q0.copy()
     target[1::3] -= 0.3  # shoulders down: push the feet into the ground, lift the chassis
