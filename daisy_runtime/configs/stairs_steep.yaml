@@ -1,7 +1,8 @@
 # A steeper flight than the paper's, of our own design: a course beyond the paper's two, for
 # checking its stairs claims (issue: "treads shorter than 35 cm and risers of 16 cm or more").
 # Not the paper's course and not tuned on: the robot, rates, CPG and controller settings are
-# those of stairs.yaml (the paper's stairs, Table III), copied unchanged. 5 irregular steps of
+# those of stairs.yaml (the paper's stairs, Table III), copied unchanged; only the tilt
+# watchdog's limit differs (below). 5 irregular steps of
 # 16 to 17 cm on treads of 30 to 33 cm, rise over tread 26.8 deg over the first three steps and
 # 28.4 deg over the last two (the paper's: 17.0 and 24.6), then the top platform. The simulator
 # names the two parts "17deg" and "26deg" after the paper's: here they are the first three
@@ -40,6 +41,14 @@ controller:                 # as stairs.yaml (the reasons and measurements are t
   fixed_pitch_deg: terrain  # open loop: pitch fixed to the flight's average slope (Section V)
   attitude:
     pitch_target: level     # a body pitched with the slope tips backward (stairs.yaml)
+
+safety:
+  # The flight rises at 27-28 deg, so the default 35 deg left 7 deg of sway before the tilt
+  # watchdog stopped a climb that was not falling (report-1: 10 of 20 adaptive trials stopped
+  # at 35.0-36.4 deg). 40 deg leaves 12 deg and still trips before the simulator judges a
+  # fall (sim.fall_tilt_deg, 45). Checked on development seeds 1-10 only: adaptive 7 -> 9 of
+  # 10 at the top (the same with 45), open loop 0 of 10 either way.
+  tilt_limit_deg: 40
 
 sim:                        # as stairs.yaml: put down within 5 cm and 3 deg, from the seed
   start_jitter_m: 0.05
