@@ -5,6 +5,7 @@ The entry point wires these into the runtime; the runtime itself never imports t
 
 from __future__ import annotations
 
+import logging
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -14,6 +15,7 @@ import numpy as np
 from daisy_runtime.config import Scenario
 from daisy_runtime.drivers.interface import DriverSet
 from daisy_runtime.messages import ImuSample
+from daisy_runtime.sim import mujoco_log
 from daisy_runtime.sim.depth_artefacts import draw_mount_offset
 from daisy_runtime.sim.depth_camera import DepthCameraSpec, RayCastDepth
 from daisy_runtime.sim.fake_drivers import sim_drivers
@@ -21,6 +23,11 @@ from daisy_runtime.sim.model import BASE_BODY, CAMERA
 from daisy_runtime.sim.servo import ServoGains
 from daisy_runtime.sim.terrain import Terrain, build_terrain
 from daisy_runtime.sim.world import SimWorld
+
+# MuJoCo's warnings to logging, no MUJOCO_LOG.TXT: before any model is built (every entry point
+# reaches the simulator through this module)
+mujoco_log.install()
+log = logging.getLogger(__name__)
 
 
 class SimObserver:
@@ -158,54 +165,76 @@ def draw_footholds(scn, predicted_xy_m, corrected_xy_m, perception) -> int:
     return scn.ngeom
 
 
+PHYSICS_POLL_S = 0.002  # the physics thread's sleep between catch-ups (wall clock)
+BEHIND_WARN_RTF = 0.9  # a physics real-time factor under this is logged as a warning
+
+
 def run_realtime(runtime, backend: SimBackend, duration_s: float, viewer: bool = False) -> dict:
     """Real-time clock: the physics follows the wall clock in its own thread (with MuJoCo's
-    passive viewer when `viewer`), the runtime's tasks run in theirs at absolute deadlines.
+    passive viewer when `viewer`, sim/viewer.py), the runtime's tasks run in theirs at absolute
+    deadlines.
 
     The physics starts when the runtime has started (drivers active, kernels loaded), as in
     stepped runs: the simulated robot is not left to slump, uncommanded, for as long as the
     start-up takes (it made the stand-up begin from a pose that depended on the start-up's
-    duration; from a slumped one the chassis could stay on the ground)."""
+    duration; from a slumped one the chassis could stay on the ground).
+
+    The physics never waits for the viewer: it offers a frame after each catch-up and the viewer
+    syncs one at most 30 times a second, only when the physics is on time (a slow renderer drops
+    frames). The summary gets `physics`: `real_time_factor` (sim time the physics advanced over
+    the wall time it ran), `lag_max_ms` (the furthest the sim time fell behind the wall clock
+    after a catch-up), `wall_time_s`, and with the viewer `viewer_frames`, `viewer_dropped`
+    (frames skipped for a late physics) and `viewer_rate_hz`. A physics thread's exception
+    (a MuJoCo error in a step is `mujoco.FatalError`) is raised here as a RuntimeError."""
     import threading
     import time
 
     world = backend.world
     stop = threading.Event()
     failure: list[BaseException] = []
+    pace: dict = {}
+
+    def draw(scn) -> None:
+        pred = runtime.planner.prediction
+        draw_footholds(
+            scn,
+            None if pred is None else pred.foothold_xy_m,
+            runtime.planner.corrected_xy_m,
+            runtime.mapper.perception,
+        )
 
     def physics() -> None:
+        view = None
         try:
-            handle = None
             if viewer:
-                import mujoco.viewer
+                from daisy_runtime.sim.viewer import SimViewer
 
-                handle = mujoco.viewer.launch_passive(world.model, world.data)
+                view = SimViewer(world, draw)
             while not runtime.started.wait(0.01):
                 if stop.is_set():
                     return
-            start = time.perf_counter() - world.time_s
+            wall0, sim0 = time.perf_counter(), world.time_s
+            start = wall0 - sim0
+            lag_max = 0.0
             while not stop.is_set():
                 world.step_to(time.perf_counter() - start)
-                if handle is not None:
-                    if not handle.is_running():
-                        runtime.request_stop("viewer closed")
-                        handle = None
-                    else:
-                        with handle.lock():
-                            pred = runtime.planner.prediction
-                            draw_footholds(
-                                handle.user_scn,
-                                None if pred is None else pred.foothold_xy_m,
-                                runtime.planner.corrected_xy_m,
-                                runtime.mapper.perception,
-                            )
-                        handle.sync()
-                stop.wait(0.002)
-            if handle is not None:
-                handle.close()
+                wall = time.perf_counter()
+                lag = wall - start - world.time_s
+                lag_max = max(lag_max, lag)
+                pace.update(wall_s=wall - wall0, sim_s=world.time_s - sim0, lag_max_s=lag_max)
+                if view is not None and not view.frame(wall, lag):
+                    runtime.request_stop("viewer closed")
+                    view.close()
+                    pace["viewer"] = view
+                    view = None
+                stop.wait(PHYSICS_POLL_S)
         except BaseException as exc:  # report in the caller's thread
             failure.append(exc)
             stop.set()
+        finally:
+            if view is not None:
+                view.close()
+                pace["viewer"] = view
 
     thread = threading.Thread(target=physics, name="physics", daemon=True)
     thread.start()
@@ -216,4 +245,39 @@ def run_realtime(runtime, backend: SimBackend, duration_s: float, viewer: bool =
         thread.join(timeout=5.0)
     if failure:
         raise RuntimeError(f"physics thread failed: {failure[0]!r}") from failure[0]
+    summary["physics"] = _pace_report(pace)
     return summary
+
+
+def _pace_report(pace: dict) -> dict:
+    """The physics thread's pace (see run_realtime), logged: a warning when it fell behind."""
+    wall, sim = pace.get("wall_s", 0.0), pace.get("sim_s", 0.0)
+    out = {
+        "real_time_factor": round(sim / wall, 3) if wall > 0 else None,
+        "lag_max_ms": round(1e3 * pace.get("lag_max_s", 0.0), 1),
+        "wall_time_s": round(wall, 3),
+    }
+    view = pace.get("viewer")
+    if view is not None:
+        out.update(
+            viewer_frames=view.frames,
+            viewer_dropped=view.dropped,
+            viewer_rate_hz=round(view.rate_hz(), 1),
+        )
+    rtf = out["real_time_factor"]
+    level = logging.WARNING if rtf is not None and rtf < BEHIND_WARN_RTF else logging.INFO
+    frames = (
+        f"; viewer: {out['viewer_frames']} frames at {out['viewer_rate_hz']} Hz, "
+        f"{out['viewer_dropped']} dropped for a late physics"
+        if view is not None
+        else ""
+    )
+    log.log(
+        level,
+        "physics held %sx real time over %.1f s of wall clock (lag at most %.0f ms)%s",
+        rtf,
+        wall,
+        out["lag_max_ms"],
+        frames,
+    )
+    return out
