@@ -116,21 +116,31 @@ class DepthFrame:
 # The gaits a command may switch to (core/gaits.py: lags and duty factors).
 TELEOP_GAITS = ("tripod", "tetrapod", "wave")
 SPEED_MAX = 1.5  # x the nominal speed (omega_0 x 1.5: the joints' speed limits still hold)
-# rad/s: about what the strides give at nominal speed (STRIDE_SPLIT_MAX; tests/test_teleop.py)
-HEADING_RATE_MAX = 0.015
-STRIDE_SPLIT_MAX = 0.5  # the two sides' strides differ by at most this x the stride
 BODY_HEIGHT_RANGE_M = 0.05  # the body within +-this of the configured cpg.body_height_m
 
 
 @dataclass(frozen=True)
 class TeleopCommand:
+    """The operator's command. speed scales the CPG's frequency; the twist (body frame, left
+    positive) is forward_mps (None: as fast as the turn, or the arc, leaves the strides),
+    sideways_mps and either turn_rad_s or an arc's radius_m (> 0 turns left). The teleop
+    task holds it within the strides' limits at its speed (core/steering.py)."""
+
     stamp_s: float  # when the operator gave it (runtime clock, s)
     walk: bool = True
-    speed: float = 1.0  # fraction of the nominal speed
-    heading_rate_rad_s: float = 0.0  # > 0 turns left
+    speed: float = 1.0  # fraction of the nominal CPG frequency
+    forward_mps: float | None = None
+    sideways_mps: float = 0.0
+    turn_rad_s: float = 0.0  # > 0 turns left
+    radius_m: float | None = None  # an arc instead of turn_rad_s
     gait: str | None = None  # None: keep the gait
     body_height_m: float | None = None  # offset from cpg.body_height_m (m); None: keep
 
     def __post_init__(self):
         if self.gait is not None and self.gait not in TELEOP_GAITS:
             raise ValueError(f"teleop gait {self.gait!r}: expected one of {TELEOP_GAITS}")
+        if self.radius_m is not None and (self.turn_rad_s != 0.0 or self.radius_m == 0.0):
+            raise ValueError(
+                f"teleop command: radius_m {self.radius_m!r} with turn_rad_s "
+                f"{self.turn_rad_s!r}: expected a nonzero radius and no turn rate beside it"
+            )

@@ -60,12 +60,16 @@ class GaitReference:
     """What the operator asks of the gait, from the teleop task (`runtime/gait_reference.py`).
 
     holding: stand where it is, the CPG paused (the rest is then not read); omega0_rad_s the
-    CPG frequency (Eq. 3); heading_rate_rad_s the turn, split into per-leg strides by the gait;
-    body_height_m the body height already ramped; gait the gait to change to (None: keep)."""
+    CPG frequency (Eq. 3); forward_mps, sideways_mps (body frame) and turn_rad_s (left
+    positive) the twist the gait splits into per-leg strides (core/steering.py), within its
+    limits; body_height_m the body height already ramped; gait the gait to change to (None:
+    keep)."""
 
     holding: bool
     omega0_rad_s: float
-    heading_rate_rad_s: float
+    forward_mps: float
+    sideways_mps: float
+    turn_rad_s: float
     body_height_m: float
     gait: str | None
 
@@ -84,7 +88,9 @@ class GaitSnapshot:
     nominal: CpgParameters  # the nominal stance's parameters (b, c_y at the body height)
     u_back_m: np.ndarray  # the nominal strokes' back ends (Eq. 15)
     track_y_m: np.ndarray  # the nominal tracks d_i
-    stride_target_m: np.ndarray  # the stride each leg's next swing lands with
+    stride_m: float  # the nominal stride s (cpg.stride_m)
+    stride_target_m: np.ndarray  # the stride each leg's next swing lands with (m, forward)
+    lateral_target_m: np.ndarray  # and the lateral one (m, core/steering.py)
     c_y_offset: np.ndarray  # the attitude correction on c_y, rad
     swing_id: np.ndarray  # swings started, per leg
     active_dx_m: np.ndarray  # the offsets of the foothold each leg stands on or swings to
@@ -95,7 +101,10 @@ class GaitSnapshot:
     track_land_m: np.ndarray  # y of the track each leg stands on or swings to
     foot_dz_m: float | None  # the level stance's foot height (None: off)
     omega0_rad_s: float
-    speed_mps: float
+    speed_mps: float  # the nominal stride's speed at omega0_rad_s
+    velocity_mps: tuple[float, float]  # the body velocity the strides walk (body x, y)
+    turn_rad_s: float  # and the turn (rad/s, > 0 left)
+    gait: str  # the gait walking (or the one a change under way ramps to)
     first_pose_q: np.ndarray  # (18,) the gait's first pose, rad
     targets: GaitTargets  # the targets this tick walked toward
     feedback: ActuatorFeedback | None  # the feedback the tick used (missing modules filled)

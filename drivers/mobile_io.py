@@ -1,10 +1,18 @@
 """HEBI Mobile IO as a teleop source (`daisy-run --teleop mobile-io`).
 
-The app is found by family and name (`teleop.mobile_io`), its layout set from code at connect:
+The app is found by family and name (`teleop.mobile_io`), its layout set from code at connect,
+with the axes of HEBI's Python Daisy kit (kits/daisy/components/configuration.py: rotate a1,
+translate x a8, translate y a7 negated, body height a3):
 
     B1 walk (toggle)    B3 tripod    B4 tetrapod    B5 wave    B8 stop (momentary: walk off)
-    A1 turn (joystick x, snaps to 0; right is a right turn)    A3 speed (slider, 0 .. 1.5 x)
-    A4 body height (slider, -0.05 .. +0.05 m around the configured height)
+    A1 turn (left stick x, snaps to 0; right is a right turn: the kit's sign is not checked
+    on a phone)    A8 forward (right stick y: up walks forward, down backward)
+    A7 sideways (right stick x: right walks right)    A3 body height (slider, -0.05 ..
+    +0.05 m around the configured height)    A4 speed (slider: the CPG's frequency, 0 .. 1.5 x)
+
+A full stick is the steering limit at the slider's speed (`limits`, core/steering.py); the
+three stick axes are smoothed (first order, SMOOTHING_S) so a flicked stick does not jerk the
+strides.
 
 A reader thread takes each feedback message the app sends (`update`) and stamps the command
 built from it with the runtime's clock: when the app goes quiet (phone locked, out of Wi-Fi)
@@ -13,33 +21,45 @@ nothing new is stamped and the runtime's expiry holds the robot.
 
 from __future__ import annotations
 
+import math
 import threading
 import time
 from collections.abc import Callable
 
 from daisy_runtime.config import MobileIoConfig
+from daisy_runtime.core.steering import SteeringLimits
 from daisy_runtime.messages import (
     BODY_HEIGHT_RANGE_M,
-    HEADING_RATE_MAX,
     SPEED_MAX,
     TeleopCommand,
 )
 
 B_WALK, B_STOP = 1, 8
 GAIT_BUTTONS = {3: "tripod", 4: "tetrapod", 5: "wave"}
-A_TURN, A_SPEED, A_HEIGHT = 1, 3, 4
+A_TURN, A_SIDEWAYS, A_FORWARD, A_HEIGHT, A_SPEED = 1, 7, 8, 3, 4
 BUTTON_TOGGLE = 1
+SMOOTHING_S = 0.3  # time constant of the sticks' low-pass (s); no vendor figure
+DEAD_ZONE = 0.05  # |stick| below this is 0 (a resting thumb); no vendor figure
 
 
 class MobileIoTeleop:
     name = "mobile-io"
 
-    def __init__(self, cfg: MobileIoConfig, clock: Callable[[], float], device=None):
-        """`device`: an opened hebi MobileIO (tests give a double); None: looked up by
-        `connect()`."""
+    def __init__(
+        self,
+        cfg: MobileIoConfig,
+        clock: Callable[[], float],
+        limits: Callable[[float], SteeringLimits],
+        device=None,
+    ):
+        """`limits(speed)`: the steering limits at that speed (a full stick); `device`: an
+        opened hebi MobileIO (tests give a double); None: looked up by `connect()`."""
         self.cfg = cfg
         self.clock = clock
+        self.limits = limits
         self.device = device
+        self._sticks = [0.0, 0.0, 0.0]  # forward, sideways, turn, smoothed, in [-1, 1]
+        self._last_poll_s: float | None = None
         self._gait: str | None = None
         self._latest: TeleopCommand | None = None
         self._lock = threading.Lock()
@@ -67,11 +87,17 @@ class MobileIoTeleop:
         d.set_button_mode(B_WALK, BUTTON_TOGGLE)
         for button, label in {B_WALK: "walk", **GAIT_BUTTONS, B_STOP: "stop"}.items():
             d.set_button_label(button, label)
-        d.set_axis_label(A_TURN, "turn")
-        d.set_axis_label(A_SPEED, "speed")
-        d.set_axis_label(A_HEIGHT, "height")
+        for axis, label in {
+            A_TURN: "turn",
+            A_FORWARD: "forward",
+            A_SIDEWAYS: "sideways",
+            A_SPEED: "speed",
+            A_HEIGHT: "height",
+        }.items():
+            d.set_axis_label(axis, label)
         d.set_axis_value(A_HEIGHT, 0.0)
-        d.set_snap(A_TURN, 0.0)
+        for stick in (A_TURN, A_FORWARD, A_SIDEWAYS):
+            d.set_snap(stick, 0.0)
         d.set_axis_value(A_SPEED, -1.0 + 2.0 / SPEED_MAX)  # starts at the nominal speed
         return None
 
@@ -95,13 +121,28 @@ class MobileIoTeleop:
                 break
         walk = d.get_button_state(B_WALK) and not d.get_button_state(B_STOP)
         speed = (d.get_axis_state(A_SPEED) + 1.0) / 2.0 * SPEED_MAX
-        turn = -d.get_axis_state(A_TURN) * HEADING_RATE_MAX  # stick right: turn right
         height = d.get_axis_state(A_HEIGHT) * BODY_HEIGHT_RANGE_M
+        now = self.clock()
+        # stick up: forward; stick right: sideways right, turn right (left is positive)
+        raw = [
+            d.get_axis_state(A_FORWARD),
+            -d.get_axis_state(A_SIDEWAYS),
+            -d.get_axis_state(A_TURN),
+        ]
+        dt = 0.0 if self._last_poll_s is None else max(now - self._last_poll_s, 0.0)
+        self._last_poll_s = now
+        k = 1.0 - math.exp(-dt / SMOOTHING_S)
+        raw = [0.0 if abs(r) < DEAD_ZONE else r for r in raw]
+        self._sticks = [s + k * (r - s) for s, r in zip(self._sticks, raw, strict=True)]
+        fwd, side, turn = self._sticks
+        lim = self.limits(speed)
         cmd = TeleopCommand(
-            stamp_s=self.clock(),
+            stamp_s=now,
             walk=bool(walk),
             speed=speed,
-            heading_rate_rad_s=turn,
+            forward_mps=fwd * lim.forward_mps,
+            sideways_mps=side * lim.sideways_mps,
+            turn_rad_s=turn * lim.turn_max(),
             gait=self._gait,
             body_height_m=height,
         )

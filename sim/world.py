@@ -92,14 +92,16 @@ class Channel:
 
 
 def _place(data: mujoco.MjData, sim, seed: int) -> tuple[float, float, float]:
-    """Moves the keyframe's body by the start jitter drawn from `seed` (its own stream: the
-    sensors' noise does not depend on it); returns (dx m, dy m, yaw rad). The free joint's
-    qpos is [x, y, z, qw, qx, qy, qz] first (sim/model.py's keyframe)."""
-    if sim.start_jitter_m == 0 and sim.start_jitter_yaw_deg == 0:
+    """Turns the keyframe's body to `sim.start_yaw_deg` and moves it by the start jitter drawn
+    from `seed` (its own stream: the sensors' noise does not depend on it); returns (dx m,
+    dy m, yaw rad). The free joint's qpos is [x, y, z, qw, qx, qy, qz] first (sim/model.py's
+    keyframe)."""
+    if sim.start_jitter_m == 0 and sim.start_jitter_yaw_deg == 0 and sim.start_yaw_deg == 0:
         return (0.0, 0.0, 0.0)
     rng = np.random.default_rng([seed, 0x57A27])
     dx, dy = rng.uniform(-sim.start_jitter_m, sim.start_jitter_m, 2)
-    yaw = math.radians(rng.uniform(-sim.start_jitter_yaw_deg, sim.start_jitter_yaw_deg))
+    jitter = rng.uniform(-sim.start_jitter_yaw_deg, sim.start_jitter_yaw_deg)
+    yaw = math.radians(sim.start_yaw_deg + jitter)
     data.qpos[0] += dx
     data.qpos[1] += dy
     data.qpos[3:7] = (math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2))

@@ -135,7 +135,7 @@ def test_a_swing_goes_from_the_stroke_it_lifted_off_to_the_corrected_one(gait):
         gait.last_output = CpgOutput(
             *(np.zeros(6),) * 2, phase, np.ones(6), stance, np.zeros(6), np.ones(6), substeps=1
         )
-        return gait._stroke_now(0.0).copy()
+        return gait._stroke_now(0.0)[:4].copy()
 
     np.testing.assert_allclose(target_at(0.0)[:, 0], stood[:, 0])  # a, b, c_x, c_y at lift-off
     np.testing.assert_allclose(target_at(np.pi)[:, 0], corrected[:, 0])  # at touchdown

@@ -18,7 +18,6 @@ from daisy_runtime.runtime.teleop import (
     TeleopCommand,
     clamped,
     effective,
-    turn_strides,
 )
 from daisy_runtime.sim.launch import make_sim
 from daisy_runtime.testing.audit import CommandAudit
@@ -28,16 +27,23 @@ from .conftest import CONFIGS
 S = 5.0  # the stand-up (8 s) ends 5 s later than the routes below were first written for
 
 
-def drive(route, duration_s, faults=(), gait=None):
-    """A stepped open-loop run on flat ground driven by `route`; the body's (t, x, y, yaw, z)
-    and the number of feet touching the ground at 10 Hz, the runtime and the summary (every
-    command audited: none unsafe)."""
+def drive(
+    route, duration_s, faults=(), gait=None, physics=None, sensors=None, controller="open-loop"
+):
+    """A stepped run on flat ground driven by `route` (open loop unless `controller`); the
+    body's true (t, x, y, yaw, z) and the number of feet touching the ground at 10 Hz, the
+    runtime and the summary (every command audited: none unsafe)."""
     scenario = load_scenario(CONFIGS / "flat.yaml")
     scenario = scenario.model_copy(update={"faults": list(faults)})
     if gait is not None:
         scenario = scenario.model_copy(
             update={"cpg": scenario.cpg.model_copy(update={"gait": gait})}
         )
+    for key, value in (("physics", physics), ("sensors", sensors)):
+        if value is not None:
+            scenario = scenario.model_copy(
+                update={"sim": scenario.sim.model_copy(update={key: value})}
+            )
     backend = make_sim(scenario, 0)
     audit = CommandAudit(backend.drivers.actuators, scenario)
     trace = []
@@ -52,7 +58,7 @@ def drive(route, duration_s, faults=(), gait=None):
         scenario,
         backend.drivers,
         backend.observer,
-        "open-loop",
+        controller,
         0,
         progress=False,
         wrap_task=after_task("supervisor", sample),
@@ -71,16 +77,15 @@ def at(trace, t_s, col):
 
 
 def test_a_scripted_route_with_turns_is_followed():
-    """Straight, left at the top rate, straight, right, straight. Stated tolerance: each turn
-    within 30 % of the commanded angle (measured 83 and 87 %: the stride split saturates,
-    STRIDE_SPLIT_MAX), straight segments within 3 deg of their heading (measured <= 1.8), no
-    fall, no command-gate intervention."""
+    """Straight, left, straight, right, straight. Stated tolerance: each turn within 30 % of
+    the commanded angle, straight segments within 3 deg of their heading (measured <= 1.8),
+    no fall, no command-gate intervention."""
     rate = 0.015
     route = [
         RouteStep(at_s=0),
-        RouteStep(at_s=6 + S, heading_rate_rad_s=rate),
+        RouteStep(at_s=6 + S, turn_rad_s=rate),
         RouteStep(at_s=21 + S),
-        RouteStep(at_s=27 + S, heading_rate_rad_s=-rate),
+        RouteStep(at_s=27 + S, turn_rad_s=-rate),
         RouteStep(at_s=42 + S),
     ]
     trace, runtime, summary = drive(route, 48.0 + S)
@@ -115,23 +120,14 @@ def test_only_the_newest_fresh_command_counts():
     assert effective(cmd, 10.4, 0.5) == (cmd, False)
     assert effective(cmd, 10.6, 0.5) == (HOLD, True)  # stale: hold, never replay it
     assert effective(None, 1.0, 0.5) == (HOLD, False)  # nothing yet: stand
-    fast, said = clamped(TeleopCommand(stamp_s=0.0, speed=3.0, heading_rate_rad_s=-1.0))
-    assert fast.speed == 1.5 and fast.heading_rate_rad_s == -0.015 and len(said) == 2
+    fast, said = clamped(TeleopCommand(stamp_s=0.0, speed=3.0, body_height_m=-0.2))
+    assert fast.speed == 1.5 and fast.body_height_m == -0.05 and len(said) == 2
     for bad in ("gallop", "Wave"):
         with pytest.raises(ValueError, match=f"teleop gait '{bad}'"):
             TeleopCommand(stamp_s=0.0, gait=bad)
     route = ScriptedRoute([RouteStep(at_s=0, speed=0.5), RouteStep(at_s=5, silent=True)])
     assert route.latest(4.0).stamp_s == 4.0  # a script is fresh while it speaks
     assert route.latest(9.0).stamp_s == 4.0  # then its newest stays the newest: it expires
-
-
-def test_turning_splits_the_strides_left_and_right_within_bounds():
-    side = (1, -1, 1, -1, 1, -1)  # legs 1, 3, 5 left
-    s = turn_strides(0.13, 0.01, 1.0, 0.8, side)
-    assert s[1] > 0.13 > s[0] and s[0] == s[2] == s[4]  # a left turn: the right side longer
-    assert s[1] - s[0] == pytest.approx(0.01 * 0.8 * math.pi)
-    wide = turn_strides(0.13, 1.0, 1.0, 0.8, side)
-    assert min(wide) == pytest.approx(0.13 * 0.75) and max(wide) == pytest.approx(0.13 * 1.25)
 
 
 def test_speed_scales_the_cpg_frequency():
@@ -197,22 +193,37 @@ class MobileIoDouble:
 
 def test_mobile_io_sets_its_layout_and_maps_buttons_and_sliders():
     from daisy_runtime.config import MobileIoConfig
+    from daisy_runtime.core.steering import SteeringLimits
     from daisy_runtime.drivers.mobile_io import MobileIoTeleop
 
     now = [1.0]
     app = MobileIoDouble()
-    mobile = MobileIoTeleop(MobileIoConfig(), clock=lambda: now[0], device=app)
+    limits = lambda speed: SteeringLimits(0.04 * speed, 0.02 * speed, 0.5)  # noqa: E731
+    mobile = MobileIoTeleop(MobileIoConfig(), clock=lambda: now[0], limits=limits, device=app)
     assert mobile.connect() is None
     assert ("set_button_mode", 1, 1) in app.calls  # walk is a toggle
-    assert ("set_snap", 1, 0.0) in app.calls  # the turn stick springs back
+    for stick in (1, 7, 8):  # turn, sideways, forward: the sticks spring back
+        assert ("set_snap", stick, 0.0) in app.calls
     labels = {c[1]: c[2] for c in app.calls if c[0] == "set_button_label"}
     assert labels == {1: "walk", 3: "tripod", 4: "tetrapod", 5: "wave", 8: "stop"}
+    axes = {c[1]: c[2] for c in app.calls if c[0] == "set_axis_label"}
+    assert axes == {1: "turn", 8: "forward", 7: "sideways", 4: "speed", 3: "height"}
     assert mobile.latest(1.0) is None  # nothing from the app yet
-    app.buttons[1], app.axes[3], app.axes[1], app.buttons[4] = 1, 1.0, 1.0, 1
+    # full speed slider, right stick fully up and right, left stick fully right
+    app.buttons[1], app.axes[4], app.axes[8], app.axes[7], app.axes[1] = 1, 1.0, 1.0, 1.0, 1.0
+    app.axes[3], app.buttons[4] = 0.5, 1
     assert mobile.poll()
-    cmd = mobile.latest(1.0)
-    assert cmd.walk and cmd.speed == 1.5 and cmd.heading_rate_rad_s == pytest.approx(-0.015)
-    assert cmd.gait == "tetrapod" and cmd.stamp_s == 1.0
+    first = mobile.latest(1.0)
+    assert first.forward_mps == 0.0 and first.turn_rad_s == 0.0  # smoothed: no jump at once
+    for _ in range(10):  # the sticks held for 3 s: at the full limits (within 1e-4)
+        now[0] += 0.3
+        mobile.poll()
+    cmd = mobile.latest(now[0])
+    assert cmd.walk and cmd.speed == 1.5 and cmd.body_height_m == pytest.approx(0.025)
+    assert cmd.forward_mps == pytest.approx(0.06, rel=1e-3)  # up: forward, full = the limit
+    assert cmd.sideways_mps == pytest.approx(-0.03, rel=1e-3)  # right: to the right
+    assert cmd.turn_rad_s == pytest.approx(-0.06 / 0.5, rel=1e-3)  # right: a right turn
+    assert cmd.gait == "tetrapod" and cmd.stamp_s == now[0]
     app.buttons[4], app.buttons[5] = 0, 1  # a gait button is momentary: the choice stays
     mobile.poll()
     assert mobile.latest(1.0).gait == "wave"
@@ -236,7 +247,9 @@ def test_mobile_io_not_found_is_a_clear_start_up_failure(monkeypatch):
 
     monkeypatch.setattr(hebi.util, "create_mobile_io", lambda lookup, family, name: None)
     mobile = MobileIoTeleop(
-        MobileIoConfig(family="Daisy", name="phone", lookup_timeout_s=0.3), clock=lambda: 0.0
+        MobileIoConfig(family="Daisy", name="phone", lookup_timeout_s=0.3),
+        clock=lambda: 0.0,
+        limits=lambda speed: None,
     )
     assert "no Mobile IO 'Daisy/phone' found within 0.3 s" in mobile.connect()
 
@@ -251,12 +264,18 @@ def test_keyboard_keys_and_heartbeat():
     for k in " wwa":
         keys.on_key(k, 2.0)
     cmd = keys.latest(2.0)
-    assert cmd.walk and cmd.speed == 1.5 and cmd.heading_rate_rad_s == pytest.approx(0.005)
+    assert cmd.walk and cmd.speed == 1.5 and cmd.turn_rad_s == pytest.approx(0.02)
+    for k in "kkjq":  # backward, sideways left, then straight again
+        keys.on_key(k, 2.01)
+    assert keys.latest(2.01).forward_mps == pytest.approx(-0.02)
+    assert keys.latest(2.01).sideways_mps == 0.0 and keys.latest(2.01).turn_rad_s == 0.0
+    keys.on_key("o", 2.02)
+    assert keys.latest(2.02).forward_mps is None  # as fast as the turn leaves
     keys.on_key("3", 2.05)
     assert keys.latest(2.05).gait == "wave"
     keys.on_key("2", 2.1)
     keys.on_key("q", 2.2)
-    assert keys.latest(2.2).gait == "tetrapod" and keys.latest(2.2).heading_rate_rad_s == 0.0
+    assert keys.latest(2.2).gait == "tetrapod" and keys.latest(2.2).turn_rad_s == 0.0
     keys.on_key("z", 5.0)  # not a key: nothing changes, not even the stamp
     assert effective(keys.latest(5.0), 5.0, 0.5)[1]  # no heartbeat since 2.2: hold
 

@@ -58,8 +58,10 @@ def make_teleop(args: argparse.Namespace, scenario: Scenario, clock, on_estop):
         )
         return keys
     from daisy_runtime.drivers.mobile_io import MobileIoTeleop
+    from daisy_runtime.runtime.gait_reference import Steering
 
-    mobile = MobileIoTeleop(scenario.teleop.mobile_io, clock)
+    steering = Steering.of(scenario)
+    mobile = MobileIoTeleop(scenario.teleop.mobile_io, clock, limits=steering.limits)
     problem = mobile.connect()
     if problem is not None:
         print(f"daisy-run: --teleop mobile-io: {problem}; nothing was commanded", file=sys.stderr)

@@ -126,6 +126,7 @@ def run_trial(task: dict) -> dict:
     # a trial's warnings and watchdog trips are results: its summary counts and lists them
     logging.getLogger("daisy_runtime").setLevel(logging.CRITICAL)
     from daisy_runtime.runtime.runtime import Runtime, after_task
+    from daisy_runtime.runtime.teleop import scripted_source
     from daisy_runtime.sim.launch import make_sim
 
     scenario = load_scenario(task["config"])
@@ -149,6 +150,7 @@ def run_trial(task: dict) -> dict:
         task["seed"],
         progress=False,
         wrap_task=after_task("supervisor", sample),
+        teleop=scripted_source(scenario),  # a course's route (configs/*_route.yaml), if any
     )
     holder.append(runtime)
     summary = runtime.run_stepped(task["duration_s"], backend.world.step_to)

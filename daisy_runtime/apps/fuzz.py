@@ -82,12 +82,15 @@ def draw_run(seed: int, duration_s: float) -> dict:
     route = []
     if rng.random() < 0.5:  # an operator: random commands, some of them at their bounds
         for at in sorted(rng.uniform(0, duration_s, rng.integers(1, 5))):
+            speed = float(rng.uniform(0, 1.5))
             route.append(
                 {
                     "at_s": float(at),
                     "walk": bool(rng.random() < 0.85),
-                    "speed": float(rng.uniform(0, 1.5)),
-                    "heading_rate_rad_s": float(rng.uniform(-0.015, 0.015)),
+                    "speed": speed,
+                    # within the wave gait's limits at this speed (core/steering.py)
+                    "turn_rad_s": float(rng.uniform(-0.015, 0.015)) * speed,
+                    "sideways_mps": float(rng.uniform(-0.004, 0.004)) * speed,
                     "gait": [None, "tripod", "tetrapod", "wave"][rng.integers(4)],
                     "body_height_m": float(rng.uniform(-0.05, 0.05)),
                     "silent": bool(rng.random() < 0.1),

@@ -305,6 +305,7 @@ class Simulation(Model):
     # open-loop trial on a fixed course (the stairs) is the same run.
     start_jitter_m: float = Field(default=0.0, ge=0, le=0.2)
     start_jitter_yaw_deg: float = Field(default=0.0, ge=0, le=20)
+    start_yaw_deg: float = Field(default=0.0, ge=-90, le=90)  # put down facing this way (+ left)
     # realistic: the sensors above with the artefacts and errors of the models below (the
     # robot's); ideal: as above only (exact orientation, Gaussian depth noise), for tests that
     # need exact inputs
@@ -379,15 +380,31 @@ class Startup(Model):
 
 
 class RouteStep(Model):
-    """One step of a scripted teleop route: from `at_s` (run time) on, this command."""
+    """One step of a scripted teleop route: from `at_s` (run time) on, this command. The
+    twist's limits depend on the speed and the gait (core/steering.py): the loader's check
+    refuses a step beyond them, naming the key (apps/scenarios.py)."""
 
     at_s: float = Field(ge=0)
     walk: bool = True
-    speed: float = Field(default=1.0, ge=0, le=1.5)  # x the nominal speed
-    heading_rate_rad_s: float = Field(default=0.0, ge=-0.015, le=0.015)  # > 0: left
+    speed: float = Field(default=1.0, ge=0, le=1.5)  # x the nominal CPG frequency
+    # m/s, body frame; None: as fast as the turn or the arc leaves the strides
+    forward_mps: float | None = None
+    sideways_mps: float = 0.0  # m/s, > 0: left
+    turn_rad_s: float = 0.0  # rad/s, > 0: left
+    radius_m: float | None = None  # an arc (m, > 0: left) instead of turn_rad_s
     gait: Literal["tripod", "tetrapod", "wave"] | None = None
     body_height_m: float | None = Field(default=None, ge=-0.05, le=0.05)  # offset, m
     silent: bool = False  # from here the source says nothing new (a lost link)
+
+    @model_validator(mode="after")
+    def _one_turn(self) -> RouteStep:
+        if self.radius_m is not None and self.turn_rad_s != 0.0:
+            raise ValueError(
+                f"the step at {self.at_s:g} s gives turn_rad_s and radius_m: expected one of them"
+            )
+        if self.radius_m == 0.0:
+            raise ValueError(f"the step at {self.at_s:g} s: radius_m 0: expected a nonzero radius")
+        return self
 
 
 class MobileIoConfig(Model):

@@ -25,6 +25,7 @@ from daisy_runtime.core.kinematics import (
     plane_ik,
     stance_back_end,
     stance_parameters,
+    track_point_theta1,
 )
 from daisy_runtime.core.robot_model import leg_geometry
 
@@ -105,6 +106,39 @@ def tracks_in_use(track_lift_m, track_land_m, phase):
     for i in range(phase.shape[0]):
         psi = min(phase[i] % (2.0 * np.pi), np.pi)
         out[i] = swing_track(track_lift_m[i], track_land_m[i], psi)
+    return out
+
+
+@njit(cache=True)
+def lateral_shift(phase, lateral_landed_m, lateral_target_m):
+    """(n,) body-frame y (m) that the lateral strides (core/steering.py, positive rightward)
+    add to the feet's tracks at CPG phases `phase` (n,) rad: -l/2 cos psi, from +l/2 at
+    touchdown to -l/2 at lift-off over the stance (the cos profile of theta1's sweep, so the
+    foot moves straight) and back over the swing, l blending from the stride the leg stood on
+    to its next one as the track does (`swing_track`)."""
+    out = np.empty(phase.shape[0])
+    for i in range(phase.shape[0]):
+        psi = phase[i] % (2.0 * np.pi)
+        stride = lateral_landed_m[i]
+        if psi < np.pi:
+            stride += (lateral_target_m[i] - stride) * 0.5 * (1.0 - np.cos(psi))
+        out[i] = -0.5 * stride * np.cos(psi)
+    return out
+
+
+@njit(cache=True)
+def shifted_track_theta1(theta1, track_m, lateral_m, base_y, side, f):
+    """(n,) theta1 (rad) that keeps each foot's place u along its track (track_m, body y, m)
+    when the track moves by lateral_m (`lateral_shift`): at a fixed theta1 a moved track would
+    also move the foot along it (u = v tan theta1 - f / cos theta1). Legs not shifted keep
+    theta1 exactly."""
+    out = theta1.copy()
+    for i in range(theta1.shape[0]):
+        if lateral_m[i] != 0.0:
+            v = side[i] * (track_m[i] - base_y[i])
+            u = v * np.tan(theta1[i]) - f / np.cos(theta1[i])
+            moved = side[i] * (track_m[i] + lateral_m[i] - base_y[i])
+            out[i] = track_point_theta1(u, moved, f)
     return out
 
 

@@ -25,7 +25,12 @@ from daisy_runtime.core.attitude import attitude_step_kernel, roll_pitch_of
 from daisy_runtime.core.command_gate import gate_positions, gate_velocities
 from daisy_runtime.core.cpg import _step
 from daisy_runtime.core.kinematics import GeometryArgs, foot_points_kernel, leg_reach
-from daisy_runtime.core.locomotion import joint_command_kernel, tracks_in_use
+from daisy_runtime.core.locomotion import (
+    joint_command_kernel,
+    lateral_shift,
+    shifted_track_theta1,
+    tracks_in_use,
+)
 from daisy_runtime.core.statics import feed_forward_kernel, load_share
 
 
@@ -205,6 +210,8 @@ def walk_tick(
     landed_dy,
     lift_dy,
     track_y,
+    lateral_landed,
+    lateral_target,
     quat,
     have_imu,
     pitch_target,
@@ -219,18 +226,21 @@ def walk_tick(
     gate_args,
 ):
     """One walking tick. theta (6, 2), p_rad (4, 6) the CPG state (rad); its targets are
-    stroke_rad (4, 6: a, b, c_x, c_y, rad) with c_y_offset (6,) added to c_y; cpg_args =
+    stroke_rad (6, 6: a, b, c_x, c_y, rad, and the steering map of `stroke_now_kernel`) with
+    c_y_offset (6,) added to c_y; cpg_args =
     `CpgGains.step_args(dt)`; the offsets' state as `foothold_offsets`; track_y (6,) the
-    nominal tracks (m); quat (w, x, y, z) when have_imu; q_measured (18,), last_good (18,) the
-    gate's last command, last_q (18,) the last command sent (rad); ramp the feed-forward ramp
-    in [0, 1]; walk_args a `WalkArgs`, gate_args a `GateArgs`.
+    nominal tracks (m); lateral_landed, lateral_target (6,) the lateral strides a leg stands
+    on and its next swing lands with (m, `locomotion.lateral_shift`); quat (w, x, y, z) when
+    have_imu; q_measured (18,), last_good (18,) the gate's last command, last_q (18,) the last
+    command sent (rad); ramp the feed-forward ramp in [0, 1]; walk_args a `WalkArgs`,
+    gate_args a `GateArgs`.
 
     Returns (CPG: theta, p, substeps, the observed outputs), (offsets: as
     `foothold_offsets`), (command: q (18,) before the gate, reachable, the new c_y offsets,
     the legs held at their attitude limit), (gate: safe (18,), limited, stepped, finite, the
     velocity before its check, the safe velocity, clamped, effort (18,) N m)."""
     dt = cpg_args.dt
-    target_rad = stroke_rad.copy()
+    target_rad = stroke_rad[:4].copy()
     target_rad[3] += c_y_offset  # the attitude correction through c_y
     x, p, n_sub, observed = _step(
         theta,
@@ -244,6 +254,9 @@ def walk_tick(
         cpg_args.gains,
     )
     theta1, theta2, psi, _, stance, _, _ = observed
+    # the steered stroke (stroke.stroke_now_kernel): the nominal one's when not steering
+    c_x = p[2] + stroke_rad[4]
+    theta1 = theta1 + stroke_rad[4] + (stroke_rad[5] - 1.0) * (theta1 - p[2])
     offsets = foothold_offsets(
         stance,
         was_stance,
@@ -256,16 +269,24 @@ def walk_tick(
         lift_dy,
     )
     lift, active_dy = offsets[3], offsets[5]
+    # steering's lateral strides move the track under stance and swing alike (swing_track is
+    # affine, so adding them to both ends adds them to every track in use)
+    # a leg touching down this tick stands on its swing's lateral stride (the gait task
+    # latches it after the tick)
+    landed_now = np.where(stance & ~was_stance, lateral_target, lateral_landed)
+    lateral = lateral_shift(psi, landed_now, lateral_target)
     w, g = walk_args, walk_args.geometry
+    track = tracks_in_use(track_y + lift, track_y + active_dy, psi)
+    theta1 = shifted_track_theta1(theta1, track, lateral, g.base_y, g.side, g.f)
     _, q6, reachable, offset, held, _, effort6 = walk_command(
         theta1,
         theta2,
         psi,
         np.ascontiguousarray(x[:, 1]),
-        p[2],
+        c_x,
         p[3],
-        track_y + lift,
-        track_y + active_dy,
+        track_y + lift + lateral,
+        track_y + active_dy + lateral,
         w.level,
         w.foot_dz,
         w.attitude_on,

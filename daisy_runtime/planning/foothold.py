@@ -54,11 +54,13 @@ def predict_footholds(
     height_at,
     foot_radius_m: float,
     samples: int = 16,
+    yaw_rate_rad_s: float = 0.0,
 ) -> Prediction:
     """Eq. 8: play each swing leg's limit cycle forward from its phase psi to the end of the
     swing (psi = pi), through the elbow IK and forward kinematics, with the body moving at
     constant velocity (quasi-static, purely kinematic, as the paper assumes), and intersect the
-    foot's path with the elevation map `height_at(x, y)` (world, NaN where unknown). The track
+    foot's path with the elevation map `height_at(x, y)` (world, NaN where unknown); turning
+    at yaw_rate_rad_s (steering), the body's path is the twist's arc. The track
     moves from track_lift_m to track_land_m over the swing, as the gait task moves it
     (`swing_track`).
     `geom_k` is the six legs tiled `samples` times (`tiled_legs`), so that every sample of
@@ -79,6 +81,7 @@ def predict_footholds(
         np.asarray(position_m, float),
         np.ascontiguousarray(rotation, dtype=float),
         np.asarray(velocity_body_mps, float),
+        float(yaw_rate_rad_s),
         samples,
         *geom_k.kernel_args,
     )
@@ -140,6 +143,7 @@ def _swing_paths(
     pos,
     rot,
     vel,
+    yaw_rate,
     samples,
     base_x,
     base_y,
@@ -152,8 +156,9 @@ def _swing_paths(
     """Eq. 8's foot paths, compiled: for each leg from phase start[i] to pi in `samples` steps,
     the joint commands the gait task will send at those phases (the ground clamp, the swing
     track `swing_track`, the level offset `level_ground_offset` when `level`, the elbow IK),
-    the foot by forward kinematics, moved with the body at vel (body frame) for the time to
-    each sample, in the world (rotation rot, position pos). Geometry rows are the tiled legs
+    the foot by forward kinematics, moved with the body at vel (body frame) turning at
+    yaw_rate (rad/s) for the time to each sample (`_moved`), in the world (rotation rot,
+    position pos). Geometry rows are the tiled legs
     (sample-major). Returns path (n, K, 3) m, dt (n, K) s, psi (n, K) rad."""
     n = start.shape[0]
     path = np.empty((n, samples, 3))
@@ -175,10 +180,22 @@ def _swing_paths(
             t3 = elbow_theta3(t1, t2, v, f, l2, l3)[0]
             x, y, z = foot_point(t1, t2, t3, base_x[row], base_y[row], side[row], f, l2, l3, z0)
             dt[i, k] = (psi - start[i]) / w  # s until this sample
-            bx, by, bz = x + dt[i, k] * vel[0], y + dt[i, k] * vel[1], z + dt[i, k] * vel[2]
+            bx, by, bz = _moved(x, y, z, vel, yaw_rate, dt[i, k])
             for j in range(3):
                 path[i, k, j] = rot[j, 0] * bx + rot[j, 1] * by + rot[j, 2] * bz + pos[j]
     return path, dt, psi_k
+
+
+@njit(cache=True)
+def _moved(x, y, z, vel, yaw_rate, t):
+    """A body-frame point (m) seen from where the body will be after t (s) of the twist (vel
+    body frame m/s, yaw_rate rad/s), in the body frame of now: the arc, or the line at 0."""
+    if yaw_rate == 0.0:
+        return x + t * vel[0], y + t * vel[1], z + t * vel[2]
+    c, s = np.cos(yaw_rate * t), np.sin(yaw_rate * t)
+    dx = (vel[0] * s - vel[1] * (1.0 - c)) / yaw_rate
+    dy = (vel[0] * (1.0 - c) + vel[1] * s) / yaw_rate
+    return c * x - s * y + dx, s * x + c * y + dy, z + t * vel[2]
 
 
 def tiled_legs(geom: LegGeometry, times: int) -> LegGeometry:

@@ -160,10 +160,11 @@ class FootholdPlanner:
             gait.foot_dz_m,
             odo.position_m,
             rot,
-            np.array([gait.speed_mps, 0.0, 0.0]),
+            np.array([*gait.velocity_mps, 0.0]),  # the strides' twist (steering)
             perception.snapshot.height_at,
             self.model.foot_radius_m,
             samples=ctrl.prediction_samples,
+            yaw_rate_rad_s=gait.turn_rad_s,
         )
         self.prediction = pred
         self.stats.predictions += 1
@@ -293,7 +294,8 @@ class FootholdPlanner:
         body_margin_m inside their support polygon; None when no such shift exists."""
         # the body is where odometry says (shifts so far included); by touchdown it walks on
         assert self._gait is not None  # set by the step that calls this
-        com_b = self.model.body_com_m + np.array([self._gait.speed_mps * t_td, 0.0, 0.0])
+        vx, vy = self._gait.velocity_mps
+        com_b = self.model.body_com_m + np.array([vx * t_td, vy * t_td, 0.0])
         com_w = rot @ com_b + odo.position_m  # projected along gravity: drop z
         yaw = yaw_of(odo.orientation_wxyz)
         c, s = np.cos(yaw), np.sin(yaw)

@@ -1,8 +1,9 @@
-"""What the operator's reference (`ports.GaitReference`) does to the gait (speed, heading,
+"""What the operator's reference (`ports.GaitReference`) does to the gait (speed, steering,
 gait and body height) and the walking tick's constant arguments rebuilt for it."""
 
 from __future__ import annotations
 
+import logging
 from dataclasses import replace
 
 import numpy as np
@@ -13,16 +14,54 @@ from daisy_runtime.core.locomotion import (
     stance_foot_dz,
     walking_speed,
 )
+from daisy_runtime.core.steering import Twist, leg_strides, stroke_centres_xy
 from daisy_runtime.core.walk_tick import WalkArgs
 from daisy_runtime.ports import GaitReference
 from daisy_runtime.runtime.gait_phase import LOAD_BAND_RAD
-from daisy_runtime.runtime.teleop import GaitRamp, turn_strides
+from daisy_runtime.runtime.teleop import GaitRamp
+
+log = logging.getLogger(__name__)
 
 
 class GaitModulation:
+    def _init_steering(self) -> None:
+        """Per-leg strides (core/steering.py): the forward and lateral ones each leg stands on
+        (landed), those its swing lands with (target, taken from the command at lift-off:
+        a reference arriving mid-swing never moves a foot in the air), and the commanded
+        ones; nominal until a reference steers."""
+        self.feet_xy_m = stroke_centres_xy(self.geom, self.nominal)
+        self._strides_clipped = False  # logged once per run of clipped references
+        self.stride_command = np.full(6, float(self.nominal.stride_m))
+        self.stride_target = self.stride_command.copy()
+        self.stride_landed = self.stride_command.copy()
+        self.lateral_command = np.zeros(6)
+        self.lateral_target = np.zeros(6)
+        self.lateral_landed = np.zeros(6)
+        self.velocity_mps = (float(self.speed_mps), 0.0)
+        self.turn_rad_s = 0.0
+        self._turning = False  # some leg's strides differ from the command or its target
+
+    def _latch_strides(self, stance_before: np.ndarray, stance: np.ndarray) -> None:
+        """Legs lifting off take the commanded strides; legs touching down stand on them."""
+        if self._turning:
+            lift, touch = stance_before & ~stance, stance & ~stance_before
+            self.stride_target = np.where(lift, self.stride_command, self.stride_target)
+            self.lateral_target = np.where(lift, self.lateral_command, self.lateral_target)
+            self.stride_landed = np.where(touch, self.stride_target, self.stride_landed)
+            self.lateral_landed = np.where(touch, self.lateral_target, self.lateral_landed)
+            self._turning = self._strides_differ()
+
+    def _strides_differ(self) -> bool:
+        return bool(
+            np.any(self.stride_landed != self.stride_command)
+            or np.any(self.stride_target != self.stride_command)
+            or np.any(self.lateral_landed != self.lateral_command)
+            or np.any(self.lateral_target != self.lateral_command)
+        )
+
     def set_reference(self, ref: GaitReference, t_s: float) -> None:
-        """The operator's reference into the gait: hold or walk, speed through omega_0,
-        heading through per-leg strides (taken at each leg's next lift-off), a gait change
+        """The operator's reference into the gait: hold or walk, speed through omega_0, the
+        twist through per-leg strides (taken at each leg's next lift-off), a gait change
         started at the next touchdown and ramped along `GaitRamp`."""
         self.holding = ref.holding
         if self.holding:
@@ -32,19 +71,23 @@ class GaitModulation:
         omega = ref.omega0_rad_s
         if omega != self.gains.omega0_rad_s:
             self._set_gains(replace(self.gains, omega0_rad_s=omega))
-        width = float(np.mean(np.abs(self.nominal.track_y_m))) * 2.0
-        duty = self.gains.duty
-        self.stride_target = np.asarray(
-            turn_strides(
-                float(self.nominal.stride_m),
-                ref.heading_rate_rad_s,
-                omega * (1 - duty) / duty,
-                width,
-                tuple(self.geom.side),
-            ),
-            dtype=float,
+        twist = Twist(ref.forward_mps, ref.sideways_mps, ref.turn_rad_s)
+        self.stride_command, self.lateral_command, clipped = leg_strides(
+            twist, self.feet_xy_m, omega, self.gains.duty, float(self.nominal.stride_m)
         )
-        self._turning = bool(np.any(self.stride_landed != self.stride_target))
+        if clipped and not self._strides_clipped:  # the teleop task's limits were another gait's
+            log.warning(
+                "t=%.2f s: strides beyond the stroke (s = %.3f m) for forward %+.4f m/s, "
+                "turn %+.4f rad/s at this gait; clipped",
+                t_s,
+                self.nominal.stride_m,
+                twist.forward_mps,
+                twist.turn_rad_s,
+            )
+        self._strides_clipped = clipped
+        self.velocity_mps = (float(ref.forward_mps), float(ref.sideways_mps))
+        self.turn_rad_s = float(ref.turn_rad_s)
+        self._turning = self._strides_differ()
         out = self.last_output
         if ref.gait is not None and ref.gait != self.gait_name and self._gait_ramp is None:
             if out is not None and np.any(out.stance & ~self._stance_before):

@@ -55,8 +55,9 @@ class GaitOffsets:
         ) = offsets
 
     def _stroke_now(self, body_shift_m: float) -> np.ndarray:
-        """(4, 6) a, b, c_x (Eq. 10-11, for the offsets in force now and this body shift, m) and
-        the nominal c_y, rad: the CPG's targets but the attitude correction. Recomputed only
+        """(6, 6) a, b, c_x (Eq. 10-11, for the offsets in force now and this body shift, m) and
+        the nominal c_y, rad: the CPG's targets but the attitude correction; then the
+        steering's map of theta1 (`stroke.stroke_now_kernel`). Recomputed only
         when an offset, a swing's progress or the shift changes (do not modify the array).
 
         A grounded leg's stroke is Eq. 11's for the offsets it landed with. A swing's offsets
@@ -78,6 +79,7 @@ class GaitOffsets:
             self.active_dy,
             self.stride_landed,
             self.stride_target,
+            float(n.stride_m),
             n.u_back_m,
             float(body_shift_m),
             n.track_y_m,
@@ -93,6 +95,6 @@ class GaitOffsets:
         shift of `targets` (default: the latest), c_y with the attitude correction (the walking
         tick adds it in its compiled call, the same sum)."""
         stack = self._stroke_now((self.targets if targets is None else targets).body_shift_m)
-        stack = stack.copy()
+        stack = stack[:4].copy()
         stack[3] += self.c_y_offset
         return CpgParameters.from_array(stack, copy=False)

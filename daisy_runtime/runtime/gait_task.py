@@ -33,6 +33,7 @@ from daisy_runtime.core.fixed_pose import fixed_pitch_rad
 from daisy_runtime.core.locomotion import (
     cpg_gains,
     initial_phases,
+    lateral_shift,
     nominal_parameters,
     nominal_stance,
     stance_foot_dz,
@@ -153,12 +154,8 @@ class GaitTask(GaitOffsets, GaitPosture, GaitModulation, GaitGuards):
         self.last_feedback = None
         self.last_imu = None  # the IMU sample the last tick read (telemetry)
         self._last_finite_q: np.ndarray | None = None  # for modules missing from feedback
-        # Teleop (teleop.py): per-leg strides, the one each leg stands on and the one its next
-        # swing lands with; holding: every joint where it is, the CPG paused.
-        self.stride_target = np.full(6, float(self.nominal.stride_m))
-        self.stride_landed = self.stride_target.copy()
-        self.holding = False
-        self._turning = False  # some leg stands on another stride than its next swing's
+        self._init_steering()  # per-leg strides (gait_modulation.py)
+        self.holding = False  # teleop: every joint where it is, the CPG paused
         self._gait_ramp: GaitRamp | None = None  # a gait change under way
         self.gait_name = scenario.cpg.gait
         self._stance_before = np.ones(6, dtype=bool)  # at the last reference
@@ -238,7 +235,9 @@ class GaitTask(GaitOffsets, GaitPosture, GaitModulation, GaitGuards):
         """(6,) the tracks in use at these phases: a swing moves its foot from track_lift to
         track_land (`swing_track`), a grounded foot stays on its own. A reset or correction
         of dY thus never moves a foot sideways at lift-off (the elbow would jump)."""
-        return tracks_in_use(self.track_lift, self.track_land, np.asarray(phase, float))
+        phase = np.asarray(phase, float)
+        lateral = lateral_shift(phase, self.lateral_landed, self.lateral_target)
+        return tracks_in_use(self.track_lift, self.track_land, phase) + lateral
 
     # --- poses ---
 
@@ -266,6 +265,8 @@ class GaitTask(GaitOffsets, GaitPosture, GaitModulation, GaitGuards):
             self._landed_dy,
             self.lift_dy,
             self.nominal.track_y_m,
+            self.lateral_landed,
+            self.lateral_target,
             quat,
             imu is not None,
             targets.pitch_target_rad,
@@ -292,10 +293,7 @@ class GaitTask(GaitOffsets, GaitPosture, GaitModulation, GaitGuards):
         self.state = stepped_state(self.state, theta, p, self.dt)
         out = CpgOutput.of(observed, n_sub)
         self._take_offsets(offsets)
-        if self._turning:  # a landing leg stands on the stride its swing took
-            touch = out.stance & ~self._stance
-            self.stride_landed = np.where(touch, self.stride_target, self.stride_landed)
-            self._turning = bool(np.any(self.stride_landed != self.stride_target))
+        self._latch_strides(self._stance, out.stance)
         self._stance = out.stance
         self.last_output = out
         q, reachable, offset, held = command
@@ -370,18 +368,24 @@ class GaitTask(GaitOffsets, GaitPosture, GaitModulation, GaitGuards):
             nominal=self.nominal_params,
             u_back_m=n.u_back_m,
             track_y_m=n.track_y_m,
+            stride_m=float(n.stride_m),
             stride_target_m=self.stride_target,
+            lateral_target_m=self.lateral_target,
             c_y_offset=self.c_y_offset,
             swing_id=self.swing_id,
             active_dx_m=self.active_dx,
             active_dy_m=self.active_dy,
             landed_dx_m=self._landed_dx,
             landed_dy_m=self._landed_dy,
-            track_lift_m=self.track_lift,
-            track_land_m=self.track_land,
+            # where the swings lift off and land, the lateral strides' ends included
+            track_lift_m=self.track_lift - 0.5 * self.lateral_landed,
+            track_land_m=self.track_land + 0.5 * self.lateral_target,
             foot_dz_m=self.foot_dz,
             omega0_rad_s=float(self.gains.omega0_rad_s),
             speed_mps=float(self.speed_mps),
+            velocity_mps=self.velocity_mps,
+            turn_rad_s=self.turn_rad_s,
+            gait=self.gait_name,
             first_pose_q=self.first_pose_q,
             targets=self.targets,
             feedback=self.last_feedback,

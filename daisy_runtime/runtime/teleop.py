@@ -9,10 +9,11 @@ What a command does (`gait_reference.TeleopModulation`, then the gait's `set_ref
 
 - speed (a fraction of the scenario's nominal speed, within [0, SPEED_MAX]) scales the CPG's
   frequency omega_0 (Eq. 3): the stride stays the paper's;
-- heading rate turns in joint space: the left legs' strides shorten and the right legs'
-  lengthen (or the reverse) by Delta s = r W pi / omega (W: the distance between the left and
-  right tracks, the split at most STRIDE_SPLIT_MAX of the stride), each leg taking its new
-  stride at its next lift-off, so a grounded foot never slides; a heading loop on the IMU's yaw
+- the twist (forward, sideways, turn or an arc's radius) steers in joint space
+  (core/steering.py): per-leg forward strides split between the sides down to opposite signs
+  (a turn in place) and lateral strides that shift each track across its stroke in stance,
+  each leg taking its new strides at its next lift-off, so a grounded foot never slides; the
+  limits follow from the stroke, the gait and the speed; a heading loop on the IMU's yaw
   (`HeadingHold`) makes up what the model misses and holds the heading when walking straight;
   foothold corrections (dX, dY) shift strokes on top of it as before;
 - gait (tripod, tetrapod, wave) ramps the Kuramoto phase matrix (Eq. 4) and the duty factor
@@ -37,9 +38,7 @@ from typing import Protocol
 from daisy_runtime.core.gaits import lag_steps, transition
 from daisy_runtime.messages import (  # noqa: F401 (the command and its limits)
     BODY_HEIGHT_RANGE_M,
-    HEADING_RATE_MAX,
     SPEED_MAX,
-    STRIDE_SPLIT_MAX,
     TELEOP_GAITS,
     TeleopCommand,
 )
@@ -94,19 +93,17 @@ class TeleopSource(Protocol):
 
 
 def clamped(cmd: TeleopCommand) -> tuple[TeleopCommand, list[str]]:
-    """The command within its bounds, and what was clamped (for a log line)."""
+    """The command's speed and body height within their bounds, and what was clamped (for a
+    log line); the twist's limits depend on the speed (the teleop task: core/steering.py)."""
     said = []
     speed = min(max(cmd.speed, 0.0), SPEED_MAX)
     if speed != cmd.speed:
         said.append(f"speed {cmd.speed:g} -> {speed:g}")
-    rate = min(max(cmd.heading_rate_rad_s, -HEADING_RATE_MAX), HEADING_RATE_MAX)
-    if rate != cmd.heading_rate_rad_s:
-        said.append(f"heading rate {cmd.heading_rate_rad_s:g} -> {rate:g} rad/s")
     height = cmd.body_height_m
     if height is not None and abs(height) > BODY_HEIGHT_RANGE_M:
         height = math.copysign(BODY_HEIGHT_RANGE_M, height)
         said.append(f"body height {cmd.body_height_m:+g} -> {height:+g} m")
-    return replace(cmd, speed=speed, heading_rate_rad_s=rate, body_height_m=height), said
+    return replace(cmd, speed=speed, body_height_m=height), said
 
 
 def effective(
@@ -120,31 +117,23 @@ def effective(
     return cmd, False
 
 
-def turn_strides(
-    stride_m: float, heading_rate: float, omega: float, track_width_m: float, side: tuple
-) -> tuple:
-    """Per-leg strides (m) for a heading rate (rad/s) at CPG frequency omega (rad/s): the
-    tripod's speed is v = 2 s omega / 2 pi per side, so a yaw rate r needs the right side
-    faster than the left by r W: s_R - s_L = r W pi / omega. `side`: +1 left legs, -1 right."""
-    if omega <= 0:
-        return tuple(stride_m for _ in side)
-    delta = heading_rate * track_width_m * math.pi / omega
-    limit = STRIDE_SPLIT_MAX * stride_m  # a shorter stride than half of it cannot swing well
-    delta = min(max(delta, -limit), limit)
-    return tuple(stride_m - 0.5 * delta * s for s in side)
-
-
-HEADING_KP = 0.5  # 1/s: heading error -> extra heading rate (the stride model turns slower)
-HEADING_ERROR_MAX = 0.05  # rad: the target heading is held within this of the measured one
+HEADING_KP = 0.3  # 1/s: heading error -> extra turn rate (the strides answer half a cycle late)
+HEADING_ERROR_MAX = 0.2  # rad: the error the correction acts on is clipped to this
+# rad: the target runs at most this far ahead of the measured heading: a turn the strides could
+# not keep up with is finished afterwards, up to this much, never wound up further
+HEADING_LEAD_MAX = 0.6
 
 
 @dataclass
 class HeadingHold:
     """Closes the loop on heading: the commanded rate integrates into a target heading, and
     the rate sent to the strides is the command plus HEADING_KP x the error to the measured
-    heading (the IMU's yaw). The stride model of `turn_strides` alone turns about half as fast
-    as commanded on this robot (feet slip and a tripod pushes with 2 legs on one side, 1 on
-    the other), and walking straight it drifts; with the loop, the route is followed."""
+    heading (the IMU's yaw), the error clipped to HEADING_ERROR_MAX. The stride model
+    (core/steering.py) alone turns slower than commanded (front and rear feet slip where their
+    lateral stride is clipped, and a tripod pushes with 2 legs on one side, 1 on the other),
+    and walking straight it drifts; with the loop, the route is followed. While the strides
+    saturate the target keeps what was asked (a 90 degree turn ends at 90 degrees), up to
+    HEADING_LEAD_MAX ahead."""
 
     target_rad: float | None = None
     last_s: float | None = None
@@ -157,10 +146,11 @@ class HeadingHold:
             self.target_rad, self.last_s = yaw_rad, t_s
         self.target_rad += commanded * (t_s - self.last_s)
         self.last_s = t_s
-        error = math.remainder(self.target_rad - yaw_rad, 2 * math.pi)
-        if abs(error) > HEADING_ERROR_MAX:  # the strides saturate: do not wind up behind them
-            error = math.copysign(HEADING_ERROR_MAX, error)
-            self.target_rad = yaw_rad + error
+        lead = math.remainder(self.target_rad - yaw_rad, 2 * math.pi)
+        if abs(lead) > HEADING_LEAD_MAX:  # stuck, or far behind: do not wind up further
+            lead = math.copysign(HEADING_LEAD_MAX, lead)
+            self.target_rad = yaw_rad + lead
+        error = min(max(lead, -HEADING_ERROR_MAX), HEADING_ERROR_MAX)
         return commanded + HEADING_KP * error
 
 
@@ -188,7 +178,10 @@ class ScriptedRoute:
             stamp_s=now_s,
             walk=step.walk,
             speed=step.speed,
-            heading_rate_rad_s=step.heading_rate_rad_s,
+            forward_mps=step.forward_mps,
+            sideways_mps=step.sideways_mps,
+            turn_rad_s=step.turn_rad_s,
+            radius_m=step.radius_m,
             gait=step.gait,
             body_height_m=step.body_height_m,
         )
@@ -202,19 +195,33 @@ def scripted_source(scenario) -> ScriptedRoute | None:
     return ScriptedRoute(scenario.teleop.route)
 
 
+TURN_STEP_RAD_S = 0.02  # a turn key's step (rad/s); the teleop task clamps to the limit
+SIDEWAYS_STEP_MPS = 0.005  # a sideways key's step (m/s)
+FORWARD_STEP_MPS = 0.01  # a forward or backward key's step (m/s)
+KEY_TWIST_MAX = 1.0  # the keys stop adding beyond this (m/s or rad/s); the task clamps far below
+
 KEYS = {
     " ": "walk or stop",
-    "w": "faster (+0.25 x)",
-    "s": "slower (-0.25 x)",
-    "a": "turn left (+0.005 rad/s)",
-    "d": "turn right (-0.005 rad/s)",
-    "q": "straight",
+    "w": "faster cadence (+0.25 x)",
+    "s": "slower cadence (-0.25 x)",
+    "a": f"turn left (+{TURN_STEP_RAD_S:g} rad/s)",
+    "d": f"turn right (-{TURN_STEP_RAD_S:g} rad/s)",
+    "j": f"sideways left (+{SIDEWAYS_STEP_MPS:g} m/s)",
+    "l": f"sideways right (-{SIDEWAYS_STEP_MPS:g} m/s)",
+    "i": f"forward (+{FORWARD_STEP_MPS:g} m/s)",
+    "k": f"backward (-{FORWARD_STEP_MPS:g} m/s)",
+    "o": "forward as fast as the turn leaves",
+    "q": "straight: no turn, no sideways",
     "r": "body up (+0.01 m)",
     "f": "body down (-0.01 m)",
     "1": "tripod",
     "2": "tetrapod",
     "3": "wave",
 }
+
+
+def _stepped(value: float, step: float) -> float:
+    return round(min(max(value + step, -KEY_TWIST_MAX), KEY_TWIST_MAX), 6)
 
 
 class KeyboardTeleop:
@@ -236,11 +243,18 @@ class KeyboardTeleop:
                 c, speed=min(max(c.speed + (0.25 if key == "w" else -0.25), 0.0), SPEED_MAX)
             )
         elif key in ("a", "d"):
-            step = 0.005 if key == "a" else -0.005
-            rate = min(max(c.heading_rate_rad_s + step, -HEADING_RATE_MAX), HEADING_RATE_MAX)
-            c = replace(c, heading_rate_rad_s=round(rate, 6))
+            step = TURN_STEP_RAD_S if key == "a" else -TURN_STEP_RAD_S
+            c = replace(c, turn_rad_s=_stepped(c.turn_rad_s, step))
+        elif key in ("j", "l"):
+            step = SIDEWAYS_STEP_MPS if key == "j" else -SIDEWAYS_STEP_MPS
+            c = replace(c, sideways_mps=_stepped(c.sideways_mps, step))
+        elif key in ("i", "k"):
+            step = FORWARD_STEP_MPS if key == "i" else -FORWARD_STEP_MPS
+            c = replace(c, forward_mps=_stepped(c.forward_mps or 0.0, step))
+        elif key == "o":
+            c = replace(c, forward_mps=None)
         elif key == "q":
-            c = replace(c, heading_rate_rad_s=0.0)
+            c = replace(c, turn_rad_s=0.0, sideways_mps=0.0)
         elif key in ("r", "f"):
             h = (c.body_height_m or 0.0) + (0.01 if key == "r" else -0.01)
             c = replace(
