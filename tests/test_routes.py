@@ -5,9 +5,13 @@ Realistic sensors and physics, as the experiments (`daisy-experiment`'s trial fu
 
 from __future__ import annotations
 
+import pytest
+
 from daisy_runtime.apps.experiment import run_local
 
 from .conftest import CONFIGS
+
+pytestmark = pytest.mark.slow
 
 
 def _trials(config: str, seeds, experiment: str, duration_s: float = 150.0) -> list[dict]:

@@ -165,6 +165,7 @@ def _no_cuts(summary):
     assert summary["step_limited"] == 0 and summary["velocity_limited"] == 0
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("controller", ["open-loop", "adaptive"])
 def test_a_turn_in_place_then_sideways_then_backward(controller, steering):
     """At speed 1.5, 5 s into the walk: a 90 deg turn in place at the limit's rate, then
@@ -216,6 +217,7 @@ def test_a_turn_in_place_then_sideways_then_backward(controller, steering):
     _no_cuts(summary)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("controller", ["open-loop", "adaptive"])
 def test_an_arc_of_one_metre_for_a_quarter_turn(controller, steering):
     """Speed 1, radius 1 m (as fast as the strides allow on it), a quarter turn: the fitted
