@@ -31,6 +31,7 @@ from daisy_runtime.core.body_attitude import (
     tilt_from_modules,
     valid_orientations,
 )
+from daisy_runtime.core.edges import Edges
 from daisy_runtime.drivers import hebi_conventions as conv
 from daisy_runtime.drivers.interface import FaultSeverity, Imu, ImuSample
 
@@ -45,7 +46,8 @@ class HebiBaseImu(Imu):
     runtime's time in s, for fault stamps.
 
     The yaw integrates once per new status stamp; reading again at the same stamp returns
-    the same attitude.
+    the same attitude. Each fault is recorded once when its condition begins, not at every
+    read while it lasts (no feedback yet; no base module with an orientation).
     """
 
     def __init__(
@@ -64,16 +66,19 @@ class HebiBaseImu(Imu):
             raise ValueError(f"need {len(conv.BASE_JOINTS)} mount angles, got {mount.shape}")
         self._body_from_module = base_module_to_body(mount)
         self.yaw = YawIntegrator(max_gap_s=max_gap_s)
+        self.edges = Edges()
 
     def read(self) -> ImuSample | None:
         st = self.status()
-        if st is None:
+        if self.edges.update(self.name, "no_sample", st is None) and st is None:
             self.fault(self.clock(), "no_sample", "no module feedback yet", FaultSeverity.WARNING)
+        if st is None:
             return None
         q = np.asarray(st.orientation_wxyz, dtype=float)[conv.BASE_JOINTS]
         ok = valid_orientations(q)
-        if not ok.any():
+        if self.edges.update(self.name, "nan", not ok.any()) and not ok.any():
             self.fault(self.clock(), "nan", "no base module reports an orientation")
+        if not ok.any():
             return None
         to_body = self._body_from_module[ok]
         roll, pitch, _ = tilt_from_modules(q[ok], to_body)

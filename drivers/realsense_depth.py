@@ -8,6 +8,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from daisy_runtime.core.edges import Edges
 from daisy_runtime.drivers.interface import (
     CameraIntrinsics,
     DepthCamera,
@@ -47,7 +48,8 @@ class D435iDepthCamera(_RealSenseDriver, DepthCamera):
     Counters: `frames_received`; `frames_unread` (replaced by a newer frame before `read()` took
     them: normal when the runtime reads slower than the camera streams); `frames_lost` (gaps in
     the SDK's frame numbers: lost on USB or in the SDK's queues; a warning fault on the next
-    `read()`); `dropped_frames`, their sum.
+    `read()`, once per run of reads that find new losses, not at every one); `dropped_frames`,
+    their sum.
     """
 
     def __init__(
@@ -78,7 +80,9 @@ class D435iDepthCamera(_RealSenseDriver, DepthCamera):
         self._depth_scale_m: float | None = None
         self._newest: DepthFrame | None = None
         self._last_number: int | None = None
-        self._lost_reported = 0
+        self._lost_reported = 0  # frames_lost when the last fault was recorded
+        self._lost_read = 0  # frames_lost at the last read
+        self.edges = Edges()
         self.frames_received = 0
         self.frames_unread = 0
         self.frames_lost = 0
@@ -97,8 +101,10 @@ class D435iDepthCamera(_RealSenseDriver, DepthCamera):
         with self._lock:
             frame, self._newest = self._newest, None
             lost = self.frames_lost
-        if lost > self._lost_reported:
-            self.fault(
+        losing = lost > self._lost_read  # new losses since the last read
+        self._lost_read = lost
+        if self.edges.update(self.name, "frames_lost", losing) and losing:
+            self.fault(  # every loss since the last fault (the unreported rest of that run too)
                 self._clock(),
                 "frames_lost",
                 f"{lost - self._lost_reported} depth frames lost ({lost} since activation)",

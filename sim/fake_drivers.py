@@ -26,6 +26,7 @@ import numpy as np
 
 from daisy_runtime.config.faults import param as fault_param
 from daisy_runtime.core.command_stream import CommandStream
+from daisy_runtime.core.edges import Edges
 from daisy_runtime.core.rotations import quat_mul, yaw_quat
 from daisy_runtime.drivers.interface import (
     ActuatorCommand,
@@ -67,10 +68,11 @@ def _own_rng(rng: np.random.Generator, tag: int) -> np.random.Generator:
 
 
 def _latest(driver, channel, code: str, what: str):
-    """The newest sample a world channel lets through now, or None with a warning fault."""
+    """The newest sample a world channel lets through now, or None with a warning fault: once
+    until a sample comes, however often it is read (as the real drivers report it)."""
     now = driver.world.time_s
     sample = channel.latest(now)
-    if sample is None:
+    if driver.edges.update(driver.name, code, sample is None) and sample is None:
         driver.fault(now, code, f"no {what} received yet", FaultSeverity.WARNING)
     return sample
 
@@ -84,7 +86,7 @@ class SimActuators(Actuators):
         self.world = world
         self._stream = CommandStream(1.0 / world.scenario.rates.base_rate_hz)
         self._last = None  # the newest feedback delivered (a lost link repeats it)
-        self._raised: set[str] = set()  # module faults reported and not yet cleared
+        self.edges = Edges()  # conditions reported and not yet cleared (faults once each)
 
     def _on_configure(self) -> bool:
         if self.world.faults.active("module_missing", self.world.time_s) is not None:
@@ -116,9 +118,8 @@ class SimActuators(Actuators):
                 pos, vel, eff = pos.copy(), vel.copy(), eff.copy()
                 pos[SILENT], vel[SILENT], eff[SILENT] = np.nan, np.nan, np.nan
                 healthy[SILENT] = False
-                if "module_silent" not in self._raised:
+                if self.edges.rise(self.name, "module_silent"):  # once: it never comes back
                     self.fault(now, "module_silent", "L3_J2_shoulder: missing from the feedback")
-                    self._raised = self._raised | {"module_silent"}
         return ActuatorFeedback(
             position_rad=pos.copy(),
             velocity_rad_s=vel.copy(),
@@ -135,10 +136,10 @@ class SimActuators(Actuators):
             ("over_temperature", SILENT, "L3_J2_shoulder: in its thermal limit"),
         ):
             on = self.world.faults.active(code, now) is not None
-            if on and code not in self._raised:  # the M-stop is its watchdog's (safety.py)
+            if self.edges.update(self.name, code, on) and on:  # once per kind until it clears
+                # the M-stop is its watchdog's (safety.py): a warning here
                 severity = FaultSeverity.WARNING if code == "mstop" else FaultSeverity.ERROR
                 self.fault(now, code, what, severity)
-            self._raised = self._raised | {code} if on else self._raised - {code}
             if on:
                 healthy = healthy.copy()
                 healthy[module] = False
@@ -186,6 +187,7 @@ class SimImu(Imu):
     def __init__(self, world: SimWorld, name: str = "imu"):
         super().__init__(name)
         self.world = world
+        self.edges = Edges()  # "no sample yet" reported once
         sim = world.scenario.sim
         self._gyro_sigma = sim.imu_gyro_noise_rad_s
         self._acc_sigma = sim.imu_accel_noise_mps2
@@ -230,6 +232,7 @@ class SimOdometry(Odometry):
     def __init__(self, world: SimWorld, name: str = "odometry"):
         super().__init__(name)
         self.world = world
+        self.edges = Edges()  # "no pose yet" reported once
         sim = world.scenario.sim
         self._noise = sim.odometry_noise_m
         self._drift_per_m = sim.odometry_drift_per_m

@@ -3,6 +3,8 @@
 A task declares what it reads (`reads`: names in ports.READABLE). At tick t_s the first task
 asking for a sample reads the driver; every later one at the same tick gets the same sample.
 On the real-time clock the tasks' threads share the cache of the last few ticks under a lock.
+Every driver read also tells the start-up wait (start_wait.py) what came: a source's first
+sample ends its wait.
 """
 
 from __future__ import annotations
@@ -10,20 +12,32 @@ from __future__ import annotations
 import threading
 from collections import OrderedDict
 from collections.abc import Callable
+from typing import TYPE_CHECKING
 
 from daisy_runtime.drivers.interface import DriverSet
 from daisy_runtime.ports import READABLE
+
+if TYPE_CHECKING:
+    from daisy_runtime.runtime.start_wait import FirstSamples
 
 _TICKS_KEPT = 4  # a slower task's thread may still be at an older tick than the 50 Hz one
 
 
 class TickReader:
-    def __init__(self, drivers: DriverSet, teleop=None, estimated: Callable | None = None):
+    def __init__(
+        self,
+        drivers: DriverSet,
+        teleop=None,
+        estimated: Callable | None = None,
+        first: FirstSamples | None = None,
+    ):
         """teleop: the operator's command source (`latest(t_s)`); estimated: the odometry
-        estimate to hand out when there is no odometry driver (leg odometry)."""
+        estimate to hand out when there is no odometry driver (leg odometry); first: the
+        start-up wait every driver read reports to."""
         self.drivers = drivers
         self.teleop = teleop
         self.estimated = estimated
+        self.first = first
         self._ticks: OrderedDict[float, dict] = OrderedDict()
         self._lock = threading.Lock()
 
@@ -43,8 +57,19 @@ class TickReader:
                     continue
                 if name not in cache:
                     cache[name] = self._read(name, t_s)
+                    if self.first is not None:
+                        self.first.seen(name, cache[name], t_s)
                 out[name] = cache[name]
             return out
+
+    def poll(self, names: list[str], t_s: float) -> None:
+        """Read each of `names` once, outside any tick (the start-up wait before the first one);
+        what came goes to the start-up wait only (a depth frame taken here is not fused)."""
+        with self._lock:
+            for name in names:
+                sample = self._read(name, t_s)
+                if self.first is not None:
+                    self.first.seen(name, sample, t_s)
 
     def _read(self, name: str, t_s: float):
         d = self.drivers

@@ -1,6 +1,8 @@
 """The runtime: configuration, drivers and tasks wired together, on either clock.
 
     start    configure and activate every driver (a refusal stops here, drivers shut down)
+    wait     each sensor's first sample (start_wait.py; on the wall clock before the first
+             tick: a sensor silent past the timeout refuses the start, nothing commanded)
     run      the scheduler runs the tasks: the gait task at the base rate, the supervisor
              (faults, falls, goal, duration) and the progress line at 1 Hz
     stop     the gait task sits the robot down; then drivers are deactivated and shut down
@@ -27,6 +29,7 @@ import threading
 import time
 from collections.abc import Callable
 from dataclasses import replace
+from typing import NoReturn
 
 from threadpoolctl import threadpool_limits
 
@@ -52,6 +55,7 @@ from daisy_runtime.runtime.record import RunRecord
 from daisy_runtime.runtime.run_report import RunReport
 from daisy_runtime.runtime.safety import Watchdogs
 from daisy_runtime.runtime.scheduler import Scheduler, TaskSpec
+from daisy_runtime.runtime.start_wait import FirstSamples, StartupError, StartWait, sources_of
 from daisy_runtime.runtime.summary import Observer, RunSummary
 from daisy_runtime.runtime.teleop import TeleopSource
 from daisy_runtime.telemetry.telemetry import Tap, Telemetry
@@ -76,10 +80,6 @@ def blas_threads_limited():
     return threadpool_limits(limits=BLAS_THREADS, user_api="blas")
 
 
-class StartupError(RuntimeError):
-    """A driver refused to configure or activate; the message lists its faults."""
-
-
 def after_task(name: str, hook: Callable[[float], None]):
     """A Runtime `wrap_task` that calls hook(t_s) after each run of the task `name` (a trace
     sampled at that task's rate); the other tasks run as they are."""
@@ -97,7 +97,7 @@ def after_task(name: str, hook: Callable[[float], None]):
     return wrap
 
 
-class Runtime(RunReport):
+class Runtime(RunReport, StartWait):
     def __init__(
         self,
         scenario: Scenario,
@@ -163,7 +163,10 @@ class Runtime(RunReport):
         # Both controllers build the map, as in the paper; only the adaptive one corrects.
         self.mapper = ElevationMapper(scenario, self.model, adaptive=adaptive)
         self.planner = FootholdPlanner(scenario, self.model, adaptive=adaptive)
-        self.reader = TickReader(drivers, teleop, estimated=lambda: self.odometry)
+        self.first_samples = FirstSamples(sources_of(drivers))  # the start-up wait
+        self.reader = TickReader(
+            drivers, teleop, estimated=lambda: self.odometry, first=self.first_samples
+        )
         self.standing_height_m: float | None = None  # the body's height when walking began
         self.progress = progress
         self.teleop = teleop
@@ -178,6 +181,7 @@ class Runtime(RunReport):
             None if teleop is None else TeleopTask(scenario, teleop.name, self.watchdogs)
         )
         self._aborted = False
+        self._start_failed: str | None = None  # a sensor gave nothing in its start-up wait
         self._sensor_checks: list[StartupCheck] = []
         base = scenario.rates.base_rate_hz
         tasks = [TaskSpec("cpg", base, self._gait_tick)]
@@ -226,9 +230,7 @@ class Runtime(RunReport):
                         self._sensor_checks.append(
                             StartupCheck("sensors", False, f"{driver.name}: {faults}")
                         )
-                    self.drivers.actuators.set_led("refused")  # where the modules were found
-                    self.shutdown()
-                    raise StartupError(f"{driver.name} refused to {step}: {faults}")
+                    self._refuse(f"{driver.name} refused to {step}: {faults}")
             if step == "configure":
                 others = [d.name for d in self.drivers.all()[1:]]
                 self._sensor_checks.append(
@@ -240,6 +242,12 @@ class Runtime(RunReport):
         gc.collect()
         gc.freeze()
         self.started.set()
+
+    def _refuse(self, why: str) -> NoReturn:
+        """The start refused: the LED says so (where the modules were found), all shut down."""
+        self.drivers.actuators.set_led("refused")
+        self.shutdown()
+        raise StartupError(why)
 
     def shutdown(self) -> None:
         for driver in self.drivers.all():
@@ -265,7 +273,8 @@ class Runtime(RunReport):
 
     @property
     def finished(self) -> bool:
-        return self._aborted or self.gait.done or self.summary.fell or self.gait.abort_requested
+        ended = self._aborted or self._start_failed is not None or self.gait.done
+        return ended or self.summary.fell or self.gait.abort_requested
 
     def _warm_up(self) -> None:
         """Every task's compiled kernels, once, on throw-away data (nothing changes); then
@@ -360,6 +369,8 @@ class Runtime(RunReport):
 
     def _supervise(self, t_s: float) -> None:
         for fault in self._faults():
+            if self.first_samples.owns(fault):
+                continue  # "nothing yet": the start-up wait's lines say it (start_wait.py)
             level = logging.ERROR if fault.severity is FaultSeverity.ERROR else logging.WARNING
             log.log(level, "t=%.2f s: %s %s: %s", t_s, fault.device, fault.code, fault.message)
             if fault.severity is FaultSeverity.ERROR:
@@ -368,6 +379,7 @@ class Runtime(RunReport):
                     self.request_stop(f"fault {fault.device}/{fault.code}")
         inputs = self._inputs(t_s, ("odometry", "imu", "status"))
         self.supervisor_inputs = inputs
+        self._first_samples_late(t_s, self.first_samples.overdue(t_s))
         self._watch_sensors(t_s)
         if self.gait.phase is Phase.WALK:
             self.summary.on_supervise(t_s)
@@ -407,6 +419,7 @@ class Runtime(RunReport):
             inputs.odometry,
             inputs.imu,
             camera_present=self.drivers.depth_camera is not None,
+            waiting=self.first_samples.waiting(legs=self.estimator is not None),
         )
         for e in events:
             level = logging.ERROR if e.tripped else logging.WARNING
@@ -428,19 +441,21 @@ class Runtime(RunReport):
         self.duration_s = duration_s
         self._wall_start = time.perf_counter()
         self.start()
+        self.first_samples.begin(0.0)  # the sources arrive within the first ticks
         try:
             limit = int(round((duration_s + self._tail_s()) * self.scenario.rates.base_rate_hz))
             with blas_threads_limited():
                 self.scheduler.run_stepped(limit, advance=advance, stop=lambda: self.finished)
         finally:
             self.shutdown()
-        return self._finish(self.scheduler.now_s)
+        return self._finished_summary()
 
     def run_realtime(self, duration_s: float, stop_event: threading.Event | None = None) -> dict:
         """Real time: one thread per task at absolute deadlines (the robot, the viewer)."""
         self.duration_s = duration_s
         self._wall_start = time.perf_counter()
         self.start()
+        self._await_first_samples()
         stop_event = stop_event or threading.Event()
         watcher = threading.Thread(target=self._watch, args=(stop_event,), daemon=True)
         watcher.start()
@@ -459,7 +474,7 @@ class Runtime(RunReport):
             sys.setswitchinterval(switch)
             stop_event.set()
             self.shutdown()
-        return self._finish(self.scheduler.now_s)
+        return self._finished_summary()
 
     def _fifo(self) -> dict[str, int] | None:
         prio = self.scenario.rates.fifo_priority

@@ -21,8 +21,10 @@
   -> stop walking, sit down from where the joints are.
 
 The depth and odometry reactions are undone when the source has been good again for
-RECOVER_S: the adaptive controller resumes (said in the log too). `Watchdogs.check` is pure
-bookkeeping over the samples it is given; the runtime applies the reactions.
+RECOVER_S: the adaptive controller resumes (said in the log too). A source still in its
+start-up wait (runtime/start_wait.py) has no watchdog yet: the wait's timeout is its check.
+`Watchdogs.check` is pure bookkeeping over the samples it is given; the runtime applies the
+reactions. Every watchdog reports its edges only: one event when it trips, one when it clears.
 """
 
 from __future__ import annotations
@@ -99,29 +101,34 @@ class Watchdogs:
         imu: ImuSample | None,
         camera_present: bool,
         started_s: float = 0.0,
+        waiting: frozenset[str] = frozenset(),
     ) -> list[SafetyEvent]:
         """The events of this check (trips and clears), also kept in `events`. `started_s`:
-        when the sources were expected to start (sensors get that long to deliver)."""
+        when the sources were expected to start (sensors get that long to deliver); waiting:
+        the sources ("depth", "odometry", "imu") still in their start-up wait (start_wait.py),
+        whose watchdogs do not count until their first sample."""
         c, out = self.cfg, []
-        if camera_present:
+        if camera_present and "depth" not in waiting:
             last = self._last_depth_s if self._last_depth_s is not None else started_s
             age = t_s - last
             why = f"no depth frame for {age:.2f} s"
             self._update(out, t_s, "depth", age > c.depth_timeout_s, FALLBACK, why)
-        bad, why = _odometry_bad(t_s, odometry, c, started_s)
-        if not bad and odometry is not None:
-            jump = self._jump(odometry.position_m)
-            if jump > c.odometry_max_jump_m:
-                bad, why = True, f"odometry jumped {jump:.3f} m between checks"
-        self._update(out, t_s, "odometry", bad, FALLBACK, why)
+        if "odometry" not in waiting:
+            bad, why = _odometry_bad(t_s, odometry, c, started_s)
+            if not bad and odometry is not None:
+                jump = self._jump(odometry.position_m)
+                if jump > c.odometry_max_jump_m:
+                    bad, why = True, f"odometry jumped {jump:.3f} m between checks"
+            self._update(out, t_s, "odometry", bad, FALLBACK, why)
         if imu is not None and imu_finite(imu):
             self._last_imu_s = t_s
             tilt = tilt_deg(imu.orientation_wxyz)
             why = f"body tilted {tilt:.1f} deg (limit {c.tilt_limit_deg:g})"
             self._update(out, t_s, "tilt", tilt > c.tilt_limit_deg, LOWER, why)
-        last = self._last_imu_s if self._last_imu_s is not None else started_s
-        why = f"no finite IMU sample for {t_s - last:.2f} s"
-        self._update(out, t_s, "imu", t_s - last > c.imu_timeout_s, BLIND, why)
+        if "imu" not in waiting:
+            last = self._last_imu_s if self._last_imu_s is not None else started_s
+            why = f"no finite IMU sample for {t_s - last:.2f} s"
+            self._update(out, t_s, "imu", t_s - last > c.imu_timeout_s, BLIND, why)
         return out
 
     def _jump(self, position_m: np.ndarray) -> float:

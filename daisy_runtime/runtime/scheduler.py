@@ -33,6 +33,8 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from daisy_runtime.core.edges import Edges
+
 log = logging.getLogger(__name__)
 
 _RATE_TOL = 1e-9  # relative tolerance on base_rate / rate being a whole number
@@ -125,16 +127,22 @@ def _divisor(spec: TaskSpec, base_rate_hz: float) -> int:
     return n
 
 
-def _set_fifo(priority: int, name: str) -> bool | str:
-    """The calling thread to SCHED_FIFO at `priority`: True, or why not (logged)."""
+def _set_fifo(priority: int, name: str, edges: Edges) -> bool | str:
+    """The calling thread to SCHED_FIFO at `priority`: True, or why not (logged once per run
+    and reason, for the first task refused: every task's thread meets the same refusal)."""
     try:
         os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
         return True
     except (AttributeError, OSError, ValueError) as exc:  # not Linux, not permitted, bad value
         why = f"{type(exc).__name__}: {exc}"
-        log.warning(
-            "task %r: SCHED_FIFO priority %d refused (%s); runs unprioritised", name, priority, why
-        )
+        if edges.rise("SCHED_FIFO", why):
+            log.warning(
+                "task %r: SCHED_FIFO priority %d refused (%s); the tasks refused run "
+                "unprioritised (Scheduler.fifo_status)",
+                name,
+                priority,
+                why,
+            )
         return why
 
 
@@ -164,6 +172,7 @@ class Scheduler:
         self._now_s = 0.0
         self._rt: tuple[Callable[[], float], float, float] | None = None  # clock, start, t0_s
         self._fifo_wanted: dict[str, int] = {}
+        self._fifo_edges = Edges()  # a refusal is logged once per run
         self._spin_s: dict[str, float] = {}
         self.fifo_status: dict[str, bool | str] = {}  # per task of the last real-time run
 
@@ -257,7 +266,8 @@ class Scheduler:
 
         fifo_priority: task name -> SCHED_FIFO priority (1-99) that task's thread asks for at
         its start (Linux; needs CAP_SYS_NICE or an rtprio limit). Whether each got it is in
-        `fifo_status` (True, or the reason it did not); a refusal is logged, the task runs on.
+        `fifo_status` (True, or the reason it did not); a refusal is logged once per run and
+        reason (not per task), the task runs on.
         spin_s: task name -> seconds before each deadline that task's thread stops sleeping
         and polls the clock instead: a timed sleep wakes up to ~1 ms late on a virtual
         machine, polling is exact (it costs that much CPU per period).
@@ -273,6 +283,7 @@ class Scheduler:
             t_end = None if duration_s is None else t_start + duration_s
             self._rt = (clock, t_start, tick0 / self._base)
             self._fifo_wanted = dict(fifo_priority or {})
+            self._fifo_edges = Edges()
             self._spin_s = {k: float(v) for k, v in (spin_s or {}).items()}
             self.fifo_status = {}
             wait = stop.wait if sleep is None else sleep
@@ -327,7 +338,8 @@ class Scheduler:
         base, div, rec = self._base, self._div[spec.name], self._rec[spec.name]
         period = div / base
         if spec.name in self._fifo_wanted:
-            self.fifo_status[spec.name] = _set_fifo(self._fifo_wanted[spec.name], spec.name)
+            wanted = self._fifo_wanted[spec.name]
+            self.fifo_status[spec.name] = _set_fifo(wanted, spec.name, self._fifo_edges)
         spin_s = self._spin_s.get(spec.name, 0.0)
         j = -(-tick0 // div) * div  # first tick of this task's grid at or after tick0
         while not _is_set(stop, stop_event):
