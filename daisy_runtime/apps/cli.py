@@ -54,6 +54,8 @@ def main(argv: list[str] | None = None) -> int:
         level=logging.INFO if args.verbose else logging.WARNING,
         format="%(levelname)s %(name)s: %(message)s",
     )
+    # the start-up's waiting and arrival lines, one per sensor, are shown without -v too
+    logging.getLogger("daisy_runtime.runtime.start_wait").setLevel(logging.INFO)
 
     if args.check_config is not None:
         try:

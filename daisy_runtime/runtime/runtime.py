@@ -398,7 +398,8 @@ class Runtime(RunReport, StartWait):
         cmd = self.reader.read(t_s, ("teleop",))["teleop"]
         imu = self.gait_snapshot.imu if self.gait_snapshot is not None else None
         yaw = None if imu is None else yaw_of(imu.orientation_wxyz)
-        go, ref = self.teleop_task.update(t_s, cmd, self.gait.phase is Phase.WALK, yaw)
+        gait = None if self.gait_snapshot is None else self.gait_snapshot.gait
+        go, ref = self.teleop_task.update(t_s, cmd, self.gait.phase is Phase.WALK, yaw, gait)
         if go:
             self.gait.request_go()
         if ref is not None:
