@@ -51,7 +51,8 @@ def test_the_courses_ship_as_package_data():
 @pytest.mark.parametrize("name", sorted(COURSES))
 def test_only_the_course_differs_from_the_papers(name):
     """Not tuned on: the robot, rates, CPG, controller and sim settings are the paper's course's
-    of the same kind; only the terrain's dimensions (and the scenario's name) differ."""
+    of the same kind; only the terrain's dimensions (and the scenario's name) differ, and on
+    the steep flight the tilt watchdog's limit (its slope is 28 deg: stairs_steep.yaml)."""
     ours = load_scenario(CONFIGS / name).model_dump()
     paper = load_scenario(CONFIGS / COURSES[name]).model_dump()
     assert ours["scenario"]["terrain"]["kind"] == paper["scenario"]["terrain"]["kind"]
@@ -65,7 +66,8 @@ def test_only_the_course_differs_from_the_papers(name):
         if (ours[section] if key is None else ours[section].get(key))
         != (paper[section] if key is None else paper[section][key])
     )
-    assert not changed, f"{name} no longer has {COURSES[name]}'s {changed}: copy them over"
+    allowed = ["safety.tilt_limit_deg"] if name == "stairs_steep.yaml" else []
+    assert changed == allowed, f"{name} no longer has {COURSES[name]}'s {changed}: copy them over"
 
 
 def test_the_steep_flight_has_short_treads_and_high_risers(stairs):

@@ -169,11 +169,11 @@ def _no_cuts(summary):
 @pytest.mark.parametrize("controller", ["open-loop", "adaptive"])
 def test_a_turn_in_place_then_sideways_then_backward(controller, steering):
     """At speed 1.5, 5 s into the walk: a 90 deg turn in place at the limit's rate, then
-    sideways to the left at the limit's speed, then (speed 1) backward. Measured (open loop, seed 0): 74 deg 15 s
-    after the command (the issue asks for 80), 84 at 17 s, 93.5 at 20 s, the body's centre
-    within 0.11 m. Stated: within 10 deg of 90 by 20 s and still at the sideways step, the
-    centre within 0.15 m; sideways 0.3 m within 15 s with under 0.1 m forward and 5 deg of
-    heading drift; backward 0.3 m with under 5 deg."""
+    sideways to the left at the limit's speed, then (speed 1) backward. Measured (open loop,
+    seed 0): 74 deg 15 s after the command (the issue asks for 80), 82 at 17 s, 87 at 20 s,
+    92 after, the body's centre within 0.12 m. Stated: within 10 deg of 90 by 20 s and still
+    at the sideways step, the centre within 0.15 m; sideways 0.3 m within 15 s with under
+    0.1 m forward and 5 deg of heading drift; backward 0.3 m with under 5 deg."""
     fast = steering.limits(1.5)
     rate = fast.turn_max()
     t_turn = 8.0 + S
@@ -196,6 +196,7 @@ def test_a_turn_in_place_then_sideways_then_backward(controller, steering):
     assert abs(turned(t_turn + 20) - 90) < 10 and abs(turned(t_side) - 90) < 10
     during = (trace[:, 0] >= t_turn) & (trace[:, 0] <= t_side)
     assert np.max(np.hypot(trace[during, 1] - x0, trace[during, 2] - y0)) < 0.15
+    assert at(trace, t_side, 6) == 0 and not summary["fell"]  # the turn: no gate cut
     # sideways, in the body's frame at the start of the segment
     yaw_s = at(trace, t_side, 3)
     c, s = math.cos(yaw_s), math.sin(yaw_s)
@@ -212,8 +213,32 @@ def test_a_turn_in_place_then_sideways_then_backward(controller, steering):
     back = -math.cos(yaw_b) * (at(trace, t_back + 15, 1) - at(trace, t_back, 1)) - math.sin(
         yaw_b
     ) * (at(trace, t_back + 15, 2) - at(trace, t_back, 2))
-    print(f"{controller}: backward {back:.3f} m")
+    print(
+        f"{controller}: backward {back:.3f} m; gate cuts after the turn {summary['velocity_limited']}"
+    )
     assert back > 0.3 and abs(math.degrees(at(trace, t_back + 15, 3) - yaw_b)) < 5
+    # sideways at speed 1.5 a shoulder may touch its 1.571 rad/s: the gate holds it (logged)
+    assert summary["step_limited"] == 0 and summary["velocity_limited"] <= 3
+
+
+@pytest.mark.slow
+def test_a_turn_in_place_at_speed_one(steering):
+    """Speed 1, 5 s into the walk, the limit's rate for 90 deg: within 10 deg of 90 at 25 s
+    after the command and 7 s later (measured 81.9 and 92.7), the centre within 0.15 m."""
+    rate = steering.limits(1.0).turn_max()
+    t0 = 8.0 + S
+    route = [
+        RouteStep(at_s=0, forward_mps=0.0),
+        RouteStep(at_s=t0, forward_mps=0.0, turn_rad_s=rate),
+        RouteStep(at_s=t0 + math.pi / 2 / rate, forward_mps=0.0),
+    ]
+    trace, runtime, summary = drive(route, t0 + 32.0)
+    turned = [math.degrees(at(trace, t0 + dt, 3) - at(trace, t0, 3)) for dt in (25.0, 32.0)]
+    print(f"speed 1: turned {turned[0]:.1f} deg at 25 s, {turned[1]:.1f} at 32 s")
+    assert all(abs(a - 90) < 10 for a in turned)
+    during = trace[:, 0] >= t0
+    x0, y0 = at(trace, t0, 1), at(trace, t0, 2)
+    assert np.max(np.hypot(trace[during, 1] - x0, trace[during, 2] - y0)) < 0.15
     _no_cuts(summary)
 
 

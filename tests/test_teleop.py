@@ -31,8 +31,9 @@ def drive(
     route, duration_s, faults=(), gait=None, physics=None, sensors=None, controller="open-loop"
 ):
     """A stepped run on flat ground driven by `route` (open loop unless `controller`); the
-    body's true (t, x, y, yaw, z) and the number of feet touching the ground at 10 Hz, the
-    runtime and the summary (every command audited: none unsafe)."""
+    body's true (t, x, y, yaw, z), the number of feet touching the ground and the gate's cuts
+    so far (steps and velocities) at 10 Hz, the runtime and the summary (every command
+    audited: none unsafe)."""
     scenario = load_scenario(CONFIGS / "flat.yaml")
     scenario = scenario.model_copy(update={"faults": list(faults)})
     if gait is not None:
@@ -47,11 +48,14 @@ def drive(
     backend = make_sim(scenario, 0)
     audit = CommandAudit(backend.drivers.actuators, scenario)
     trace = []
+    held = []  # the runtime, once made
 
     def sample(t_s):
         pos, quat = backend.observer.body_pose()
         feet = int(backend.world._in_contact.sum())
-        trace.append((t_s, pos[0], pos[1], yaw_of(quat), pos[2], feet))
+        counts = held[0].gait.gate.counts
+        cuts = counts.step_limited + counts.velocity_limited
+        trace.append((t_s, pos[0], pos[1], yaw_of(quat), pos[2], feet, cuts))
 
     source = backend.world.faults.wrap_teleop(ScriptedRoute(route), lambda: backend.world.time_s)
     runtime = Runtime(
@@ -64,6 +68,7 @@ def drive(
         wrap_task=after_task("supervisor", sample),
         teleop=source,
     )
+    held.append(runtime)
     runtime.judge = judge(runtime.scenario)
     summary = runtime.run_stepped(duration_s, backend.world.step_to)
     assert audit.counts.unsafe == 0
@@ -77,22 +82,25 @@ def at(trace, t_s, col):
 
 
 def test_a_scripted_route_with_turns_is_followed():
-    """Straight, left, straight, right, straight. Stated tolerance: each turn within 30 % of
-    the commanded angle, straight segments within 3 deg of their heading (measured <= 1.8),
-    no fall, no command-gate intervention."""
+    """Straight, left, straight, right, straight. Each leg takes a new stride at its next
+    lift-off, so a turn goes on for up to a cycle (6.3 s) after its command ends: it is judged
+    7 s later. Stated tolerance: each turn within 30 % of the commanded angle, straight
+    segments (from 7 s after a turn) within 3 deg of their heading, no fall, no command-gate
+    intervention."""
     rate = 0.015
     route = [
         RouteStep(at_s=0),
         RouteStep(at_s=6 + S, turn_rad_s=rate),
         RouteStep(at_s=21 + S),
-        RouteStep(at_s=27 + S, turn_rad_s=-rate),
-        RouteStep(at_s=42 + S),
+        RouteStep(at_s=33 + S, turn_rad_s=-rate),
+        RouteStep(at_s=48 + S),
     ]
-    trace, runtime, summary = drive(route, 48.0 + S)
-    left = at(trace, 21 + S, 3) - at(trace, 6 + S, 3)
-    right = at(trace, 42 + S, 3) - at(trace, 27 + S, 3)
+    trace, runtime, summary = drive(route, 60.0 + S)
+    left = at(trace, 28 + S, 3) - at(trace, 6 + S, 3)
+    right = at(trace, 55 + S, 3) - at(trace, 33 + S, 3)
+    print(f"turned {math.degrees(left):.1f} and {math.degrees(right):.1f} deg of 12.9")
     assert left == pytest.approx(rate * 15, rel=0.3) and right == pytest.approx(-rate * 15, rel=0.3)
-    for a, b in ((3.5, 6), (22, 27), (43, 48)):
+    for a, b in ((3.5, 6), (28, 33), (55, 60)):
         a, b = a + S, b + S
         assert abs(at(trace, b, 3) - at(trace, a, 3)) < math.radians(3), (a, b)
     assert not summary["fell"] and summary["distance_m"] > 0.8
