@@ -80,6 +80,7 @@ STOPS = [
 ]
 
 
+@pytest.mark.slow  # a stepped walk per fault kind: run without coverage
 @pytest.mark.parametrize("spec,sign", STOPS, ids=[s.kind for s, _ in STOPS])
 def test_faults_that_end_the_walk_stop_it_in_time_and_sit_down(spec, sign):
     summary, runtime, _ = run_with(spec)
@@ -107,6 +108,7 @@ VISION = [
 ]
 
 
+@pytest.mark.slow  # a stepped walk per fault kind: run without coverage
 @pytest.mark.parametrize("spec,watchdog", VISION, ids=[s.kind for s, _ in VISION])
 def test_vision_faults_open_the_loop_in_time_and_the_controller_comes_back(spec, watchdog):
     odometry = "t265" if spec.kind.startswith("odometry") else "legs"  # the T265's faults
@@ -337,6 +339,7 @@ MODULE_WATCHDOGS = [
 ]
 
 
+@pytest.mark.slow  # a stepped walk per fault kind: run without coverage
 @pytest.mark.parametrize(
     "spec,watchdog", MODULE_WATCHDOGS, ids=[s.kind for s, _ in MODULE_WATCHDOGS]
 )
