@@ -18,6 +18,7 @@ from daisy_runtime.core.steering import (
     Twist,
     leg_strides,
     resolve_twist,
+    stride_bounds,
 )
 from daisy_runtime.core.stroke import stroke_reachable_kernel
 from daisy_runtime.runtime.gait_reference import Steering
@@ -53,13 +54,26 @@ def test_the_strides_of_a_twist_move_the_body_rigidly(steering):
             np.testing.assert_allclose(
                 fit, [twist.forward_mps, twist.sideways_mps, twist.turn_rad_s], atol=1e-12
             )
-    # a turn in place at the limit: the sides stride in opposite directions, the widest at s
+    # a turn in place at the limit: the sides stride in opposite directions, and the middle
+    # legs (widest apart) at their bound, the others within theirs
     w = lim.turn_max()
     fwd, _, clipped = leg_strides(Twist(0.0, 0.0, w), steering.feet_xy_m, 1.0, 0.5, 0.13)
-    assert not clipped and np.max(np.abs(fwd)) == pytest.approx(0.13)
+    bounds = stride_bounds(0.13)
+    assert not clipped and np.all(np.abs(fwd) <= bounds + 1e-12)
+    np.testing.assert_allclose(np.abs(fwd[2:4]), bounds[2:4])
     assert np.all(np.sign(fwd) == -np.sign(steering.feet_xy_m[:, 1]))
-    _, _, clipped = leg_strides(Twist(0.0, 0.0, 1.2 * w), steering.feet_xy_m, 1.0, 0.5, 0.13)
+    _, _, clipped = leg_strides(Twist(0.0, 0.0, 1.02 * w), steering.feet_xy_m, 1.0, 0.5, 0.13)
     assert clipped  # beyond the limit the gait says so (and logs it)
+
+
+def _at_bound(twist, steering, speed=1.0):
+    """Whether a twist's strides are within every leg's bound with one leg at it (or the
+    forward speed at its limit)."""
+    omega = steering.omega0_rad_s * speed
+    fwd, _, clipped = leg_strides(twist, steering.feet_xy_m, omega, 0.5, steering.stride_m)
+    slack = np.min(stride_bounds(steering.stride_m) - np.abs(fwd))
+    at_forward = twist.forward_mps == pytest.approx(steering.limits(speed).forward_mps)
+    return not clipped and slack > -1e-12 and (slack < 1e-12 or at_forward)
 
 
 def test_the_limits_follow_from_the_stroke_the_gait_and_the_speed(steering):
@@ -67,23 +81,28 @@ def test_the_limits_follow_from_the_stroke_the_gait_and_the_speed(steering):
     assert one.forward_mps == pytest.approx(0.13 / math.pi)  # the nominal stride's speed
     assert fast.turn_max() == pytest.approx(1.5 * one.turn_max())
     assert wave.forward_mps == pytest.approx(one.forward_mps / 5)  # stance 5x as long
-    assert one.turn_max() == pytest.approx(
-        one.forward_mps / np.max(np.abs(steering.feet_xy_m[:, 1]))
-    )
-    assert one.turn_max(one.forward_mps) == 0.0  # full speed ahead leaves no turn
+    # the turn in place, at 1.5 faster than 0.13 m strides on the widest track allow
+    assert fast.turn_max() > 0.13 / (2 * math.pi / 3) / np.max(np.abs(steering.feet_xy_m[:, 1]))
+    assert _at_bound(Twist(0.0, 0.0, one.turn_max()), steering)
+    # full speed ahead leaves only what the legs' reach beyond s gives, at their bounds
+    beside = one.turn_max(one.forward_mps)
+    assert 0 < beside < 0.2 * one.turn_max()
+    assert _at_bound(Twist(one.forward_mps, 0.0, beside), steering)
     # an arc keeps its radius when its speed is clamped; forward None: as fast as it allows
     arc, said = resolve_twist(None, 0.0, 0.0, 1.0, one)
     assert not said and arc.forward_mps / arc.turn_rad_s == pytest.approx(1.0)
-    assert arc.forward_mps + arc.turn_rad_s * one.y_max_m == pytest.approx(one.forward_mps)
+    assert _at_bound(arc, steering)
     fast_arc, said = resolve_twist(0.05, 0.0, 0.0, -1.0, one)
     assert said and fast_arc.forward_mps / fast_arc.turn_rad_s == pytest.approx(-1.0)
     turn, said = resolve_twist(None, 0.0, 0.5, None, one)
     assert turn.forward_mps == 0.0 and turn.turn_rad_s == pytest.approx(one.turn_max())
     assert said == [f"turn_rad_s +0.5000 -> {one.turn_max():+.4f}"]
+    gentle, _ = resolve_twist(None, 0.0, 0.2 * one.turn_max(), None, one)
+    assert _at_bound(gentle, steering)  # forward None beside a turn: as fast as it leaves
 
 
 def test_the_strides_bounds_keep_every_stroke_reachable():
-    """Strokes of +-s with the tracks moved by half the lateral bound either way, and the
+    """Strokes of s and of +-each leg's bound (`stride_bounds`) with the tracks moved by half the lateral bound either way, and the
     foothold correction's dY (controller.max_offset_m) on top, stay within the elbow IK's reach
     and the minimum reach (the planner vets larger offsets itself)."""
     for name in ("flat", "stairs", "obstacles"):
@@ -93,14 +112,15 @@ def test_the_strides_bounds_keep_every_stroke_reachable():
 
         p, st = nominal_parameters(sc.robot, sc.cpg), nominal_stance(g, sc.cpg)
         max_dy = sc.controller.max_offset_m[1]
-        for stride in (st.stride_m, -st.stride_m, 0.0):
+        bounds = stride_bounds(st.stride_m)
+        for stride in (np.full(6, st.stride_m), bounds, -bounds, np.zeros(6)):
             back = st.u_back_m + 0.5 * (stride - st.stride_m)
             for half in (-0.5, 0.5):
                 for dy in (-max_dy, 0.0, max_dy):
                     shift = half * LATERAL_STRIDE_MAX_M + dy
                     ok = stroke_reachable_kernel(
                         back,
-                        np.full(6, stride),
+                        stride,
                         g.track_v(st.track_y_m + shift),
                         p.b,
                         p.c_y,
@@ -169,11 +189,11 @@ def _no_cuts(summary):
 @pytest.mark.parametrize("controller", ["open-loop", "adaptive"])
 def test_a_turn_in_place_then_sideways_then_backward(controller, steering):
     """At speed 1.5, 5 s into the walk: a 90 deg turn in place at the limit's rate, then
-    sideways to the left at the limit's speed, then (speed 1) backward. Measured (open loop,
-    seed 0): 74 deg 15 s after the command (the issue asks for 80), 82 at 17 s, 87 at 20 s,
-    92 after, the body's centre within 0.12 m. Stated: within 10 deg of 90 by 20 s and still
-    at the sideways step, the centre within 0.15 m; sideways 0.3 m within 15 s with under
-    0.1 m forward and 5 deg of heading drift; backward 0.3 m with under 5 deg."""
+    sideways to the left at the limit's speed, then (speed 1) backward. Measured (seed 0):
+    83.8 deg (open loop) and 84.3 (adaptive) 15 s after the command, the body's centre within
+    0.05 m. Stated: within 10 deg of 90 at 15 s and still at the sideways step, the centre
+    within 0.15 m; sideways 0.3 m within 15 s with under 0.1 m forward and 5 deg of heading
+    drift; backward 0.3 m with under 5 deg."""
     fast = steering.limits(1.5)
     rate = fast.turn_max()
     t_turn = 8.0 + S
@@ -193,7 +213,7 @@ def test_a_turn_in_place_then_sideways_then_backward(controller, steering):
     print(
         f"{controller}: turned {turned(t_turn + 15):.1f} deg at 15 s, {turned(t_turn + 20):.1f} at 20 s"
     )
-    assert abs(turned(t_turn + 20) - 90) < 10 and abs(turned(t_side) - 90) < 10
+    assert abs(turned(t_turn + 15) - 90) < 10 and abs(turned(t_side) - 90) < 10
     during = (trace[:, 0] >= t_turn) & (trace[:, 0] <= t_side)
     assert np.max(np.hypot(trace[during, 1] - x0, trace[during, 2] - y0)) < 0.15
     assert at(trace, t_side, 6) == 0 and not summary["fell"]  # the turn: no gate cut

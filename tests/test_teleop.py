@@ -206,7 +206,9 @@ def test_mobile_io_sets_its_layout_and_maps_buttons_and_sliders():
 
     now = [1.0]
     app = MobileIoDouble()
-    limits = lambda speed: SteeringLimits(0.04 * speed, 0.02 * speed, 0.5)  # noqa: E731
+    limits = lambda speed: SteeringLimits(  # noqa: E731
+        0.04 * speed, 0.02 * speed, (0.04 * speed,) * 6, (0.5,) * 6
+    )
     mobile = MobileIoTeleop(MobileIoConfig(), clock=lambda: now[0], limits=limits, device=app)
     assert mobile.connect() is None
     assert ("set_button_mode", 1, 1) in app.calls  # walk is a toggle

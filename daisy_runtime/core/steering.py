@@ -11,9 +11,11 @@ with (x_i, y_i) the foot at its stroke's centre. The forward stride is Eq. 10-11
 along the leg's track (the sides split down to opposite signs: a turn in place); the lateral
 one shifts the track across the stroke during stance and back during the swing (the gait's
 `lateral_shift`). The stroke's reach bounds both: |forward_i| <= the scenario's stride s
-(cpg.stride_m) and |lateral_i| <= LATERAL_STRIDE_MAX_M (per leg). The forward bound makes the limits
-(`SteeringLimits`) of a speed: the turn rate that leaves every forward stride within s is
-(s / T - |v_x|) / max |y_i|. Front and rear feet would need a lateral stride for the turn
+(cpg.stride_m) walking straight, and in a turn each leg's longer reach STRIDE_MAX_M (the
+outer legs stride beyond s; the middle legs, widest apart, bound the turn), and
+|lateral_i| <= LATERAL_STRIDE_MAX_M (per leg). The bounds make the limits (`SteeringLimits`) of
+a speed: forward s / T, and the turn rate that leaves every forward stride within its bound,
+min_i (S_i / T - |v_x|) / |y_i|. Front and rear feet would need a lateral stride for the turn
 beyond the bound at the faster rates; it is clipped there (those feet slip a little, the
 heading loop on the yaw estimate makes up the rest).
 """
@@ -28,7 +30,17 @@ import numpy as np
 # m, per leg (front, front, middle, middle, rear, rear): a track within half of it of d_i plus
 # the foothold correction's +-0.06 (controller.max_offset_m) keeps every stroke of +-s within
 # the elbow IK's reach (tests/test_steering.py checks it); the middle legs reach less inward
-LATERAL_STRIDE_MAX_M = np.array([0.12, 0.12, 0.08, 0.08, 0.12, 0.12])
+LATERAL_STRIDE_MAX_M = np.array([0.17, 0.17, 0.08, 0.08, 0.12, 0.12])
+# m, per leg: the longest forward stroke a turn may give a leg, within the same reach (the
+# rear legs reach 0.14 with those margins, the others more; tests/test_steering.py checks
+# it); 0.16 on the middle legs sets the turn in place's rate at 0.16 / (T 0.51 m)
+STRIDE_MAX_M = np.array([0.16, 0.16, 0.16, 0.16, 0.14, 0.14])
+
+
+def stride_bounds(stride_m: float) -> np.ndarray:
+    """(6,) m: each leg's forward stride bound with the scenario's stride s (m): its reach,
+    never less than s."""
+    return np.maximum(STRIDE_MAX_M, stride_m)
 
 
 @dataclass(frozen=True)
@@ -52,33 +64,47 @@ def stance_s(omega0_rad_s: float, duty: float) -> float:
 @dataclass(frozen=True)
 class SteeringLimits:
     """What the strides allow at one CPG frequency: forward and sideways (m/s) alone, and the
-    turn rate (rad/s) beside a forward speed (`turn_max`). y_max_m: the widest track."""
+    turn rate (rad/s) beside a forward speed (`turn_max`). leg_mps: each leg's stride bound
+    over the stance time (m/s); y_abs_m: each foot's |y| (m)."""
 
     forward_mps: float
     sideways_mps: float
-    y_max_m: float
+    leg_mps: tuple[float, ...]
+    y_abs_m: tuple[float, ...]
 
     def turn_max(self, forward_mps: float = 0.0) -> float:
-        """The turn rate (rad/s) whose outer forward stride stays within s at this forward
-        speed (m/s): 0 at full forward speed, the turn in place's at 0."""
-        return max(self.forward_mps - abs(forward_mps), 0.0) / self.y_max_m
+        """The turn rate (rad/s) that keeps every leg's forward stride within its bound at
+        this forward speed (m/s): the turn in place's at 0."""
+        v = abs(forward_mps)
+        return max(float(np.min((np.array(self.leg_mps) - v) / np.array(self.y_abs_m))), 0.0)
+
+    def forward_beside(self, turn_rad_s: float) -> float:
+        """The fastest forward speed (m/s) this turn rate (rad/s) leaves: every leg's
+        |v_x| + |w| |y_i| within its bound, v_x within the forward limit."""
+        w = abs(turn_rad_s)
+        room = float(np.min(np.array(self.leg_mps) - w * np.array(self.y_abs_m)))
+        return max(min(self.forward_mps, room), 0.0)
 
     def arc_forward_max(self, radius_m: float) -> float:
-        """The fastest forward speed (m/s) on an arc of this radius (m): v (1 + y_max / R)
-        within the forward bound."""
-        return self.forward_mps / (1.0 + self.y_max_m / abs(radius_m))
+        """The fastest forward speed (m/s) on an arc of this radius (m): each leg's
+        v (1 + |y_i| / R) within its bound, v within the forward limit."""
+        r = abs(radius_m)
+        legs = float(np.min(np.array(self.leg_mps) / (1.0 + np.array(self.y_abs_m) / r)))
+        return min(self.forward_mps, legs)
 
 
 def steering_limits(
     stride_m: float, feet_xy_m: np.ndarray, omega0_rad_s: float, duty: float
 ) -> SteeringLimits:
-    """The limits at CPG frequency omega0_rad_s and duty factor `duty`, for strokes of up to
-    stride_m (m) with feet at feet_xy_m (6, 2) (m, body frame, stroke centres)."""
+    """The limits at CPG frequency omega0_rad_s and duty factor `duty`, for strokes of
+    stride_m (m) walking straight (`stride_bounds` in a turn) with feet at feet_xy_m (6, 2) (m,
+    body frame, stroke centres)."""
     t = stance_s(omega0_rad_s, duty)
-    y_max = float(np.max(np.abs(feet_xy_m[:, 1])))
+    y_abs = tuple(float(y) for y in np.abs(feet_xy_m[:, 1]))
     if not math.isfinite(t):
-        return SteeringLimits(0.0, 0.0, y_max)
-    return SteeringLimits(stride_m / t, float(LATERAL_STRIDE_MAX_M.min()) / t, y_max)
+        return SteeringLimits(0.0, 0.0, (0.0,) * 6, y_abs)
+    legs = tuple(float(b) / t for b in stride_bounds(stride_m))
+    return SteeringLimits(stride_m / t, float(LATERAL_STRIDE_MAX_M.min()) / t, legs, y_abs)
 
 
 def stroke_centres_xy(geom, stance) -> np.ndarray:
@@ -90,13 +116,14 @@ def stroke_centres_xy(geom, stance) -> np.ndarray:
 
 
 def leg_strides(
-    twist: Twist, feet_xy_m: np.ndarray, omega0_rad_s: float, duty: float, stride_max_m: float
+    twist: Twist, feet_xy_m: np.ndarray, omega0_rad_s: float, duty: float, stride_m: float
 ) -> tuple[np.ndarray, np.ndarray, bool]:
     """(forward (6,), lateral (6,), clipped): the strides (m, positive backward and
-    rightward: what the stance takes up) of a twist. The turn's lateral part is clipped to
-    LATERAL_STRIDE_MAX_M with the sideways one (by design: front and rear feet slip there);
-    a forward stride beyond stride_max_m (a twist beyond this gait's limits) is clipped too,
-    and says so (`clipped`)."""
+    rightward: what the stance takes up) of a twist, with the scenario's stride s = stride_m
+    (m). The turn's lateral part is clipped to LATERAL_STRIDE_MAX_M with the sideways one (by
+    design: front and rear feet slip there); a forward stride beyond its leg's bound
+    (`stride_bounds`: a twist beyond this gait's limits) is clipped too, and says so
+    (`clipped`)."""
     t = stance_s(omega0_rad_s, duty)
     if not math.isfinite(t):
         return np.zeros(6), np.zeros(6), False
@@ -104,8 +131,9 @@ def leg_strides(
     forward = (twist.forward_mps - twist.turn_rad_s * y) * t
     lateral = (twist.sideways_mps + twist.turn_rad_s * x) * t
     # a hair of slack: limits computed at this gait give strides of s up to rounding
-    clipped = bool(np.any(np.abs(forward) > stride_max_m * (1 + 1e-9)))
-    forward = np.clip(forward, -stride_max_m, stride_max_m)
+    bound = stride_bounds(stride_m)
+    clipped = bool(np.any(np.abs(forward) > bound * (1 + 1e-9)))
+    forward = np.clip(forward, -bound, bound)
     return forward, np.clip(lateral, -LATERAL_STRIDE_MAX_M, LATERAL_STRIDE_MAX_M), clipped
 
 
@@ -134,11 +162,11 @@ def resolve_twist(
     limits: SteeringLimits,
 ) -> tuple[Twist, list[str]]:
     """The twist a command asks for, within the limits, and what was clamped. forward_mps
-    None: as fast as the turn leaves (the outer stride at s), or as the arc allows; an arc
+    None: as fast as the turn leaves (`forward_beside`), or as the arc allows; an arc
     (radius_m, m, > 0 left) keeps its radius when its speed is clamped."""
     if radius_m is None:
         if forward_mps is None:
-            forward_mps = max(limits.forward_mps - abs(turn_rad_s) * limits.y_max_m, 0.0)
+            forward_mps = limits.forward_beside(turn_rad_s)
         return clamp_twist(Twist(forward_mps, sideways_mps, turn_rad_s), limits)
     fastest = limits.arc_forward_max(radius_m)
     said = []

@@ -77,7 +77,7 @@ class GaitModulation:
         )
         if clipped and not self._strides_clipped:  # the teleop task's limits were another gait's
             log.warning(
-                "t=%.2f s: strides beyond the stroke (s = %.3f m) for forward %+.4f m/s, "
+                "t=%.2f s: strides beyond the legs' bounds (s = %.3f m) for forward %+.4f m/s, "
                 "turn %+.4f rad/s at this gait; clipped",
                 t_s,
                 self.nominal.stride_m,

@@ -120,8 +120,9 @@ def effective(
 HEADING_KP = 0.3  # 1/s: heading error -> extra turn rate (the strides answer half a cycle late)
 HEADING_ERROR_MAX = 0.1  # rad: the error the correction acts on is clipped (0.2 overshot 11 deg)
 # rad: the target runs at most this far ahead of the measured heading: a turn the strides could
-# not keep up with is finished afterwards, up to this much, never wound up further
-HEADING_LEAD_MAX = 0.6
+# not keep up with is finished afterwards, up to this much, never wound up further (the strides
+# answer up to a cycle late: speed 1.5's turn in place lags by 0.7 rad; 0.6 lost 5 deg of it)
+HEADING_LEAD_MAX = 1.0
 
 
 @dataclass
