@@ -1,4 +1,5 @@
-"""daisy-bench: it runs and writes every key (no timing is asserted: figures are machine-bound)."""
+"""daisy-bench: every goal judged and written, the baselines measured as they say (no timing
+is asserted: figures are machine-bound)."""
 
 from __future__ import annotations
 
@@ -9,37 +10,159 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from daisy_runtime.apps import benchmarks
+from daisy_runtime.apps import bench_baselines, bench_goals, bench_realtime, benchmarks
 from daisy_runtime.apps.bench import main
 from daisy_runtime.planning.potential_field import FieldSpec, brute_force_potential
 
 
-def test_quick_bench_writes_every_figure(tmp_path, capsys):
+@pytest.mark.wallclock
+def test_quick_bench_judges_every_goal_and_strict_says_so(tmp_path, capsys):
+    """Every goal's figure measured, with its goal and verdict; --strict exits 1 exactly when
+    one is not met; the information figures beside them."""
     out = tmp_path / "bench.json"
-    assert main(["--quick", "--json", str(out)]) == 0
+    code = main(["--quick", "--strict", "--json", str(out)])
     figures = json.loads(out.read_text())
-    for key, (stat, _target, _kind) in benchmarks.TARGETS.items():
-        assert key in figures, key
-        value = figures[key][stat]
+    verdicts = []
+    for key, (cmp, goal, _why) in bench_goals.GOALS.items():
+        top, _, part = key.partition(".")
+        entry = figures[top][part] if part else figures[top]
+        value = entry["value"]
         assert isinstance(value, float) and math.isfinite(value) and value > 0, (key, value)
-        if "p99" in figures[key]:
-            assert figures[key]["p50"] <= figures[key]["p99"] <= figures[key]["max"]
-    for key in (
-        "field_build_reference_ms",
-        "handover_us",
-        "cpg_tick_in_run_us",
-        "cpg_tick_paced_us",
-    ):
+        assert entry["goal"] == f"{cmp} {goal:g}"
+        met = value <= goal if cmp == "<=" else value >= goal
+        assert entry["verdict"] == ("met" if met else "not met"), key
+        verdicts.append(met)
+    assert code == (0 if all(verdicts) else 1)
+    for key in ("field_build_reference_ms", "cpg_tick_in_run_us", "cpg_tick_paced_us"):
         assert figures[key]["n"] > 0
     tick = figures["cpg_tick_us"]  # replayed ticks: warm-up pass dropped, every tick timed
     assert tick["passes"] >= 1 and tick["n"] == tick["passes"] * tick["ticks_per_pass"]
-    sched = figures["scheduler_lateness_ms"]
-    assert sched["ticks"] >= 400 and isinstance(sched["sched_fifo"], bool)
+    ratio = figures["scheduler_lateness_ratio"]
+    assert len(ratio["windows"]) == 5  # alternating runtime and bare windows of one length
+    for w in ratio["windows"]:
+        assert (
+            w["runtime"]["n"] >= 0.9 * w["window_s"] * 50
+            and w["bare"]["n"] >= w["runtime"]["n"] - 2
+        )
+    assert figures["scheduler_lateness_ms"]["ticks"] >= 5 * 400
+    sim = figures["sim_overhead_ratio"]
+    assert sim["bare_before"]["timestep_s"] == 0.005  # the stairs' own timestep, pinned
+    assert sim["value"] == pytest.approx(
+        sim["bare_real_time_factor"] / sim["runtime_real_time_factor"]
+    )
+    assert figures["cpg_tick_overhead_ratio"]["kernel_calls_per_tick"] >= 3
+    cpu = figures["cpu_core_fraction"]
+    assert set(cpu["excluded_cpu_s"]) >= {"physics", "sim-hebi-feedback"}  # the rehearsal's
+    assert 0 < cpu["value"] < cpu["process_core_fraction"]
+    cold = figures["cold_start_s"]
+    assert cold["value"] > cold["warm_start_s"]  # the empty cache compiled what the warm one loads
     assert figures["map_update_ms"]["points"] > 50_000  # a full-resolution frame
     printed = capsys.readouterr().out
-    for key in benchmarks.TARGETS:
-        assert key in printed  # each figure printed beside its target
-    assert "SCHED_FIFO" in printed
+    for key in bench_goals.GOALS:
+        assert key in printed  # each judged figure printed beside its goal
+
+
+@pytest.mark.parametrize(
+    ("figures", "verdict"),
+    [
+        ({"sim_overhead_ratio": {"value": 2.5}}, "met"),
+        ({"sim_overhead_ratio": {"value": 3.5}}, "not met"),
+        ({"sim_overhead_ratio": {}}, "not measured"),
+        ({}, "not measured"),
+    ],
+)
+def test_a_goal_s_verdict_compares_its_value(figures, verdict):
+    rows = {key: v for key, _, _, v in bench_goals.judge(figures)}
+    assert rows["sim_overhead_ratio"] == verdict
+    assert rows["cold_start_s"] == "not measured"
+    if figures.get("sim_overhead_ratio"):
+        assert figures["sim_overhead_ratio"].get("verdict", "not measured") == verdict
+    assert not bench_goals.all_met(bench_goals.judge(figures))  # a goal not measured is not met
+
+
+def test_a_ratio_of_fast_figures_is_floored():
+    assert bench_baselines.floored_ratio(0.0, 0.0) == 1.0  # 0 against 0: the same
+    assert bench_baselines.floored_ratio(0.9, 0.4) == pytest.approx(2.0)
+
+
+def test_lateness_windows_alternate_and_take_medians():
+    """Runtime then bare in each window, the bare for as long as the runtime ran; medians of
+    the per-window tails; the ratio floored."""
+    order = []
+    runs = iter([np.full(100, 1.0), np.full(100, 3.0), np.full(100, 2.0)])
+
+    def run():
+        order.append("runtime")
+        return next(runs), 2.5
+
+    def bare(seconds):
+        order.append(("bare", seconds))
+        return np.zeros(100)
+
+    out = bench_baselines.lateness_windows(3, bare, run)
+    assert order == ["runtime", ("bare", 2.5)] * 3
+    assert out["p99"]["runtime_ms"] == 2.0 and out["p99"]["bare_ms"] == 0.0
+    assert out["p99"]["value"] == pytest.approx(2.1 / 0.1)
+
+
+def test_the_bare_loop_is_the_scheduler_s_own_and_on_time():
+    """The baseline thread keeps the 50 Hz grid: as many ticks as the window holds, and the
+    lateness of a loop that does nothing stays small against the period."""
+    samples, fifo = bench_baselines.bare_lateness(50.0, 1.0, None, 0.0005)
+    assert 49 <= samples.size <= 50
+    assert np.median(samples) < 5.0  # ms, against a 20 ms period on a shared machine
+    assert fifo == {}  # no priority asked
+
+
+def test_kernel_calls_are_recorded_with_their_arguments_and_restored():
+    """Each compiled call from Python is recorded with a copy of its arguments (its callees,
+    compiled code, are not), and calls after the recording are not recorded."""
+    from daisy_runtime.core import stroke
+
+    kernel = stroke.stroke_reachable_kernel
+    calls: list = []
+    args = _reach_args()
+    with bench_baselines.kernel_calls_recorded(calls):
+        expected = kernel(*args)
+    kernel(*args)
+    assert len(calls) == 1 and calls[0][0] is kernel
+    np.testing.assert_array_equal(calls[0][1][0], args[0])
+    assert calls[0][1][0] is not args[0]
+    assert len(bench_baselines.time_calls([calls, calls])) == 2
+    np.testing.assert_array_equal(kernel(*calls[0][1]), expected)
+
+
+def _reach_args():
+    from daisy_runtime.config import load_scenario
+    from daisy_runtime.core.locomotion import nominal_parameters, nominal_stance
+    from daisy_runtime.core.robot_model import leg_geometry
+
+    sc = load_scenario(benchmarks.Path("configs/flat.yaml"))
+    g = leg_geometry(sc.robot)
+    p, st = nominal_parameters(sc.robot, sc.cpg), nominal_stance(g, sc.cpg)
+    return (
+        np.asarray(st.u_back_m, float).copy(),
+        np.full(6, st.stride_m),
+        g.track_v(st.track_y_m),
+        p.b,
+        p.c_y,
+        g.foot_forward_offset_m,
+        g.upper_link_m,
+        g.lower_link_m,
+        sc.controller.min_reach_m,
+    )
+
+
+def test_the_cpu_share_leaves_out_the_simulator_s_threads():
+    """cpu_core_fraction: the process's CPU over the samples, less the simulator's threads'
+    (a thread born after the first sample counts from zero)."""
+    sampler = bench_realtime.ThreadCpuSampler()
+    sampler.names = {1: "physics", 2: "sim-d435i"}
+    sampler.samples = [(10.0, 5.0, {1: 1.0}), (12.0, 6.5, {1: 1.5, 2: 0.25})]
+    out = sampler.result()
+    assert out["excluded_cpu_s"] == {"physics": 0.5, "sim-d435i": 0.25}
+    assert out["value"] == pytest.approx((1.5 - 0.75) / 2.0)
+    assert out["process_core_fraction"] == pytest.approx(0.75)
 
 
 def test_the_reference_is_eq7_built_the_paper_s_way():
@@ -50,33 +173,6 @@ def test_the_reference_is_eq7_built_the_paper_s_way():
     exact = brute_force_potential(h, (0.0, 0.0), 0.05, spec, 0.0, gradient=True)
     np.testing.assert_allclose(p, exact[0], rtol=1e-9, atol=1e-9 * exact[0].max())
     assert np.corrcoef(dx.ravel(), exact[1].ravel())[0, 1] > 0.9  # central differences
-
-
-@pytest.mark.parametrize(
-    ("key", "figures", "met"),
-    [
-        ("cpg_tick_us", {"cpg_tick_us": {"p99": 150.0}}, True),
-        ("cpg_tick_us", {"cpg_tick_us": {"p99": 250.0}}, False),
-        ("sim_real_time_factor", {"sim_real_time_factor": {"value": 25.0}}, True),
-        (
-            "scheduler_lateness_ms",
-            {"scheduler_lateness_ms": {"p99": 0.1, "max": 3.0, "missed_ticks": 0}},
-            False,
-        ),
-        (
-            "scheduler_lateness_ms",
-            {"scheduler_lateness_ms": {"p99": 0.1, "max": 1.0, "missed_ticks": 1}},
-            False,
-        ),
-        (
-            "scheduler_lateness_ms",
-            {"scheduler_lateness_ms": {"p99": 0.1, "max": 1.0, "missed_ticks": 0}},
-            True,
-        ),
-    ],
-)
-def test_verdicts_compare_the_right_statistic(key, figures, met):
-    assert benchmarks.verdict(key, figures)[2] is met
 
 
 def test_replayed_ticks_must_send_the_run_s_commands():

@@ -139,11 +139,18 @@ def test_daisy_experiment_accepts_each_course(name):
 
 def _walk(name: str):
     """WALK_S of the adaptive controller on the course (seed 3): the summary and the world."""
-    logging.getLogger("daisy_runtime").setLevel(logging.CRITICAL)
-    scenario = load_scenario(CONFIGS / name)
-    backend = make_sim(scenario, 3)
-    runtime = Runtime(scenario, backend.drivers, backend.observer, "adaptive", 3, progress=False)
-    return runtime.run_stepped(WALK_S, backend.world.step_to), backend.world, scenario
+    package_log = logging.getLogger("daisy_runtime")
+    level = package_log.level
+    package_log.setLevel(logging.CRITICAL)
+    try:
+        scenario = load_scenario(CONFIGS / name)
+        backend = make_sim(scenario, 3)
+        runtime = Runtime(
+            scenario, backend.drivers, backend.observer, "adaptive", 3, progress=False
+        )
+        return runtime.run_stepped(WALK_S, backend.world.step_to), backend.world, scenario
+    finally:
+        package_log.setLevel(level)  # the other tests' log checks in this worker
 
 
 @pytest.mark.parametrize("name", ["stairs_steep.yaml", "stairs_mixed.yaml"])

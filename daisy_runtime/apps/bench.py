@@ -1,12 +1,18 @@
-"""`daisy-bench`: every loop of the runtime measured, each figure printed beside its target.
+"""`daisy-bench`: the runtime's costs, each judged as a ratio to a bare baseline measured in the
+same run, or as a quantity of the machine itself (`bench_goals.GOALS`).
 
-    daisy-bench [--json PATH] [--quick]
+    daisy-bench [--json PATH] [--markdown PATH] [--quick] [--strict]
     daisy-bench sim [--config FILE] [--duration S] [--repeat N] [--no-camera] [--json PATH]
+    daisy-bench scaling [--json PATH] [--plot PATH.png] [--quick]   (bench_scaling.py)
 
-The first form runs the suite of `daisy_runtime/apps/benchmarks.py` (the 50 Hz tick, the foothold
-step, the field build against the paper's method, the map update, the stepped sim's speed, the
-real-time scheduler's lateness, peak memory); `--quick` shortens the runs (for tests and a
-first look), the figures to quote come from a full run.
+The first form runs `benchmarks.py` (the 50 Hz tick against its compiled calls, the foothold
+step, the stepped sim against bare `mj_step`, the field build against the paper's method, the
+map update) and `bench_realtime.py` (the real-time scheduler against its bare loop, the
+runtime's share of a core in a rehearsal, peak memory, the cold start); it prints each goal's
+figure, goal and verdict, then the absolute figures as information. `--json` writes every
+figure (judged keys with `value`, `goal`, `verdict`), `--markdown` the goals' table, `--strict`
+exits 1 when a goal is not met. `--quick` shortens the runs (the same keys; for tests and a
+first look); the figures to quote come from a full run.
 
 `daisy-bench sim` runs a controller headless on the stepped clock, pinned to one CPU core, N times,
 and prints the real-time factor (best and median) and where the wall time of one simulated
@@ -98,18 +104,23 @@ def pin_to_one_core() -> str:
 
 STAIRS = SHIPPED_CONFIGS / "stairs.yaml"
 FIFO_PRIORITY = 80
+WINDOWS = 5  # alternating windows of the scheduler against its bare loop
 
 
 def suite(quick: bool, progress=print) -> dict:
     """Every figure of daisy-bench; `progress(text)` hears what runs."""
+    from daisy_runtime.apps import bench_realtime as rt
     from daisy_runtime.apps import benchmarks as b
 
     machine = {"cpus": os.cpu_count(), "python": sys.version.split()[0]}
     out: dict = {"quick": quick, "machine": machine}
     steps = [
         (
-            "the 50 Hz tick, the foothold step, the stepped sim (stairs, adaptive, camera on)",
-            lambda: b.bench_loops(STAIRS, 20.0 if quick else 60.0),
+            "the 50 Hz tick against its compiled calls, the foothold step, the stepped sim "
+            "against bare mj_step (stairs, adaptive, camera on)",
+            lambda: b.bench_loops(
+                STAIRS, 20.0 if quick else 60.0, bare_steps=5_000 if quick else 20_000
+            ),
         ),
         (
             "the potential field against the paper's method",
@@ -120,14 +131,26 @@ def suite(quick: bool, progress=print) -> dict:
             lambda: b.bench_map_update(STAIRS, 20 if quick else 200),
         ),
         (
-            "the real-time scheduler (stairs, adaptive, camera on)",
-            lambda: b.bench_scheduler(STAIRS, 10.0 if quick else 60.0, FIFO_PRIORITY),
+            f"the real-time scheduler against its bare loop, {WINDOWS} alternating windows",
+            lambda: rt.bench_scheduler(STAIRS, WINDOWS, 4.0 if quick else 20.0, FIFO_PRIORITY),
         ),
         (
             "telemetry: a logged stepped run (stairs, adaptive)",
             lambda: b.bench_telemetry(STAIRS, 20.0 if quick else 60.0),
         ),
-        ("peak memory of a headless sim run", lambda: b.bench_rss(STAIRS, 20.0 if quick else 60.0)),
+        (
+            "the runtime's share of a core: daisy-run --rehearse (stairs, adaptive, logged)",
+            lambda: rt.bench_cpu(STAIRS, 15.0 if quick else 60.0),
+        ),
+        ("what each dependency's import costs in memory", rt.bench_imports),
+        (
+            "peak memory of a headless sim run",
+            lambda: rt.bench_rss(STAIRS, 20.0 if quick else 60.0),
+        ),
+        (
+            "a cold start: daisy-run --sim with an empty kernel cache",
+            lambda: rt.bench_cold_start(DEFAULT_CONFIG),
+        ),
     ]
     for what, run in steps:
         progress(f"  ... {what}")
@@ -135,82 +158,101 @@ def suite(quick: bool, progress=print) -> dict:
     return out
 
 
-def print_table(figures: dict, out=None) -> None:
-    from daisy_runtime.apps.benchmarks import TARGETS, verdict
+def print_table(figures: dict, rows, out=None) -> None:
+    """The judged figures (`bench_goals.judge`'s rows) beside their goals, then information."""
+    from daisy_runtime.apps.bench_goals import GOALS
 
     out = sys.stdout if out is None else out
-    print(f"{'figure':24s} {'p50':>10s} {'p99':>10s} {'max':>10s}   target", file=out)
-    for key in TARGETS:
-        f = figures[key]
-        value, target, met = verdict(key, figures)
-        stat, _, kind = TARGETS[key]
-        cols = [f.get(k) for k in ("p50", "p99", "max")] if "p99" in f else [None, None, None]
-        if "p99" not in f:
-            cols[1] = value
-        text = " ".join(f"{c:10.3f}" if isinstance(c, float) else f"{'':10s}" for c in cols)
-        bound = f"{stat} {'<=' if kind == 'max' else '>='} {target:g}"
-        if key == "scheduler_lateness_ms":
-            bound += ", max <= 2, no missed tick"
-        flag = "met" if met else "NOT MET"
-        print(f"{key:24s} {text}   {bound}: {flag}", file=out)
+    print(f"{'judged figure':32s} {'value':>10s}   goal      verdict", file=out)
+    for key, value, goal, verdict in rows:
+        shown = f"{value:10.3f}" if value is not None else f"{'-':>10s}"
+        print(f"{key:32s} {shown}   {goal:9s} {verdict}  ({GOALS[key][2]})", file=out)
     tick, in_run = figures["cpg_tick_us"], figures["cpg_tick_in_run_us"]
-    paced = figures["cpg_tick_paced_us"]
+    over = figures["cpg_tick_overhead_ratio"]
     print(
-        f"  cpg_tick_us: {tick['passes']} replays of the run's {tick['ticks_per_pass']} ticks, "
-        f"each sending the run's very commands; in the run itself, between physics steps "
-        f"(cpg_tick_in_run_us): p50 {in_run['p50']:.1f}, p99 {in_run['p99']:.1f} us; each "
-        f"after a 20 ms sleep (cpg_tick_paced_us): p50 {paced['p50']:.1f}, p99 "
-        f"{paced['p99']:.1f} us",
+        f"  cpg_tick_us p50 {tick['p50']:.1f}, p99 {tick['p99']:.1f} us ({tick['passes']} replays "
+        f"of the run's {tick['ticks_per_pass']} ticks, each sending the run's very commands; "
+        f"{over['kernel_calls_per_tick']:.1f} compiled calls a tick); in the run, between "
+        f"physics steps: p50 {in_run['p50']:.1f}, p99 {in_run['p99']:.1f} us",
         file=out,
     )
-    ref = figures["field_build_reference_ms"]
-    sched = figures["scheduler_lateness_ms"]
-    hand = figures["handover_us"]
+    sim = figures["sim_overhead_ratio"]
     print(
-        f"  field_build_reference_ms p50 {ref['p50']:.2f}, p99 {ref['p99']:.2f} (the paper's "
-        f"method); map update of {figures['map_update_ms']['points']} points "
-        f"({figures['map_update_ms']['image']})",
+        f"  stepped run {sim['runtime_real_time_factor']:.1f}x real time, bare mj_step "
+        f"{sim['bare_real_time_factor']:.1f}x (timestep {sim['bare_before']['timestep_s']} s)",
         file=out,
     )
-    tel, log = figures["telemetry_tick_us"], figures["telemetry_log"]
+    sched, ratio = figures["scheduler_lateness_ms"], figures["scheduler_lateness_ratio"]
     print(
-        f"  telemetry_tick_us (the 50 Hz task's cost of logging): p50 {tel['p50']:.1f}, p99 "
-        f"{tel['p99']:.1f} us; {log['written']} records written, {log['dropped']} dropped, "
-        f"{log['mb_per_min']:.1f} MB per simulated minute, the logged run at "
-        f"{log['real_time_factor']:.1f}x real time",
+        f"  scheduler lateness (ms, median of windows): p99 {ratio['p99']['runtime_ms']:.3f} "
+        f"against bare {ratio['p99']['bare_ms']:.3f}, p99.9 {ratio['p99_9']['runtime_ms']:.3f} "
+        f"against {ratio['p99_9']['bare_ms']:.3f}; pooled max {sched['max']:.3f}, "
+        f"{sched['ticks']} ticks, missed {sched['missed_ticks']}, SCHED_FIFO "
+        f"{'used' if sched['sched_fifo'] else 'not used'} {sched['sched_fifo_status']}",
         file=out,
     )
+    cpu, cold = figures["cpu_core_fraction"], figures["cold_start_s"]
     print(
-        f"  scheduler: {sched['ticks']} ticks in {sched['duration_s']:.1f} s, missed "
-        f"{sched['missed_ticks']}, overruns {sched['overruns']}, max {sched['max']:.3f} ms "
-        f"(target <= 2), SCHED_FIFO {'used' if sched['sched_fifo'] else 'not used'} "
-        f"{sched['sched_fifo_status']}; hand-over to the 50 Hz task p99 {hand['p99']:.1f} us, "
-        f"max {hand['max']:.1f} us",
+        f"  cpu: the process {cpu['process_core_fraction']:.2f} of a core, of which the "
+        f"simulator's threads {cpu['excluded_cpu_s']} s in {cpu['wall_s']:.1f} s; cold start "
+        f"{cold['value']:.1f} s, warm {cold['warm_start_s']:.1f} s",
+        file=out,
+    )
+    imports = figures["rss_imports_mb"]
+    print(
+        "  memory: a bare interpreter "
+        f"{imports['interpreter']:.0f} MB; each import above it: "
+        + ", ".join(f"{k} {v:.0f}" for k, v in imports.items() if k != "interpreter")
+        + f" MB; the run's peak {figures['rss_mb']['value']:.0f} MB",
+        file=out,
+    )
+    ref, tel, log = (
+        figures[k] for k in ("field_build_reference_ms", "telemetry_tick_us", "telemetry_log")
+    )
+    print(
+        f"  field_build_ms p99 {figures['field_build_ms']['p99']:.3f} (paper's method "
+        f"{ref['p99']:.2f}); map_update_ms p99 {figures['map_update_ms']['p99']:.2f} for "
+        f"{figures['map_update_ms']['points']} points; foothold_step_us p99 "
+        f"{figures['foothold_step_us']['p99']:.0f}; telemetry_tick_us p99 {tel['p99']:.1f}, "
+        f"{log['dropped']} records dropped",
         file=out,
     )
 
 
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
+    if argv and argv[0] == "scaling":
+        from daisy_runtime.apps import bench_scaling
+
+        return bench_scaling.main(argv[1:])
     if not argv or argv[0] != "sim":
         return main_suite(argv)
     return main_sim(argv)
 
 
 def main_suite(argv: list[str]) -> int:
+    from daisy_runtime.apps.bench_goals import all_met, judge, markdown_table
+
     parser = argparse.ArgumentParser(prog="daisy-bench", description=__doc__.splitlines()[0])
     parser.add_argument(
         "--json", type=Path, default=None, metavar="PATH", help="write every figure as JSON"
     )
     parser.add_argument("--quick", action="store_true", help="short runs (a first look, tests)")
+    parser.add_argument("--strict", action="store_true", help="exit 1 when a goal is not met")
+    parser.add_argument(
+        "--markdown", type=Path, default=None, metavar="PATH", help="the goals' table as Markdown"
+    )
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.ERROR)
     print(f"daisy-bench{' --quick' if args.quick else ''}: {os.cpu_count()} CPUs", flush=True)
     figures = suite(args.quick, progress=lambda text: print(text, flush=True))
-    print_table(figures)
+    rows = judge(figures)
+    print_table(figures, rows)
     if args.json is not None:
         args.json.write_text(json.dumps(figures, indent=2) + "\n")
-    return 0
+    if args.markdown is not None:
+        args.markdown.write_text(markdown_table(rows, args.quick))
+    return 1 if args.strict and not all_met(rows) else 0
 
 
 def main_sim(argv: list[str]) -> int:

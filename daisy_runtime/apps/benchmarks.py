@@ -1,63 +1,52 @@
-"""The figures of `daisy-bench`: every loop of the runtime timed in-process, beside its target.
+"""The figures of `daisy-bench` timed in-process: the stepped loops, the field, the map update.
 
 Each function returns a JSON-ready dict. Times come from `time.perf_counter` around the real
 code (the same functions the runtime calls), after a warm-up; percentiles are over all the
-repetitions. The machine is shared and noisy: compare figures from one run.
+repetitions. The machine is shared and noisy: the judged figures are ratios to a bare baseline
+measured interleaved in the same run (`bench_baselines.py`, `sim/bare_physics.py`).
 
 - `bench_loops`: one stepped run of Daisy climbing the stairs, adaptive controller, depth camera
   on: the 10 Hz foothold task while walking (prediction, field lookups, correction, body pose),
-  the run's real-time factor, and the 50 Hz task as it ran there, between the simulator's
-  physics steps (`cpg_tick_in_run_us`: CPG integration, IK, attitude, command gate, command
-  assembly, and the fake drivers' read and write, on caches the physics has just emptied).
-  The run's 50 Hz inputs (feedback, IMU sample, the controller's targets) are recorded, then
-  `replay_ticks` replays them through fresh 50 Hz tasks, `passes` times, timing each tick:
-  `cpg_tick_us`, the tick itself with warm-up and many repetitions; the replay must send the
-  very commands the run sent (the tick is deterministic), or the bench fails.
+  the run's real-time factor against bare `mj_step` of its model before and after
+  (`sim_overhead_ratio`), and the 50 Hz task as it ran there, between the simulator's physics
+  steps (`cpg_tick_in_run_us`: CPG integration, IK, attitude, command gate, command assembly,
+  and the fake drivers' read and write, on caches the physics has just emptied). The run's
+  50 Hz inputs (feedback, IMU sample, the controller's targets) are recorded, then
+  `replay_ticks` replays them through fresh 50 Hz tasks, timing each tick: `cpg_tick_us`; the
+  replay must send the very commands the run sent (the tick is deterministic), or the bench
+  fails. `tick_overhead` times the replay against the compiled calls it made, alone:
+  `cpg_tick_overhead_ratio`.
 - `bench_field`: Eq. 7's field and gradient from a 60 x 60 map with 200 dangerous cells, against
   `paper_reference_field`, the same field built the way the paper's code builds it.
 - `bench_map_update`: one 411 x 240 depth frame (the D435i's fov at 240 rows, ~99k rays ray
   cast by the simulator onto the stairs) fused: deprojection, self filter, transform, fusion.
-- `bench_scheduler`: the real-time clock, all tasks live against the sim drivers (physics in
-  its own thread); lateness of the 50 Hz task, missed ticks, the hand-overs between tasks.
-- `bench_rss`: peak resident memory of a headless `daisy-run --sim` in a child process.
 """
 
 from __future__ import annotations
 
 import math
 import os
-import resource
-import subprocess
-import sys
+import statistics
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from daisy_runtime.apps.bench_baselines import kernel_calls_recorded, time_calls
 from daisy_runtime.apps.scenarios import load_scenario
 from daisy_runtime.config import Scenario
 from daisy_runtime.core.robot_model import RobotModel
 from daisy_runtime.messages import ActuatorCommand
 from daisy_runtime.planning.potential_field import FieldSpec, build_field, danger_map
 from daisy_runtime.runtime.gait_task import GaitTask
-from daisy_runtime.runtime.runtime import SWITCH_INTERVAL_S, Runtime, blas_threads_limited
+from daisy_runtime.runtime.runtime import Runtime, blas_threads_limited
 from daisy_runtime.runtime.safety import Watchdogs
 
-# key -> (statistic compared, target, "max" (figure must be at most) or "min")
-TARGETS = {
-    "cpg_tick_us": ("p99", 200.0, "max"),
-    "foothold_step_us": ("p99", 1000.0, "max"),
-    "field_build_ms": ("p99", 1.0, "max"),
-    "field_build_speedup": ("ratio", 100.0, "min"),
-    "map_update_ms": ("p99", 5.0, "max"),
-    "sim_real_time_factor": ("value", 20.0, "min"),
-    "scheduler_lateness_ms": ("p99", 0.5, "max"),
-    "rss_mb": ("peak", 250.0, "max"),
-}
-LATENESS_MAX_MS = 2.0  # the second scheduler target: max lateness at 50 Hz
 PACED_TICKS = 500  # ticks of cpg_tick_paced_us (10 s at 50 Hz)
+OVERHEAD_ROUNDS = 3  # interleaved rounds of the tick against its compiled calls
 
 
 def stats(samples_s, scale: float) -> dict:
@@ -107,12 +96,19 @@ def _commands(snap) -> list:
 
 
 def replay_ticks(
-    scenario: Scenario, observer, records: list[TickRecord], passes: int, pace_s: float = 0.0
+    scenario: Scenario,
+    observer,
+    records: list[TickRecord],
+    passes: int,
+    pace_s: float = 0.0,
+    calls_per_tick: list | None = None,
 ) -> dict:
     """The recorded ticks through `passes` fresh 50 Hz tasks (watchdogs on, as in the run),
     each tick timed; the first pass warms up and is not counted (unless there is one pass).
     With `pace_s`, the task sleeps that long before each tick, as it does between real-time
-    ticks. Raises when a replayed tick sends anything but what the run sent."""
+    ticks. With `calls_per_tick`, each tick's compiled calls are appended to it, a list a
+    tick (`kernel_calls_recorded`; that pass's times include the recording). Raises when a
+    replayed tick sends anything but what the run sent."""
     samples: list[float] = []
     model = RobotModel.of(scenario.robot)
     for k in range(passes):
@@ -131,7 +127,12 @@ def replay_ticks(
             if pace_s:
                 time.sleep(pace_s)
             t0 = time.perf_counter()
-            snap = gait.update(rec.t_s, rec.period_s, rec.inputs)
+            if calls_per_tick is None:
+                snap = gait.update(rec.t_s, rec.period_s, rec.inputs)
+            else:
+                calls_per_tick.append([])
+                with kernel_calls_recorded(calls_per_tick[-1]):
+                    snap = gait.update(rec.t_s, rec.period_s, rec.inputs)
             dt = time.perf_counter() - t0
             if k or passes == 1:
                 samples.append(dt)
@@ -139,6 +140,34 @@ def replay_ticks(
             if not _same_command(sent[0] if sent else None, rec.sent):
                 raise RuntimeError(f"replayed 50 Hz tick at t={rec.t_s:.2f} s sent another command")
     return {**stats(samples, 1e6), "passes": max(1, passes - 1), "ticks_per_pass": len(records)}
+
+
+def tick_overhead(run: RecordedRun, rounds: int = OVERHEAD_ROUNDS) -> dict:
+    """The replayed 50 Hz tick against the compiled calls it made, with the same arguments,
+    back to back and nothing around them, in `rounds` interleaved rounds: the median over
+    rounds of each round's p50 tick over p50 calls (`value`), and the same of p99."""
+    per_tick: list[list[tuple]] = []
+    replay_ticks(run.scenario, run.observer, run.ticks, 1, calls_per_tick=per_tick)
+    rows = []
+    for _ in range(rounds):
+        tick = replay_ticks(run.scenario, run.observer, run.ticks, 2)
+        bare = stats(time_calls(per_tick), 1e6)
+        rows.append(
+            {
+                "tick_us": tick,
+                "calls_us": bare,
+                "p50": tick["p50"] / bare["p50"],
+                "p99": tick["p99"] / bare["p99"],
+            }
+        )
+    return {
+        "cpg_tick_overhead_ratio": {
+            "value": statistics.median(r["p50"] for r in rows),
+            "p99": statistics.median(r["p99"] for r in rows),
+            "kernel_calls_per_tick": statistics.mean(len(c) for c in per_tick),
+            "rounds": rows,
+        }
+    }
 
 
 def _same_command(a: ActuatorCommand | None, b: ActuatorCommand | None) -> bool:
@@ -164,6 +193,7 @@ class RecordedRun:
     cpg_s: list[float]  # each 50 Hz tick's time in the run (s)
     foothold_s: list[float]  # each 10 Hz step's time while walking (s)
     ticks: list[TickRecord]
+    world: object  # the run's SimWorld, as the run left it
 
 
 def record_run(config: Path, duration_s: float, seed: int = 1) -> RecordedRun:
@@ -207,16 +237,35 @@ def record_run(config: Path, duration_s: float, seed: int = 1) -> RecordedRun:
     )
     holder.append(runtime)
     runtime.gait.update = recorded(runtime.gait.update)
-    summary = runtime.run_stepped(duration_s, backend.world.step_to)
-    return RecordedRun(scenario, backend.observer, summary, cpg, foothold, records)
+    first_step: list[float] = []
+
+    def advance(t_s: float) -> None:
+        if not first_step:
+            first_step.append(time.perf_counter())
+        backend.world.step_to(t_s)
+
+    summary = runtime.run_stepped(duration_s, advance)
+    # the stepping alone: from the first physics step (after the kernels' warm-up) to the end
+    summary["stepping_wall_s"] = time.perf_counter() - first_step[0]
+    return RecordedRun(scenario, backend.observer, summary, cpg, foothold, records, backend.world)
 
 
-def bench_loops(config: Path, duration_s: float, seed: int = 1, passes: int = 4) -> dict:
+def bench_loops(
+    config: Path, duration_s: float, seed: int = 1, passes: int = 4, bare_steps: int = 20_000
+) -> dict:
     """One stepped adaptive run of `config` (the stairs): the 50 Hz tick in the run and
-    replayed (`replay_ticks`), the 10 Hz foothold step while walking, and the real-time factor
-    of the whole run."""
+    replayed (`replay_ticks`, `tick_overhead`), the 10 Hz foothold step while walking, and the
+    real-time factor of the whole run against bare `mj_step` of the same model (`bare_steps`
+    steps on a fresh world before the run and on the run's world after it)."""
+    from daisy_runtime.sim.bare_physics import bare_real_time_factor
+
+    fresh = _sim().make_sim(load_scenario(config), seed).world
+    before = bare_real_time_factor(fresh, bare_steps)
     run = record_run(config, duration_s, seed)
+    after = bare_real_time_factor(run.world, bare_steps)
     summary = run.summary
+    bare_rtf = 0.5 * (before["real_time_factor"] + after["real_time_factor"])
+    stepping_rtf = summary["sim_time_s"] / summary["stepping_wall_s"]
     warm = int(run.scenario.rates.base_rate_hz)  # the first second: imports, caches, first calls
     return {
         "cpg_tick_us": replay_ticks(run.scenario, run.observer, run.ticks, passes),
@@ -230,13 +279,22 @@ def bench_loops(config: Path, duration_s: float, seed: int = 1, passes: int = 4)
             1,
             1.0 / run.scenario.rates.base_rate_hz,
         ),
+        **tick_overhead(run),
         "foothold_step_us": stats(run.foothold_s[5:], 1e6),
         "sim_real_time_factor": {
-            "value": summary["real_time_factor"],
+            "value": stepping_rtf,
+            "with_start_up": summary["real_time_factor"],
             "sim_time_s": summary["sim_time_s"],
-            "wall_time_s": summary["wall_time_s"],
+            "wall_time_s": summary["stepping_wall_s"],
             "distance_m": summary["distance_m"],
             "fell": summary["fell"],
+        },
+        "sim_overhead_ratio": {
+            "value": bare_rtf / stepping_rtf,
+            "bare_real_time_factor": bare_rtf,
+            "bare_before": before,
+            "bare_after": after,
+            "runtime_real_time_factor": stepping_rtf,
         },
     }
 
@@ -356,7 +414,7 @@ def _bench_field(reps: int, ref_reps: int) -> dict:
         "field_build_ms": {**fast_ms, "dangerous_cells": int((field.danger > 0).sum())},
         "field_build_reference_ms": ref_ms,
         "field_build_speedup": {
-            "ratio": ref_ms["p50"] / fast_ms["p50"],
+            "value": ref_ms["p50"] / fast_ms["p50"],
             "max_abs_difference_of_p": float(np.abs(field.p - p_ref).max() / p_ref.max()),
         },
     }
@@ -371,10 +429,11 @@ def _with_depth_rows(scenario: Scenario, rows: int) -> Scenario:
     )
 
 
-def bench_map_update(config: Path, reps: int, seed: int = 1) -> dict:
-    """One full-resolution depth frame of the stairs, fused `reps` times into the map."""
+@contextmanager
+def standing_frame(scenario: Scenario, seed: int = 1) -> Iterator[tuple]:
+    """The robot standing on the scenario's terrain, fed back, and the simulated D435i's first
+    frame: (frame, odometry, the mapper's `fuse_frame`), until the block ends."""
     launch = _sim()
-    scenario = _with_depth_rows(load_scenario(config), 240)
     backend = launch.make_sim(scenario, seed)
     runtime = Runtime(scenario, backend.drivers, backend.observer, "adaptive", seed, progress=False)
     runtime.start()
@@ -388,113 +447,28 @@ def bench_map_update(config: Path, reps: int, seed: int = 1) -> dict:
                 break
         if frame is None:
             raise RuntimeError("the simulated D435i gave no frame in 3 s")
-        odo = runtime.odometry
-        fuse = runtime.mapper.fuse_frame
-        for _ in range(3):
-            fuse(frame, odo)
-        samples: list[float] = []
-        timed = _timed(samples, fuse)
-        for _ in range(reps):
-            timed(frame, odo)
+        yield frame, runtime.odometry, runtime.mapper.fuse_frame
     finally:
         runtime.shutdown()
+
+
+def fused_ms(frame, odo, fuse, reps: int) -> dict:
+    """`fuse(frame, odo)` timed `reps` times after a warm-up (ms), with the frame's size."""
+    for _ in range(3):
+        fuse(frame, odo)
+    samples: list[float] = []
+    timed = _timed(samples, fuse)
+    for _ in range(reps):
+        timed(frame, odo)
+    h, w = frame.depth_m.shape
     return {
-        "map_update_ms": {
-            **stats(samples, 1e3),
-            "image": f"{frame.depth_m.shape[1]}x{frame.depth_m.shape[0]}",
-            "points": int(np.count_nonzero(frame.depth_m > 0)),
-        }
+        **stats(samples, 1e3),
+        "image": f"{w}x{h}",
+        "points": int(np.count_nonzero(frame.depth_m > 0)),
     }
 
 
-# --- real time -----------------------------------------------------------------------------------
-
-
-def bench_scheduler(config: Path, duration_s: float, fifo_priority: int | None, seed: int = 1):
-    """All tasks on the real-time clock against the sim drivers for `duration_s` (s)."""
-    launch = _sim()
-    scenario = load_scenario(config)
-    if fifo_priority is not None:
-        scenario = scenario.model_copy(
-            update={"rates": scenario.rates.model_copy(update={"fifo_priority": fifo_priority})}
-        )
-    # with the scenario's rates.spin_ms (the default 0.5 ms: the last half millisecond before
-    # each 50 Hz deadline is polled, not slept)
-    backend = launch.make_sim(scenario, seed)
-    runtime = Runtime(scenario, backend.drivers, backend.observer, "adaptive", seed, progress=False)
-    handover: list[float] = []
-    runtime.planner.update = _timed(handover, runtime.planner.update)
-    summary = launch.run_realtime(runtime, backend, duration_s)
-    loops = {s.name: s for s in runtime.scheduler.stats()}
-    cpg = loops["cpg"]
-    fifo = runtime.scheduler.fifo_status
-    return {
-        "scheduler_lateness_ms": {
-            "p50": cpg.lateness_p50_ms,
-            "p99": cpg.lateness_p99_ms,
-            "max": cpg.lateness_max_ms,
-            "ticks": cpg.ticks,
-            "missed_ticks": cpg.skipped,
-            "overruns": cpg.overruns,
-            "duration_s": summary["sim_time_s"],
-            "sched_fifo": fifo.get("cpg") is True,
-            "sched_fifo_status": {k: (v if v is True else str(v)) for k, v in fifo.items()},
-            "switch_interval_ms": 1e3 * SWITCH_INTERVAL_S,
-            "spin_ms": scenario.rates.spin_ms,
-            "exec_p99_ms": cpg.exec_p99_ms,
-            "other_tasks": {
-                n: {
-                    "lateness_p99_ms": s.lateness_p99_ms,
-                    "skipped": s.skipped,
-                    "overruns": s.overruns,
-                }
-                for n, s in loops.items()
-                if n != "cpg"
-            },
-        },
-        "handover_us": stats(handover, 1e6),
-    }
-
-
-def bench_rss(config: Path, duration_s: float) -> dict:
-    """Peak RSS (MB) of `daisy-run --sim --headless` for `duration_s` in a child process."""
-    code = "import sys; from daisy_runtime.apps.cli import main; sys.exit(main(sys.argv[1:]))"
-    cmd = [
-        sys.executable,
-        "-c",
-        code,
-        "--sim",
-        "--headless",
-        "--config",
-        str(config),
-        "--controller",
-        "adaptive",
-        "--seed",
-        "1",
-        "--duration",
-        str(duration_s),
-    ]
-    env = {**os.environ, "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}
-    before = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
-    done = subprocess.run(cmd, env=env, capture_output=True, text=True, check=False)
-    if done.returncode != 0:
-        raise RuntimeError(f"daisy-run for rss_mb failed ({done.returncode}): {done.stderr[-500:]}")
-    peak_kb = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
-    if peak_kb <= before:
-        raise RuntimeError("rss_mb: the child's peak is hidden by an earlier, larger child")
-    return {
-        "rss_mb": {"peak": peak_kb / 1024.0, "duration_s": duration_s, "run": " ".join(cmd[3:])}
-    }
-
-
-def verdict(key: str, figures: dict) -> tuple[float | None, float, bool | None]:
-    """(figure, target, met) of a key of TARGETS in `figures`."""
-    stat, target, kind = TARGETS[key]
-    value = figures.get(key, {}).get(stat)
-    if value is None:
-        return None, target, None
-    met = value <= target if kind == "max" else value >= target
-    if key == "scheduler_lateness_ms":
-        f = figures[key]
-        met = met and f["max"] <= LATENESS_MAX_MS and f["missed_ticks"] == 0
-    return value, target, met
+def bench_map_update(config: Path, reps: int, seed: int = 1) -> dict:
+    """One full-resolution depth frame of the stairs, fused `reps` times into the map."""
+    with standing_frame(_with_depth_rows(load_scenario(config), 240), seed) as (frame, odo, fuse):
+        return {"map_update_ms": fused_ms(frame, odo, fuse, reps)}

@@ -54,8 +54,10 @@ def main(argv: list[str] | None = None) -> int:
         level=logging.INFO if args.verbose else logging.WARNING,
         format="%(levelname)s %(name)s: %(message)s",
     )
-    # the start-up's waiting and arrival lines, one per sensor, are shown without -v too
-    logging.getLogger("daisy_runtime.runtime.start_wait").setLevel(logging.INFO)
+    # the start-up's waiting and arrival lines, one per sensor, and the kernels' compiling
+    # (a first run after an install) are shown without -v too
+    for name in ("daisy_runtime.runtime.start_wait", "daisy_runtime.runtime.warm_up"):
+        logging.getLogger(name).setLevel(logging.INFO)
 
     if args.check_config is not None:
         try:

@@ -22,7 +22,6 @@ from __future__ import annotations
 import argparse
 import difflib
 import json
-import math
 import os
 import sys
 import time
@@ -33,6 +32,7 @@ from pathlib import Path
 
 from daisy_runtime.apps.experiment_ablation import ABLATIONS, ablation_table, row_overrides
 from daisy_runtime.apps.experiment_ablation import KEY as ABLATE_KEY
+from daisy_runtime.apps.experiment_limit_cycle import limit_cycle
 from daisy_runtime.apps.experiment_paper import (  # noqa: F401 (moved there)
     PAPER,
 )
@@ -124,7 +124,17 @@ def run_trial(task: dict) -> dict:
     import logging
 
     # a trial's warnings and watchdog trips are results: its summary counts and lists them
-    logging.getLogger("daisy_runtime").setLevel(logging.CRITICAL)
+    # (the level restored after: a trial run in the caller's process leaves its logging alone)
+    package_log = logging.getLogger("daisy_runtime")
+    level = package_log.level
+    package_log.setLevel(logging.CRITICAL)
+    try:
+        return _trial(task)
+    finally:
+        package_log.setLevel(level)
+
+
+def _trial(task: dict) -> dict:
     from daisy_runtime.runtime.runtime import Runtime, after_task
     from daisy_runtime.runtime.teleop import scripted_source
     from daisy_runtime.sim.launch import make_sim
@@ -178,6 +188,15 @@ def run_trial(task: dict) -> dict:
     }
 
 
+def run_trial_on_node(task: dict) -> dict:
+    """`run_trial` as a Ray task: its `timing` says which node ran it (`node_id`)."""
+    import ray
+
+    result = run_trial(task)
+    result["timing"]["node_id"] = ray.get_runtime_context().get_node_id()
+    return result
+
+
 # --- running many ---------------------------------------------------------------------------------
 
 
@@ -222,7 +241,8 @@ def run_ray(tasks: list[dict], address: str | None, progress: Callable = _progre
         raise RuntimeError("--ray needs Ray: pip install -e '.[ray]'") from None
     ray.init(address=address, ignore_reinit_error=True, log_to_driver=False)
     try:
-        remote = ray.remote(run_trial)
+        # spread over the cluster's nodes rather than packing the first
+        remote = ray.remote(run_trial_on_node).options(scheduling_strategy="SPREAD")
         refs = [remote.remote(t) for t in tasks]
         index = {ref: i for i, ref in enumerate(refs)}
         results: list[dict | None] = [None] * len(tasks)
@@ -363,7 +383,7 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(sys.argv[1:] if argv is None else argv)
     out = args.out or Path("experiments") / args.experiment
     if args.experiment == "limit-cycle":
-        return _limit_cycle(out)
+        return limit_cycle(out)
     kept = REPORTING_SEEDS[args.experiment]
     if args.seed_base is None:
         args.seed_base = kept.start if args.reporting else 1
@@ -454,44 +474,6 @@ def main(argv: list[str] | None = None) -> int:
             f"{_fmt(a['failed_footholds'])}, time to goal {_fmt(a['time_to_goal_s'])} s, "
             f"peak acc. {a['body_acc_peak_mps2']['mean']:.3f} m/s^2"
         )
-    return EXIT_OK
-
-
-def _limit_cycle(out: Path) -> int:
-    from daisy_runtime.core.limit_cycle import plot, simulate
-
-    try:
-        import matplotlib
-
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-    except ImportError:
-        print(
-            "daisy-experiment limit-cycle: needs matplotlib: pip install -e '.[plot]'",
-            file=sys.stderr,
-        )
-        return EXIT_USAGE
-    out.mkdir(parents=True, exist_ok=True)
-    res = simulate(20.0, 4 * math.pi)
-    plot(res, out / "limit_cycle.png", plt)
-    doc = {
-        "experiment": "limit-cycle",
-        "settle_s": res["settle_s"],
-        "before": res["before"].round(5).tolist(),
-        "after": res["after"].round(5).tolist(),
-    }
-    (out / "results.json").write_text(json.dumps(doc) + "\n")
-    (out / "report.md").write_text(
-        "# daisy-experiment limit-cycle (Fig. 3)\n\nOne oscillator switched at t1 = 20 s from "
-        "a=2, b=6, c_x=0 to a=1.5, b=6, c_x=2 (oscillator units, Table I gains): the state "
-        f"reaches the new cycle (|H - 1| < 0.05 for good) {res['settle_s']:.2f} s after the "
-        "switch. The paper's Fig. 3 shows the same switch converging within about one period "
-        f"({2 * math.pi:.2f} s). Plot: limit_cycle.png\n"
-    )
-    print(
-        f"daisy-experiment limit-cycle: settles {res['settle_s']:.2f} s after the switch; "
-        f"wrote {out}/limit_cycle.png, report.md, results.json"
-    )
     return EXIT_OK
 
 

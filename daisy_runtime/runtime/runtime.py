@@ -35,7 +35,6 @@ from threadpoolctl import threadpool_limits
 
 from daisy_runtime.config import Scenario
 from daisy_runtime.core.cpg import observe
-from daisy_runtime.core.kernels import signatures as kernel_signatures
 from daisy_runtime.core.robot_model import RobotModel
 from daisy_runtime.core.rotations import yaw_of
 from daisy_runtime.drivers.interface import (
@@ -58,6 +57,7 @@ from daisy_runtime.runtime.scheduler import Scheduler, TaskSpec
 from daisy_runtime.runtime.start_wait import FirstSamples, StartupError, StartWait, sources_of
 from daisy_runtime.runtime.summary import Observer, RunSummary
 from daisy_runtime.runtime.teleop import TeleopSource
+from daisy_runtime.runtime.warm_up import warm_up
 from daisy_runtime.telemetry.telemetry import Tap, Telemetry
 
 log = logging.getLogger(__name__)
@@ -279,16 +279,16 @@ class Runtime(RunReport, StartWait):
     def _warm_up(self) -> None:
         """Every task's compiled kernels, once, on throw-away data (nothing changes); then
         `kernels_warm` holds what was loaded (core/kernels.py), which no tick should add to."""
-        t0 = time.perf_counter()
-        self.gait.warm_up()
+
+        def map_and_planner() -> None:
+            snap = self.mapper.warm_up(self.gait.first_pose_q)
+            out = observe(self.gait.state, self.gait.gains)
+            self.planner.warm_up(self.gait.snapshot(0.0), out.phase, out.stance, snap.height_at)
+
+        parts = [("the gait", self.gait.warm_up)]
         if self.estimator is not None:
-            self.estimator.warm_up()
-        snap = self.mapper.warm_up(self.gait.first_pose_q)
-        out = observe(self.gait.state, self.gait.gains)
-        self.planner.warm_up(self.gait.snapshot(0.0), out.phase, out.stance, snap.height_at)
-        self.kernels_warm = kernel_signatures()
-        loaded = sum(1 for s in self.kernels_warm.values() if s)
-        log.info("%d compiled kernels ready in %.1f s", loaded, time.perf_counter() - t0)
+            parts.append(("the odometry", self.estimator.warm_up))
+        self.kernels_warm = warm_up([*parts, ("the map and the planner", map_and_planner)])
 
     # --- tasks: read -> update -> write ---
 

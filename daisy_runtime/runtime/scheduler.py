@@ -200,6 +200,13 @@ class Scheduler:
         """A snapshot per task, in the given order; safe to call while running."""
         return [self._rec[spec.name].snapshot(spec) for spec in self._tasks]
 
+    def lateness_ms(self, name: str) -> np.ndarray:
+        """Task `name`'s lateness samples (ms) kept so far: the newest _RING, in ring order
+        (for percentiles, not a time series)."""
+        rec = self._rec[name]
+        with rec.lock:
+            return rec.ms[0, : min(rec.ticks, rec.ms.shape[1])].copy()
+
     def errors(self) -> list[tuple[str, BaseException]]:
         """(task name, exception) for every invocation that raised, oldest first."""
         with self._lock:

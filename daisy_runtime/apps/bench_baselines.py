@@ -1,0 +1,123 @@
+"""The bare baselines `daisy-bench` judges its timings against, each measured interleaved with
+the figure it judges, in the same run: the machine is shared and its speed moves by the hour,
+so a figure alone cannot tell a regression from a noisy hour, a ratio to a baseline can.
+
+- `lateness_windows`: the real-time 50 Hz task's lateness against a bare thread of the same
+  scheduler loop (same process, priority, spin) running a task that does nothing, in
+  alternating windows of the same length.
+- `tick_overhead`: the replayed 50 Hz tick against the compiled calls it made, with the same
+  arguments, back to back and nothing around them.
+- The stepped simulation against bare `mj_step` of its own model: `sim/bare_physics.py`.
+"""
+
+from __future__ import annotations
+
+import copy
+import statistics
+import sys
+import time
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+
+import numpy as np
+
+from daisy_runtime.core.kernels import compiled_kernels
+from daisy_runtime.runtime.runtime import SWITCH_INTERVAL_S
+from daisy_runtime.runtime.scheduler import Scheduler, TaskSpec
+
+RATIO_FLOOR_MS = 0.1  # lateness ratios are (x + floor) / (bare + floor): 0 against 0 is 1
+
+
+def floored_ratio(x_ms: float, bare_ms: float, floor_ms: float = RATIO_FLOOR_MS) -> float:
+    """(x + floor) / (bare + floor), for lateness (ms), where both may be near zero."""
+    return (x_ms + floor_ms) / (bare_ms + floor_ms)
+
+
+def tail(samples_ms: np.ndarray) -> dict:
+    """p99 and p99.9 (ms) of lateness samples, and how many."""
+    p99, p999 = np.percentile(samples_ms, [99.0, 99.9])
+    return {"p99": float(p99), "p99_9": float(p999), "n": int(samples_ms.size)}
+
+
+def bare_lateness(
+    rate_hz: float, duration_s: float, fifo_priority: int | None, spin_s: float
+) -> tuple[np.ndarray, dict]:
+    """The scheduler's own loop with a task that does nothing, at rate_hz (Hz) for duration_s
+    (s), its thread at fifo_priority (None: unprioritised) spinning the last spin_s (s) before
+    each deadline, under the runtime's switch interval: its lateness samples (ms) and whether
+    it got SCHED_FIFO."""
+    sched = Scheduler(rate_hz, [TaskSpec("cpg", rate_hz, lambda t_s: None)])
+    switch = sys.getswitchinterval()
+    sys.setswitchinterval(SWITCH_INTERVAL_S)
+    try:
+        sched.run_realtime(
+            duration_s,
+            fifo_priority=None if fifo_priority is None else {"cpg": fifo_priority},
+            spin_s={"cpg": spin_s},
+        )
+    finally:
+        sys.setswitchinterval(switch)
+    return sched.lateness_ms("cpg"), dict(sched.fifo_status)
+
+
+def lateness_windows(
+    windows: int,
+    bare: Callable[[float], np.ndarray],
+    run: Callable[[], tuple[np.ndarray, float]],
+) -> dict:
+    """`windows` alternating windows: a real-time run (run() returns its lateness samples (ms)
+    and how long it ran (s)), then the bare loop for as long (bare(s) returns its samples).
+    Per window p99 and p99.9 of both (ms), their medians over the windows, and each ratio with
+    the floor (`floored_ratio`)."""
+    rows = []
+    for _ in range(windows):
+        samples, seconds = run()
+        rows.append({"runtime": tail(samples), "bare": tail(bare(seconds)), "window_s": seconds})
+    out: dict = {"windows": rows, "floor_ms": RATIO_FLOOR_MS}
+    for stat in ("p99", "p99_9"):
+        b = statistics.median(r["bare"][stat] for r in rows)
+        x = statistics.median(r["runtime"][stat] for r in rows)
+        out[stat] = {"value": floored_ratio(x, b), "runtime_ms": x, "bare_ms": b}
+    return out
+
+
+# --- the 50 Hz tick against its compiled calls -------------------------------------------------
+
+
+@contextmanager
+def kernel_calls_recorded(calls: list) -> Iterator[None]:
+    """While open, every call of one of the package's compiled kernels from Python is appended
+    to `calls` as (kernel, a deep copy of its arguments) before it runs. The dispatchers' class
+    is what is wrapped, not the modules' globals: a kernel compiled meanwhile still sees its
+    callees as kernels (calls between kernels, inside compiled code, are not Python calls)."""
+    ours = {id(k) for k in compiled_kernels().values()}
+    saved = []
+    for cls in {type(k) for k in compiled_kernels().values()}:
+        call = cls.__call__
+
+        def recorder(self, *args, _call=call, **kwargs):
+            if id(self) in ours:
+                calls.append((self, copy.deepcopy(args)))
+            return _call(self, *args, **kwargs)
+
+        saved.append((cls, cls.__dict__.get("__call__")))
+        cls.__call__ = recorder
+    try:
+        yield
+    finally:
+        for cls, own in saved:
+            if own is None:
+                del cls.__call__
+            else:
+                cls.__call__ = own
+
+
+def time_calls(per_tick: list[list[tuple]]) -> list[float]:
+    """Each tick's compiled calls, back to back with their recorded arguments: seconds a tick."""
+    out = []
+    for calls in per_tick:
+        t0 = time.perf_counter()
+        for kernel, args in calls:
+            kernel(*args)
+        out.append(time.perf_counter() - t0)
+    return out
