@@ -15,10 +15,11 @@ from daisy_runtime.apps.bench import main
 from daisy_runtime.planning.potential_field import FieldSpec, brute_force_potential
 
 
-@pytest.mark.wallclock
+@pytest.mark.slow
 def test_quick_bench_judges_every_goal_and_strict_says_so(tmp_path, capsys):
     """Every goal's figure measured, with its goal and verdict; --strict exits 1 exactly when
-    one is not met; the information figures beside them."""
+    one is not met; the information figures beside them. No figure of the machine is judged
+    here, so it runs beside other tests (the `slow` pass), not alone."""
     out = tmp_path / "bench.json"
     code = main(["--quick", "--strict", "--json", str(out)])
     figures = json.loads(out.read_text())

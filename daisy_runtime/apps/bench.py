@@ -132,7 +132,7 @@ def suite(quick: bool, progress=print) -> dict:
         ),
         (
             f"the real-time scheduler against its bare loop, {WINDOWS} alternating windows",
-            lambda: rt.bench_scheduler(STAIRS, WINDOWS, 4.0 if quick else 20.0, FIFO_PRIORITY),
+            lambda: rt.bench_scheduler(STAIRS, WINDOWS, 2.0 if quick else 20.0, FIFO_PRIORITY),
         ),
         (
             "telemetry: a logged stepped run (stairs, adaptive)",

@@ -240,10 +240,12 @@ def _sim_run(config: Path, duration_s: float) -> list[str]:
 
 
 _RSS_MARK = "daisy-bench-rss-kb:"
+# VmHWM, the peak RSS of this process's own memory: getrusage's ru_maxrss is floored, on Linux,
+# by the RSS the parent had when it forked the child
+_HWM = "int(next(l for l in open('/proc/self/status') if l.startswith('VmHWM')).split()[1])"
 _RSS_CHILD = (
-    "import resource, sys; from daisy_runtime.apps.cli import main; code = main(sys.argv[1:]); "
-    f"print({_RSS_MARK!r} + str(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)); "
-    "sys.exit(code)"
+    "import sys; from daisy_runtime.apps.cli import main; code = main(sys.argv[1:]); "
+    f"print({_RSS_MARK!r} + str({_HWM})); sys.exit(code)"
 )
 
 
@@ -283,7 +285,7 @@ def bench_imports() -> dict:
 
     def peak_mb(module: str | None) -> float:
         load = f"import {module}; " if module else ""
-        code = f"{load}import resource; print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)"
+        code = f"{load}print({_HWM})"
         done = subprocess.run(
             [sys.executable, "-c", code], env=_env(), capture_output=True, text=True, check=True
         )

@@ -38,6 +38,7 @@ from daisy_runtime.apps.benchmarks import (
 )
 from daisy_runtime.messages import DepthFrame
 from daisy_runtime.planning.potential_field import FieldSpec, build_field
+from daisy_runtime.runtime.runtime import blas_threads_limited
 
 D435I_PX = (848, 480)  # the depth stream's width and height
 POINTS = (10_000, 25_000, 50_000, 100_000, 200_000, 400_000)
@@ -162,7 +163,8 @@ def main(argv: list[str]) -> int:
     parser.add_argument("--quick", action="store_true", help="fewer repetitions (tests)")
     args = parser.parse_args(argv)
     reps = 5 if args.quick else 30
-    figures = {**map_series(reps), **field_series(reps)}
+    with blas_threads_limited():  # as the runtime runs them: one BLAS thread
+        figures = {**map_series(reps), **field_series(reps)}
     for key in SERIES_X:
         k = figures[key]["exponent"]
         figures[key]["verdict"] = "met" if k <= EXPONENT_MAX else "not met"
