@@ -2,9 +2,9 @@
 scheduler's lateness against its bare loop, the runtime's share of a CPU core, peak memory and
 the cold start.
 
-- `bench_scheduler`: alternating windows of the bare scheduler loop and a real-time run of the
-  stairs (adaptive, camera on, physics in its own thread): `scheduler_lateness_ratio` and, as
-  information, the runtime windows' lateness pooled (`scheduler_lateness_ms`).
+- `bench_scheduler`: alternating windows of a real-time run of the stairs (adaptive, camera on,
+  physics in its own thread) and the bare scheduler loop for as long: `scheduler_lateness_ratio`
+  and, as information, the runtime windows' lateness pooled (`scheduler_lateness_ms`).
 - `bench_cpu`: `daisy-run --rehearse` (the robot path: HEBI's API on a simulated network, the
   D435i through pyrealsense2) with the adaptive controller and a telemetry log, in a child
   process that samples its own threads' CPU time: `cpu_core_fraction` = the process's CPU time
