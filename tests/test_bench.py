@@ -106,6 +106,7 @@ def test_lateness_windows_alternate_and_take_medians():
     assert out["p99"]["value"] == pytest.approx(2.1 / 0.1)
 
 
+@pytest.mark.wallclock
 def test_the_bare_loop_is_the_scheduler_s_own_and_on_time():
     """The baseline thread keeps the 50 Hz grid: as many ticks as the window holds, and the
     lateness of a loop that does nothing stays small against the period."""
@@ -116,42 +117,22 @@ def test_the_bare_loop_is_the_scheduler_s_own_and_on_time():
 
 
 def test_kernel_calls_are_recorded_with_their_arguments_and_restored():
-    """Each compiled call from Python is recorded with a copy of its arguments (its callees,
-    compiled code, are not), and calls after the recording are not recorded."""
-    from daisy_runtime.core import stroke
+    """Each compiled call from Python is recorded with a copy of its arguments taken before it
+    runs (what the call then writes in place does not reach the record), and calls after the
+    recording are not recorded."""
+    from daisy_runtime.planning import potential_field
 
-    kernel = stroke.stroke_reachable_kernel
+    kernel = potential_field._gaussian_row  # fills `out` in place
+    out = np.full(9, -1.0)
     calls: list = []
-    args = _reach_args()
     with bench_baselines.kernel_calls_recorded(calls):
-        expected = kernel(*args)
-    kernel(*args)
+        kernel(out, 4, 0.5)
+    kernel(out, 4, 0.5)
     assert len(calls) == 1 and calls[0][0] is kernel
-    np.testing.assert_array_equal(calls[0][1][0], args[0])
-    assert calls[0][1][0] is not args[0]
+    recorded = calls[0][1][0]
+    assert recorded is not out and np.all(recorded == -1.0) and out[4] == 1.0
     assert len(bench_baselines.time_calls([calls, calls])) == 2
-    np.testing.assert_array_equal(kernel(*calls[0][1]), expected)
-
-
-def _reach_args():
-    from daisy_runtime.config import load_scenario
-    from daisy_runtime.core.locomotion import nominal_parameters, nominal_stance
-    from daisy_runtime.core.robot_model import leg_geometry
-
-    sc = load_scenario(benchmarks.Path("configs/flat.yaml"))
-    g = leg_geometry(sc.robot)
-    p, st = nominal_parameters(sc.robot, sc.cpg), nominal_stance(g, sc.cpg)
-    return (
-        np.asarray(st.u_back_m, float).copy(),
-        np.full(6, st.stride_m),
-        g.track_v(st.track_y_m),
-        p.b,
-        p.c_y,
-        g.foot_forward_offset_m,
-        g.upper_link_m,
-        g.lower_link_m,
-        sc.controller.min_reach_m,
-    )
+    np.testing.assert_array_equal(recorded, out)  # replayed: the same call, the same result
 
 
 def test_the_cpu_share_leaves_out_the_simulator_s_threads():

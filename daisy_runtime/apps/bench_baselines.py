@@ -90,9 +90,10 @@ def kernel_calls_recorded(calls: list) -> Iterator[None]:
     to `calls` as (kernel, a deep copy of its arguments) before it runs. The dispatchers' class
     is what is wrapped, not the modules' globals: a kernel compiled meanwhile still sees its
     callees as kernels (calls between kernels, inside compiled code, are not Python calls)."""
-    ours = {id(k) for k in compiled_kernels().values()}
+    kernels = compiled_kernels().values()
+    ours = {id(k) for k in kernels}
     saved = []
-    for cls in {type(k) for k in compiled_kernels().values()}:
+    for cls in {type(k) for k in kernels}:
         call = cls.__call__
 
         def recorder(self, *args, _call=call, **kwargs):

@@ -29,7 +29,8 @@ import numpy as np
 
 # m, per leg (front, front, middle, middle, rear, rear): a track within half of it of d_i plus
 # the foothold correction's +-0.06 (controller.max_offset_m) keeps every stroke of +-s within
-# the elbow IK's reach (tests/test_steering.py checks it); the middle legs reach less inward
+# the elbow IK's reach (tests/test_steering.py checks it); the middle legs reach less inward,
+# the rear legs 0.125; the front legs' 0.17 holds the turn in place's lateral part at speed 1.5
 LATERAL_STRIDE_MAX_M = np.array([0.17, 0.17, 0.08, 0.08, 0.12, 0.12])
 # m, per leg: the longest forward stroke a turn may give a leg, within the same reach (the
 # rear legs reach 0.14 with those margins, the others more; tests/test_steering.py checks
