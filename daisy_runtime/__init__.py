@@ -5,7 +5,6 @@ entry points (cli). Drivers are installed as `daisy_runtime.drivers`, the simula
 `daisy_runtime.sim`.
 """
 
-import hashlib
 import os
 import shutil
 import sys
@@ -13,6 +12,8 @@ import time
 from pathlib import Path
 
 __version__ = "0.1.0"
+
+from daisy_runtime.core.sources import source_digest  # noqa: E402
 
 
 def _numba_cache_dir() -> None:
@@ -26,12 +27,8 @@ def _numba_cache_dir() -> None:
     """
     if "NUMBA_CACHE_DIR" in os.environ:
         return
-    digest = hashlib.sha1()
-    for path in sorted(Path(__file__).parent.rglob("*.py")):
-        digest.update(str(path.relative_to(Path(__file__).parent)).encode())
-        digest.update(path.read_bytes())
     base = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
-    cache = base / "daisy-runtime" / f"numba-{digest.hexdigest()[:16]}"
+    cache = base / "daisy-runtime" / f"numba-{source_digest()[:16]}"
     os.environ["NUMBA_CACHE_DIR"] = str(cache)
     if not cache.exists():  # a new version: drop the caches of versions unused for a week
         for old in cache.parent.glob("numba-*"):

@@ -20,16 +20,26 @@ step is compiled with strategy 4's loops (sim/servo.py `_servo_step`).
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
 
+from daisy_runtime.core.kernels import kernel
 from daisy_runtime.sim.servo import Strategy4, spring_stiffness, spring_torque
 
 
-@njit(cache=True)
-def _each(f, d, spring):
+# one kernel per curve, not one taking the curve as an argument: a function is no argument
+# type a kernel built ahead of time can take
+@kernel()
+def _torques(d, spring):
     out = np.empty(d.shape[0])
     for i in range(d.shape[0]):
-        out[i] = f(d[i], spring[0, i], spring[1, i], spring[2, i])
+        out[i] = spring_torque(d[i], spring[0, i], spring[1, i], spring[2, i])
+    return out
+
+
+@kernel()
+def _stiffnesses(d, spring):
+    out = np.empty(d.shape[0])
+    for i in range(d.shape[0]):
+        out[i] = spring_stiffness(d[i], spring[0, i], spring[1, i], spring[2, i])
     return out
 
 
@@ -71,11 +81,11 @@ class SeriesSpring:
 
     def torque(self, deflection: np.ndarray) -> np.ndarray:
         """tau_s (18,) N m at deflections (rad): the stiffening curve of the module docstring."""
-        return _each(spring_torque, np.asarray(deflection, float), self.spring)
+        return _torques(np.asarray(deflection, float), self.spring)
 
     def stiffness(self, deflection: np.ndarray) -> np.ndarray:
         """Tangent stiffness d tau_s / d d (18,) N m/rad."""
-        return _each(spring_stiffness, np.asarray(deflection, float), self.spring)
+        return _stiffnesses(np.asarray(deflection, float), self.spring)
 
     def step(self, servo: Strategy4, q, v, targets, dt: float, limit_nm) -> np.ndarray:
         """One physics step of dt (s): the motor side driven by strategy 4 (targets: position,

@@ -27,7 +27,8 @@ from dataclasses import dataclass, fields, replace
 
 import hebi
 import numpy as np
-from numba import njit
+
+from daisy_runtime.core.kernels import kernel
 
 N = 18
 
@@ -86,7 +87,7 @@ _ROWS = tuple(f.name for f in fields(ServoGains))
 (_E_KP, _E_FF, _E_MIN_T, _E_MAX_T, _E_MIN, _E_MAX) = range(8, 14)
 
 
-@njit(cache=True)
+@kernel()
 def spring_torque(d, k_low, k_full, d_full):
     """A series spring's torque (N m) at deflection d (rad): tangent stiffness rising linearly
     from k_low at rest to k_full at d_full (the peak torque), linear with k_full beyond."""
@@ -96,18 +97,18 @@ def spring_torque(d, k_low, k_full, d_full):
     return sign * 0.5 * (k_low + k_full) * d_full + k_full * (d - sign * d_full)
 
 
-@njit(cache=True)
+@kernel()
 def spring_stiffness(d, k_low, k_full, d_full):
     """The spring's tangent stiffness (N m/rad) at deflection d (rad)."""
     return k_low + (k_full - k_low) * min(abs(d) / d_full, 1.0)
 
 
-@njit(cache=True)
+@kernel()
 def _clip(x, lo, hi):
     return min(max(x, lo), hi)
 
 
-@njit(cache=True)
+@kernel()
 def _servo_step(q, v, q_t, v_t, e_t, g, stall, w_nl, limit, spring, state, dt, out):
     """Strategy 4 (module docstring) for each module into out (N m at the output). q, v: the
     output's position (rad) and speed (rad/s); q_t, v_t, e_t: targets (NaN: that loop off); g:

@@ -128,7 +128,9 @@ def test_kernel_calls_are_recorded_with_their_arguments_and_restored():
     with bench_baselines.kernel_calls_recorded(calls):
         kernel(out, 4, 0.5)
     kernel(out, 4, 0.5)
-    assert len(calls) == 1 and calls[0][0] is kernel
+    # built ahead of time, the entry the arguments chose is recorded, not the choosing
+    target = kernel.entry((out, 4, 0.5)) if hasattr(kernel, "entry") else kernel
+    assert len(calls) == 1 and calls[0][0] is target
     recorded = calls[0][1][0]
     assert recorded is not out and np.all(recorded == -1.0) and out[4] == 1.0
     assert len(bench_baselines.time_calls([calls, calls])) == 2

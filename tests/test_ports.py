@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 
 from daisy_runtime.config import load_scenario
+from daisy_runtime.core import kernels
 from daisy_runtime.drivers.interface import Driver
 from daisy_runtime.planning.planner import FootholdPlanner
 from daisy_runtime.ports import GaitSnapshot, GaitTargets
@@ -115,7 +116,8 @@ def test_the_gate_counts_in_a_snapshot_are_a_copy(recorded_stairs_run):
 WARM_UP_CHECK = """
 import json, sys
 from daisy_runtime.config import load_scenario
-from daisy_runtime.core.kernels import signatures
+from daisy_runtime.core import kernels
+from daisy_runtime.core.kernels import compiled_kernels, mode, signatures
 from daisy_runtime.runtime.runtime import Runtime
 from daisy_runtime.sim.launch import make_sim
 config, controller, seed = sys.argv[1], sys.argv[2], int(sys.argv[3])
@@ -125,8 +127,9 @@ runtime = Runtime(scenario, backend.drivers, backend.observer, controller, seed,
 runtime.run_stepped(10.0, backend.world.step_to)
 warm = runtime.kernels_warm
 new = {k: sorted(map(str, set(v) - set(warm.get(k, ())))) for k, v in signatures().items()}
-print(json.dumps({"loaded": sum(1 for v in warm.values() if v),
-                  "new": {k: v for k, v in new.items() if v}}))
+fell_back = sorted(n for n, k in compiled_kernels().items() if getattr(k, "_jit", None))
+print(json.dumps({"loaded": sum(1 for v in warm.values() if v), "mode": mode()[0],
+                  "new": {k: v for k, v in new.items() if v}, "fell_back": fell_back}))
 """
 
 
@@ -137,10 +140,14 @@ print(json.dumps({"loaded": sum(1 for v in warm.values() if v),
 )
 def test_no_tick_loads_or_compiles_a_kernel_the_warm_up_did_not(config, controller):
     """The warm-up calls every kernel a run's ticks call, with the same argument types: a
-    kernel first met inside a tick is loaded from numba's cache (ms) or compiled (s) there."""
+    kernel first met inside a tick is loaded from numba's cache (ms) or compiled (s) there.
+    Built ahead of time, no call of the run falls back to numba (the recorded signatures
+    cover it)."""
     args = [sys.executable, "-c", WARM_UP_CHECK, str(CONFIGS / f"{config}.yaml"), controller, "2"]
     out = subprocess.run(args, capture_output=True, text=True, timeout=240, check=True)
     result = json.loads(out.stdout.strip().splitlines()[-1])
     # how many depends on the cache: a kernel loaded as part of another has no signature
     assert result["loaded"] >= 10
     assert result["new"] == {}
+    assert result["fell_back"] == []
+    assert result["mode"] == kernels.mode()[0]

@@ -18,7 +18,8 @@ def test_a_slow_warm_up_says_it_compiles_and_each_slow_part_s_progress(caplog, m
     caplog.set_level(logging.INFO, logger=w.__name__)
     w.warm_up([("the gait", lambda: time.sleep(0.2)), ("the map", lambda: None)])
     said = _messages(caplog)
-    assert said[0].startswith("compiling kernels (the first run after an install")
+    assert said[0].startswith("compiling kernels (")
+    assert "the first run after an install or an edit" in said[0]
     assert any(m.startswith("compiling kernels: the gait ready, ") and " of " in m for m in said)
     assert not any("the map ready" in m for m in said)  # a quick part is not announced
     assert "compiled kernels ready in" in said[-1]

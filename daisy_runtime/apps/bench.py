@@ -149,7 +149,7 @@ def suite(quick: bool, progress=print) -> dict:
         ),
         (
             "a cold start: daisy-run --sim with an empty kernel cache",
-            lambda: rt.bench_cold_start(DEFAULT_CONFIG),
+            lambda: rt.bench_cold_start(DEFAULT_CONFIG, jit_too=not quick),
         ),
     ]
     for what, run in steps:

@@ -87,9 +87,10 @@ def lateness_windows(
 @contextmanager
 def kernel_calls_recorded(calls: list) -> Iterator[None]:
     """While open, every call of one of the package's compiled kernels from Python is appended
-    to `calls` as (kernel, a deep copy of its arguments) before it runs. The dispatchers' class
-    is what is wrapped, not the modules' globals: a kernel compiled meanwhile still sees its
-    callees as kernels (calls between kernels, inside compiled code, are not Python calls)."""
+    to `calls` as (kernel, a deep copy of its arguments) before it runs; for a kernel built ahead
+    of time, the entry its arguments chose. The kernels' class is what is wrapped, not the
+    modules' globals: a kernel compiled meanwhile still sees its callees as kernels (calls
+    between kernels, inside compiled code, are not Python calls)."""
     kernels = compiled_kernels().values()
     ours = {id(k) for k in kernels}
     saved = []
@@ -98,7 +99,9 @@ def kernel_calls_recorded(calls: list) -> Iterator[None]:
 
         def recorder(self, *args, _call=call, **kwargs):
             if id(self) in ours:
-                calls.append((self, copy.deepcopy(args)))
+                # built ahead of time: the entry itself, without the choosing of it
+                target = self.entry(args) if hasattr(self, "entry") else self
+                calls.append((target, copy.deepcopy(args)))
             return _call(self, *args, **kwargs)
 
         saved.append((cls, cls.__dict__.get("__call__")))

@@ -305,19 +305,33 @@ def bench_imports() -> dict:
 WALKING_LINE = "-> walk"  # the gait task's INFO line at its first walking tick
 
 
-def bench_cold_start(config: Path) -> dict:
+def bench_cold_start(config: Path, jit_too: bool = False) -> dict:
     """`daisy-run --sim --headless -v` of `config` with an empty kernel cache: seconds from the
     process's start to the gait task's first walking tick (its log line), then the same with
-    the cache that run left (warm), for comparison."""
+    the cache that run left (warm), for comparison. The kernels are as installed (`kernels`:
+    built ahead of time, or numba's JIT); with `jit_too`, also a cold start on numba's JIT."""
+    from daisy_runtime.core.kernels import MODE_ENV, mode
+
     out = {}
+    runs = [("cold", {}), ("warm", {})]
+    if jit_too:
+        runs += [("jit_cold", {MODE_ENV: "jit"}), ("jit_warm", {MODE_ENV: "jit"})]
     with tempfile.TemporaryDirectory() as cache:
-        env = {**_env(), "NUMBA_CACHE_DIR": cache}
-        for key in ("cold", "warm"):
+        for key, extra in runs:
+            env = {**_env(), "NUMBA_CACHE_DIR": cache, **extra}
             out[key] = _seconds_to_walking(config, env)
+    kernels, why = mode()
     return {
         "cold_start_s": {
             "value": out["cold"],
             "warm_start_s": out["warm"],
+            "kernels": kernels,
+            "kernels_why": why,
+            **(
+                {"jit_cold_start_s": out["jit_cold"], "jit_warm_start_s": out["jit_warm"]}
+                if jit_too
+                else {}
+            ),
             "run": f"NUMBA_CACHE_DIR=<empty> daisy-run --sim --headless -v --config {config}",
         }
     }

@@ -13,7 +13,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
+
+from daisy_runtime.core.kernels import kernel
 
 
 @dataclass(frozen=True)
@@ -29,7 +30,7 @@ def roll_pitch(q_wxyz: np.ndarray) -> tuple[float, float]:
     return roll_pitch_of(w, x, y, z)
 
 
-@njit(cache=True)
+@kernel()
 def roll_pitch_of(w, x, y, z):
     """`roll_pitch` from the quaternion's components (compiled, scalars)."""
     roll = np.arctan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
@@ -63,7 +64,7 @@ def attitude_step(
     )
 
 
-@njit(cache=True)
+@kernel()
 def attitude_step_kernel(offset, roll_err, pitch_err, feet_xy, reach, rate, restore, limit, dt):
     n = offset.shape[0]
     new, held = np.empty(n), np.empty(n, dtype=np.bool_)

@@ -16,7 +16,8 @@ import logging
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
+
+from daisy_runtime.core.kernels import kernel
 
 log = logging.getLogger(__name__)
 
@@ -29,7 +30,7 @@ class GateCounts:
     velocity_limited: int = 0  # (tick, joint) pairs whose velocity was clamped
 
 
-@njit(cache=True)
+@kernel()
 def gate_positions(q, q_min, q_max, last_good, have_last, max_step):
     """The position check, (18,) arrays in rad: (safe, limited, stepped, finite). q clamped to
     [q_min, q_max] (`limited` marks the joints), then, when `have_last`, to within max_step of
@@ -50,7 +51,7 @@ def gate_positions(q, q_min, q_max, last_good, have_last, max_step):
     return safe, limited, stepped, True
 
 
-@njit(cache=True)
+@kernel()
 def gate_velocities(v, v_max):
     """The velocity check, (18,) in rad/s: (safe, clamped). NaN -> 0, then clamped to
     +-v_max; `clamped` marks every entry that changed (a NaN included)."""

@@ -51,9 +51,9 @@ from functools import cached_property
 from typing import NamedTuple
 
 import numpy as np
-from numba import njit
 
 from daisy_runtime.core.gaits import wrap_angle
+from daisy_runtime.core.kernels import kernel
 
 # RK4's stability limit on the negative real axis is |h lambda| < 2.79; a step of half the
 # fastest time scale keeps it stable with a wide margin and the phase error per tick far below
@@ -237,7 +237,7 @@ def hamiltonian(theta: np.ndarray, params: CpgParameters) -> np.ndarray:
     return x * x + y * y
 
 
-@njit(cache=True)
+@kernel()
 def _coupling_sum(c, s, cos_m, sin_m):
     """Eq. 3's sum_j sin(psi_j - psi_i - dphi_ij) (n,), from c = cos psi, s = sin psi without
     trigonometry: with C = cos dphi, S = sin dphi it is c_i (C s - S c)_i - s_i (S s + C c)_i.
@@ -253,7 +253,7 @@ def _coupling_sum(c, s, cos_m, sin_m):
     return out
 
 
-@njit(cache=True)
+@kernel()
 def _locking_direction(x, y, duty):
     """(cos phi, sin phi, dphi/dpsi) at the normalised oscillator position (x, y) (module
     docstring's duty factor); at duty 1/2, phi = psi and no trigonometry is needed."""
@@ -270,7 +270,7 @@ def _locking_direction(x, y, duty):
     return np.cos(phi), np.sin(phi), slope
 
 
-@njit(cache=True)
+@kernel()
 def _phase_rates(e0, e1, a, b, omega0, lam, cos_m, sin_m, duty, normalised):
     """dpsi/dt (n,) at normalised positions e0, e1 (n,): Eq. 3 with the natural frequency of
     the duty factor and the Kuramoto coupling of the locking phases (through cos_m, sin_m of
@@ -288,7 +288,7 @@ def _phase_rates(e0, e1, a, b, omega0, lam, cos_m, sin_m, duty, normalised):
     return natural + lam * _coupling_sum(u0, u1, cos_m, sin_m)
 
 
-@njit(cache=True)
+@kernel()
 def _derivative(x, p, gains, out):
     """Eq. 1 in oscillator units into out (n, 2): x (n, 2) state, p (4, n) scaled a, b, c_x,
     c_y, gains a GainArgs; the rotation at Eq. 3's rate (`_phase_rates`), the forcing toward
@@ -310,7 +310,7 @@ def _derivative(x, p, gains, out):
         out[i, 1] = rot * g0 + beta[i] * excess * g1
 
 
-@njit(cache=True)
+@kernel()
 def _integrate(theta, p_rad, target_rad, k, n_sub, h, blend, comoving, gains):
     """n_sub classical RK4 substeps of h (s) of Eq. 1, in oscillator units (radians times k),
     with the parameters following their targets exactly (dp/dt = (p_target - p) / tau,
@@ -353,7 +353,7 @@ def _integrate(theta, p_rad, target_rad, k, n_sub, h, blend, comoving, gains):
     return x / k, p / k
 
 
-@njit(cache=True)
+@kernel()
 def _fastest_rate(theta, p_rad, k, omega0, alpha, beta, mu, lam, duty, normalised):
     """Upper estimate (1/s) of the largest eigenvalue of Eq. 1's Jacobian at theta (rad; the
     oscillators run at k times that).
@@ -402,7 +402,7 @@ def stepped_state(state: CpgState, theta: np.ndarray, p: np.ndarray, dt_s: float
     )
 
 
-@njit(cache=True)
+@kernel()
 def _step(theta, p_rad, target_rad, k, dt, tau, max_substeps, comoving, gains):
     """`step`'s numerics in one compiled call: the substep count from the stiffness, RK4 with
     exact parameter blending (`_integrate`), and the outputs of the new state (`_observe`,
@@ -426,7 +426,7 @@ def observe(state: CpgState, gains: CpgGains, substeps: int = 0) -> CpgOutput:
     return CpgOutput.of(observed, substeps)
 
 
-@njit(cache=True)
+@kernel()
 def _observe(theta, a, b, c_x, c_y, omega0, lam, cos_m, sin_m, duty, normalised):
     """The outputs of a state, CpgOutput's fields but the substeps, each (n,): theta1,
     theta2 clamped at c_y, psi in [0, 2 pi), Eq. 3's rate dpsi/dt, stance (psi >= pi), the

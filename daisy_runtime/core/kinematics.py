@@ -33,7 +33,8 @@ from functools import cached_property
 from typing import NamedTuple
 
 import numpy as np
-from numba import njit
+
+from daisy_runtime.core.kernels import kernel
 
 N_LEGS = 6
 
@@ -122,13 +123,13 @@ def foot_jacobian(geom: LegGeometry, theta: np.ndarray) -> np.ndarray:
     return fk_jacobian_kernel(np.ascontiguousarray(theta, dtype=float), *geom.kernel_args)[1]
 
 
-@njit(cache=True)
+@kernel()
 def leg_reach(t2, t3, l2, l3):
     """`horizontal_reach` for one leg (compiled, scalars): rho = L2 cos t2 - L3 cos(t2 + t3)."""
     return l2 * np.cos(t2) - l3 * np.cos(t2 + t3)
 
 
-@njit(cache=True)
+@kernel()
 def foot_point(t1, t2, t3, base_x, base_y, side, f, l2, l3, z0):
     """One foot centre (x, y, z) in the body frame (compiled, scalars): the track point
     (u, v) = (rho sin t1 - f cos t1, rho cos t1 + f sin t1) of the reach rho (`leg_reach`);
@@ -140,7 +141,7 @@ def foot_point(t1, t2, t3, base_x, base_y, side, f, l2, l3, z0):
     return base_x - u, base_y + side * v, z0 + l2 * np.sin(t2) - l3 * np.sin(t2 + t3)
 
 
-@njit(cache=True)
+@kernel()
 def foot_points_kernel(theta, base_x, base_y, side, f, l2, l3, z0):
     """Feet (n, 3) (`foot_point`) of paper joint angles theta (n, 3)."""
     n = theta.shape[0]
@@ -152,7 +153,7 @@ def foot_points_kernel(theta, base_x, base_y, side, f, l2, l3, z0):
     return feet
 
 
-@njit(cache=True)
+@kernel()
 def fk_jacobian_kernel(theta, base_x, base_y, side, f, l2, l3, z0):
     """Feet (n, 3) (`foot_point`) and their Jacobians (n, 3, 3) (compiled: the 50 Hz task's
     feed-forward reads both every tick)."""
@@ -218,7 +219,7 @@ def elbow_ik(
     return ElbowSolution(theta3=theta3.reshape(t1.shape), reachable=reachable.reshape(t1.shape))
 
 
-@njit(cache=True)
+@kernel()
 def elbow_theta3(theta1, theta2, v, f, l2, l3):
     """Eq. 5 / Eq. 12 for one leg (compiled, scalars): (theta3, reachable) for the foot on the
     track at outward distance v (m) from the joint-1 axis."""
@@ -229,7 +230,7 @@ def elbow_theta3(theta1, theta2, v, f, l2, l3):
     return np.pi / 2 + np.arcsin(min(max(arg, -1.0), 1.0)) - theta2, reachable
 
 
-@njit(cache=True)
+@kernel()
 def _elbow_many(theta1, theta2, v, f, l2, l3):
     n = theta1.shape[0]
     theta3, reachable = np.empty(n), np.empty(n, dtype=np.bool_)
@@ -258,14 +259,14 @@ MIN_KNEE_BEND_RAD = float(np.radians(20.0))
 COS_MIN_KNEE_BEND = float(np.cos(MIN_KNEE_BEND_RAD))
 
 
-@njit(cache=True)
+@kernel()
 def knee_cos(rho, dz, l2, l3):
     """cos of the knee's bend (1: a straight leg) for the foot at reach rho, height dz from the
     joint-2 axis (m); above 1: out of reach."""
     return (rho * rho + dz * dz - l2 * l2 - l3 * l3) / (2.0 * l2 * l3)
 
 
-@njit(cache=True)
+@kernel()
 def plane_ik(rho, dz, l2, l3):
     """`leg_plane_ik` for one leg (compiled, scalars): (theta2, theta3)."""
     cos_bend = knee_cos(rho, dz, l2, l3)
@@ -274,7 +275,7 @@ def plane_ik(rho, dz, l2, l3):
     return theta2, np.pi - bend
 
 
-@njit(cache=True)
+@kernel()
 def _plane_many(rho, dz, l2, l3):
     n = rho.shape[0]
     theta2, theta3 = np.empty(n), np.empty(n)
@@ -312,13 +313,13 @@ def theta1_for_track_point(geom: LegGeometry, u: np.ndarray, v: np.ndarray) -> n
     return np.arctan2(u, v) + np.arcsin(geom.foot_forward_offset_m / radius)
 
 
-@njit(cache=True)
+@kernel()
 def track_point_theta1(u, v, f):
     """`theta1_for_track_point` for one leg (compiled, scalars)."""
     return np.arctan2(u, v) + np.arcsin(f / np.sqrt(u * u + v * v))
 
 
-@njit(cache=True)
+@kernel()
 def stroke_parameters(u_back, stride, v, f):
     """`stance_parameters` for one leg (compiled, scalars): (c_x, a) of the stroke from
     u = u_back - stride to u = u_back on the track at outward distance v (Eq. 10-11)."""
@@ -327,7 +328,7 @@ def stroke_parameters(u_back, stride, v, f):
     return 0.5 * (back + front), 0.5 * (back - front)
 
 
-@njit(cache=True)
+@kernel()
 def stroke_stack(u_back, stride, v, b, c_y, f):
     """(4, n) CPG parameters a, b, c_x, c_y (rad) of the strokes from u_back - stride to u_back
     (stride (n,) m: legs may stride differently, to turn) on the tracks at outward distances v
@@ -409,7 +410,7 @@ def paper_from_actuator(geom: LegGeometry, q: np.ndarray) -> np.ndarray:
     return paper_from_actuator_kernel(q, geom.mount_angle_rad, geom.side)
 
 
-@njit(cache=True)
+@kernel()
 def actuator_from_paper_kernel(theta, gamma, side):
     """`actuator_from_paper` compiled: theta (n, 3), mount angles gamma (n,), side (n,)."""
     q = np.empty_like(theta)
@@ -420,7 +421,7 @@ def actuator_from_paper_kernel(theta, gamma, side):
     return q
 
 
-@njit(cache=True)
+@kernel()
 def paper_from_actuator_kernel(q, gamma, side):
     """`paper_from_actuator` compiled; theta1 wrapped to [-pi, pi)."""
     theta = np.empty_like(q)

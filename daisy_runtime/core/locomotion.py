@@ -10,12 +10,12 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
 
 from daisy_runtime.config import Cpg
 from daisy_runtime.config import Robot as RobotConfig
 from daisy_runtime.core.cpg import CpgGains, CpgOutput, CpgParameters, ellipse_phase
 from daisy_runtime.core.gaits import duty_factor, phase_lags, phase_matrix
+from daisy_runtime.core.kernels import kernel
 from daisy_runtime.core.kinematics import (
     COS_MIN_KNEE_BEND,
     LegGeometry,
@@ -90,7 +90,7 @@ def stance_cpg_parameters(
     return CpgParameters(a=sp.a, b=b, c_x=sp.c_x, c_y=c_y)
 
 
-@njit(cache=True)
+@kernel()
 def swing_track(track_lift_m, track_land_m, psi):
     """Body-frame y (m) of a swinging foot's track at phase psi in [0, pi] (compiled, scalars):
     from the track it lifted off to the corrected one, with the (1 - cos psi) / 2 profile of the
@@ -98,7 +98,7 @@ def swing_track(track_lift_m, track_land_m, psi):
     return track_lift_m + (track_land_m - track_lift_m) * 0.5 * (1.0 - np.cos(psi))
 
 
-@njit(cache=True)
+@kernel()
 def tracks_in_use(track_lift_m, track_land_m, phase):
     """(n,) the tracks the feet are on at CPG phases `phase` (n,) rad: a swing (psi < pi) moves
     from track_lift_m to track_land_m (`swing_track`), a grounded foot stays on its own."""
@@ -109,7 +109,7 @@ def tracks_in_use(track_lift_m, track_land_m, phase):
     return out
 
 
-@njit(cache=True)
+@kernel()
 def lateral_shift(phase, lateral_landed_m, lateral_target_m):
     """(n,) body-frame y (m) that the lateral strides (core/steering.py, positive rightward)
     add to the feet's tracks at CPG phases `phase` (n,) rad: -l/2 cos psi, from +l/2 at
@@ -126,7 +126,7 @@ def lateral_shift(phase, lateral_landed_m, lateral_target_m):
     return out
 
 
-@njit(cache=True)
+@kernel()
 def shifted_track_theta1(theta1, track_m, lateral_m, base_y, side, f):
     """(n,) theta1 (rad) that keeps each foot's place u along its track (track_m, body y, m)
     when the track moves by lateral_m (`lateral_shift`): at a fixed theta1 a moved track would
@@ -199,7 +199,7 @@ def level_ground_offset(
     return out.reshape(t1.shape)
 
 
-@njit(cache=True)
+@kernel()
 def _level_many(theta1, c_x, v, f, foot_dz, l2, l3):
     out = np.empty(theta1.shape[0])
     for i in range(theta1.shape[0]):
@@ -207,13 +207,13 @@ def _level_many(theta1, c_x, v, f, foot_dz, l2, l3):
     return out
 
 
-@njit(cache=True)
+@kernel()
 def level_offset(theta1, c_x, v, f, foot_dz, l2, l3):
     """`level_ground_offset` for one leg (compiled, scalars; v the track's outward distance)."""
     return level_offset_within(theta1, c_x, v, f, foot_dz, l2, l3)[0]
 
 
-@njit(cache=True)
+@kernel()
 def level_offset_within(theta1, c_x, v, f, foot_dz, l2, l3):
     """(`level_offset`, whether the level foot at theta1 is within the reach of a knee bent by
     MIN_KNEE_BEND_RAD). Beyond it the offset is the one at that reach: the foot stays a little
@@ -262,7 +262,7 @@ def joint_command(
     return JointCommand(theta=theta, q=q, reachable=reachable)
 
 
-@njit(cache=True)
+@kernel()
 def joint_command_kernel(
     theta1, theta2, c_x, track_y, level, foot_dz, gamma, base_x, base_y, side, f, l2, l3, z0
 ):

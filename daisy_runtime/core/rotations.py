@@ -12,11 +12,12 @@ import math
 from collections.abc import Sequence
 
 import numpy as np
-from numba import njit
 from scipy.spatial.transform import Rotation
 
+from daisy_runtime.core.kernels import kernel
 
-@njit(cache=True)
+
+@kernel()
 def quat_matrix(w, x, y, z):
     """(3, 3) rotation of the unit quaternion w + x i + y j + z k (body to world)."""
     r = np.empty((3, 3))

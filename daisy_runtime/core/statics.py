@@ -7,9 +7,9 @@ The body is treated as quasi-static and purely kinematic, as in the paper (Secti
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
 
 from daisy_runtime.core.constants import GRAVITY_MPS2
+from daisy_runtime.core.kernels import kernel
 from daisy_runtime.core.kinematics import (
     LegGeometry,
     fk_jacobian_kernel,
@@ -20,7 +20,7 @@ from daisy_runtime.core.kinematics import (
 from daisy_runtime.core.rotations import quat_matrix
 
 
-@njit(cache=True)
+@kernel()
 def load_share(theta2_raw, c_y, band_rad):
     """How much of its stance load each leg should take (6,), 0 (swing) .. 1 (stance), from
     the oscillators' theta2_raw (6,) and ground levels c_y (6,) rad (compiled).
@@ -52,7 +52,7 @@ def support_forces(
     )
 
 
-@njit(cache=True)
+@kernel()
 def _support_forces(feet_xy, share, com_x, com_y, weight):
     n = share.shape[0]
     forces = np.zeros(n)
@@ -107,7 +107,7 @@ def feed_forward_efforts(
     )
 
 
-@njit(cache=True)
+@kernel()
 def _efforts(jac, theta, forces, down, signs, l2, l3, thigh, shin):
     n = theta.shape[0]
     tau = np.empty((n, 3))
@@ -163,7 +163,7 @@ def feed_forward(
     ).reshape(-1)
 
 
-@njit(cache=True)
+@kernel()
 def feed_forward_kernel(
     q,
     share,

@@ -11,13 +11,13 @@ the stroke's centre where the nominal one has it: its back end moves by half the
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
 
 from daisy_runtime.core.cpg import CpgParameters
+from daisy_runtime.core.kernels import kernel
 from daisy_runtime.core.kinematics import elbow_theta3, stroke_parameters, stroke_stack
 
 
-@njit(cache=True)
+@kernel()
 def stroke_reachable_kernel(u_back, stride, v, b, c_y, f, l2, l3, min_reach):
     # stride (n,) m
     """`reachable` compiled (the planner asks it for every step): the
@@ -34,7 +34,7 @@ def stroke_reachable_kernel(u_back, stride, v, b, c_y, f, l2, l3, min_reach):
     return ok
 
 
-@njit(cache=True)
+@kernel()
 def stroke_now_kernel(
     phase,
     stance,

@@ -19,11 +19,11 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import numpy as np
-from numba import njit
 
 from daisy_runtime.core.attitude import attitude_step_kernel, roll_pitch_of
 from daisy_runtime.core.command_gate import gate_positions, gate_velocities
 from daisy_runtime.core.cpg import _step
+from daisy_runtime.core.kernels import kernel
 from daisy_runtime.core.kinematics import GeometryArgs, foot_points_kernel, leg_reach
 from daisy_runtime.core.locomotion import (
     joint_command_kernel,
@@ -64,7 +64,7 @@ class GateArgs(NamedTuple):
     v_max: float
 
 
-@njit(cache=True)
+@kernel()
 def walk_command(
     theta1,
     theta2,
@@ -155,7 +155,7 @@ def walk_command(
     return theta, q, reachable, offset, held, share, effort
 
 
-@njit(cache=True)
+@kernel()
 def foothold_offsets(
     stance,
     was_stance,
@@ -195,7 +195,7 @@ def foothold_offsets(
     return new_id, new_ldx, new_ldy, new_lift, active_dx, active_dy
 
 
-@njit(cache=True)
+@kernel()
 def walk_tick(
     theta,
     p_rad,

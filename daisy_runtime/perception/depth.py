@@ -8,8 +8,8 @@ the body pose, in the world, with the points on the robot's own legs dropped.
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
 
+from daisy_runtime.core.kernels import kernel
 from daisy_runtime.core.kinematics import forward_kinematics, paper_from_actuator
 from daisy_runtime.messages import DepthFrame
 
@@ -36,7 +36,7 @@ def leg_segments_body(geom, q_hebi: np.ndarray, mount_height_m: float, shoulder_
     return np.stack([hip, elbow, feet], axis=1)
 
 
-@njit(cache=True, nogil=True)
+@kernel(nogil=True)
 def cloud_to_world(depth, fx, fy, cx, cy, body_from_camera, rot, pos, seg_a, seg_b, reach):
     """A depth image (h, w) m (0: no return) to world points (m, 3): deprojected through the
     pinhole intrinsics (`DepthFrame.points`), to the body frame by body_from_camera (4, 4),

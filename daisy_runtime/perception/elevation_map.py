@@ -47,7 +47,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
+
+from daisy_runtime.core.kernels import kernel
 
 
 @dataclass(frozen=True)
@@ -145,7 +146,7 @@ class MapSnapshot:
         return np.isfinite(self.height_m)
 
 
-@njit(cache=True, nogil=True)
+@kernel(nogil=True)
 def _fuse(
     pts,
     origin,
@@ -212,7 +213,7 @@ def _fuse(
     return pts.shape[0], fused, rejected, reset, outside, invalid
 
 
-@njit(cache=True)
+@kernel()
 def _height_at(h, ox, oy, res, x, y):
     """`MapSnapshot.height_at` compiled (the foothold prediction reads ~100 points a tick)."""
     ny, nx = h.shape
@@ -227,7 +228,7 @@ def _height_at(h, ox, oy, res, x, y):
     return out
 
 
-@njit(cache=True)
+@kernel()
 def bilinear_at(grid, u, v):
     """Bilinear read of grid (ny, nx) at fractional cell indices u (column), v (row), clamped
     to the cell centres' span [0, n - 1]."""

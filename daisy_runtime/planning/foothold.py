@@ -17,10 +17,10 @@ import math
 from dataclasses import dataclass, replace
 
 import numpy as np
-from numba import njit
 from scipy.spatial import ConvexHull, QhullError
 
 from daisy_runtime.core.cpg import CpgParameters
+from daisy_runtime.core.kernels import kernel
 from daisy_runtime.core.kinematics import LegGeometry, elbow_theta3, foot_point
 from daisy_runtime.core.locomotion import level_offset, swing_track
 
@@ -97,7 +97,7 @@ def predict_footholds(
     )
 
 
-@njit(cache=True)
+@kernel()
 def _first_contact(path, dt, psi_k, ground, swing, foot_radius):
     """Where each swing leg's path first meets the mapped ground in the descending half of the
     swing (psi >= pi/2; between samples the crossing is interpolated), else the swing's end:
@@ -131,7 +131,7 @@ def _first_contact(path, dt, psi_k, ground, swing, foot_radius):
     return xy, t_td, met
 
 
-@njit(cache=True)
+@kernel()
 def _swing_paths(
     p,
     start,
@@ -186,7 +186,7 @@ def _swing_paths(
     return path, dt, psi_k
 
 
-@njit(cache=True)
+@kernel()
 def _moved(x, y, z, vel, yaw_rate, t):
     """A body-frame point (m) seen from where the body will be after t (s) of the twist (vel
     body frame m/s, yaw_rate rad/s), in the body frame of now: the arc, or the line at 0."""
@@ -277,7 +277,7 @@ def escape_candidates(
     return out
 
 
-@njit(cache=True)
+@kernel()
 def _triangle_edges(pts):
     """Outward unit normals (3, 2) and offsets (3,) of a triangle's edges, n . p + o <= 0
     inside (as `ConvexHull.equations`); ok False when it is degenerate."""
@@ -297,7 +297,7 @@ def _triangle_edges(pts):
     return normal, offset, True
 
 
-@njit(cache=True)
+@kernel()
 def _shift_interval(normal, offset, com, margin):
     """Eq. 14's Delta R from the polygon's half-planes n . p + o <= 0: the shift r along x
     nearest 0 with n . (c + (r, 0)) + o <= -margin for every edge; (r, ok)."""

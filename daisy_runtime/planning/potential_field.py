@@ -33,10 +33,10 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
 from scipy.ndimage import distance_transform_edt
 
 from daisy_runtime.config.names import DANGER_FIELDS
+from daisy_runtime.core.kernels import kernel
 from daisy_runtime.perception.elevation_map import bilinear_at
 
 DangerField = Callable[[np.ndarray, float, "FieldSpec", "float | None"], np.ndarray]
@@ -150,7 +150,7 @@ class PotentialField:
         return np.stack([self.p, self.dp_dx, self.dp_dy])
 
 
-@njit(cache=True, nogil=True)
+@kernel(nogil=True)
 def _bilinear(grids, ox, oy, res, x, y):
     """Bilinear reads (G, m) of G grids (G, ny, nx) at world points x, y (m,) between cell
     centres ox + (i + 0.5) res; edge values in the outer half cell; 0 outside and at NaN."""
@@ -198,7 +198,7 @@ def _height_field(height_m, resolution_m, spec, ground_m=None) -> np.ndarray:
     return _height_danger(h, float(ground_m), float(spec.threshold), float(resolution_m))
 
 
-@njit(cache=True, nogil=True)
+@kernel(nogil=True)
 def _height_danger(h, ground, threshold, res):
     """The height field compiled: (h - ground) / res where h - ground > threshold (m), else 0
     (NaN compares False: 0)."""
@@ -211,7 +211,7 @@ def _height_danger(h, ground, threshold, res):
     return out
 
 
-@njit(cache=True, nogil=True)
+@kernel(nogil=True)
 def _with_unknown(g, h, unknown_g):
     """(g with unknown (NaN) cells of h raised to at least unknown_g, whether every g is finite
     and >= 0)."""
@@ -259,7 +259,7 @@ def build_field(height_m, origin_xy_m, resolution_m, spec: FieldSpec, ground_m=N
     return PotentialField(origin, res, *arrays)
 
 
-@njit(cache=True, nogil=True)
+@kernel(nogil=True)
 def _gaussian_row(out, centre, a):
     """out[m] = exp(-a (m - centre)^2 / 2) for every index m, by the recurrence of a sampled
     Gaussian (each step's ratio falls by exp(-a)): two exponentials per row instead of one per
@@ -280,7 +280,7 @@ def _gaussian_row(out, centre, a):
             m += direction
 
 
-@njit(cache=True, nogil=True)
+@kernel(nogil=True)
 def _separable_sum(danger, res, eta):
     """Eq. 7 and its gradient (module docstring): the (n x K) factors of 1-D Gaussians filled
     in one pass (`_gaussian_row`), then two matrix products."""

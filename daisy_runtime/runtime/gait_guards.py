@@ -170,7 +170,7 @@ class GaitGuards:
         last finite measurement, else the last command, else zero: the statics and IK need
         every joint. The driver's error fault stops the walk; this only keeps the tick safe."""
         q = fb.position_rad
-        if all_finite(q):
+        if all_finite((q,)):
             self._last_finite_q = q
             return fb
         bad = ~np.isfinite(q)

@@ -69,7 +69,7 @@ class GaitPosture:
         ).q.reshape(-1)
         self._feed_forward(q, np.ones(6), None)
         fake_imu = ImuSample(np.array([1.0, 0.0, 0.0, 0.0]), np.zeros(3), np.zeros(3), 0.0)
-        imu_finite(fake_imu), all_finite(q)
+        imu_finite(fake_imu), all_finite((q,))
         for imu in (None, fake_imu):
             self._walk_kernel(self.targets, imu, q, 1.0)
         self.stroke_reachable(np.zeros(6), np.zeros(6))

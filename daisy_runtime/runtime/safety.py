@@ -32,9 +32,9 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-from numba import njit
 
 from daisy_runtime.config import Safety
+from daisy_runtime.core.kernels import kernel
 from daisy_runtime.drivers.interface import ImuSample, OdometrySample
 
 WATCHDOGS = (
@@ -258,13 +258,14 @@ def imu_finite(imu: ImuSample) -> bool:
     """Every field of the sample finite (a NaN sample is never used; compiled: the 50 Hz task
     asks every tick)."""
     return all_finite(
-        imu.orientation_wxyz, imu.angular_velocity_rad_s, imu.linear_acceleration_mps2
+        (imu.orientation_wxyz, imu.angular_velocity_rad_s, imu.linear_acceleration_mps2)
     )
 
 
-@njit(cache=True)
-def all_finite(*arrays):
-    """Every entry of every array finite."""
+@kernel()
+def all_finite(arrays):
+    """Every entry of every array of the tuple `arrays` finite (a tuple, not star arguments:
+    kernels built ahead of time take a fixed argument list)."""
     for a in arrays:
         for x in a.flat:
             if not np.isfinite(x):

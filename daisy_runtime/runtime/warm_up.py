@@ -1,7 +1,8 @@
 """The compiled kernels loaded before the first tick, and what the operator is told meanwhile.
 
-A warm cache loads them all in about a second; the first run after an install (or with an
-empty `NUMBA_CACHE_DIR`) compiles them, about a minute on a 2-core machine. Once loading has
+Built ahead of time (`daisy-build-kernels`), they are loaded with the package. Otherwise numba
+compiles them: a warm cache loads them all in about a second; the first run after an edit (or
+with an empty `NUMBA_CACHE_DIR`) compiles them, about a minute on a 2-core machine. Once loading has
 taken SLOW_S, one line says kernels are compiling; then each part that took long says it is
 ready and how many kernels are loaded of how many there are.
 """
@@ -13,7 +14,7 @@ import threading
 import time
 from collections.abc import Callable, Sequence
 
-from daisy_runtime.core.kernels import compiled_kernels, signatures
+from daisy_runtime.core.kernels import compiled_kernels, mode, signatures
 
 log = logging.getLogger(__name__)
 
@@ -22,6 +23,7 @@ SLOW_S = 2.0  # s: a warm cache is done by then
 
 def warm_up(parts: Sequence[tuple[str, Callable[[], object]]]) -> dict[str, tuple]:
     """Calls each part (name, warm-up) in order; returns every kernel's loaded signatures."""
+    why = mode()[1]
     total = len(compiled_kernels())
     t0 = time.perf_counter()
     said = threading.Event()
@@ -29,8 +31,9 @@ def warm_up(parts: Sequence[tuple[str, Callable[[], object]]]) -> dict[str, tupl
     def compiling() -> None:
         said.set()
         log.info(
-            "compiling kernels (the first run after an install or with an empty "
-            "NUMBA_CACHE_DIR; about a minute, once): %d kernels",
+            "compiling kernels (%s; the first run after an install or an edit, or with an "
+            "empty NUMBA_CACHE_DIR; about a minute, once): %d kernels",
+            why,
             total,
         )
 
