@@ -53,6 +53,7 @@ from daisy_runtime.drivers.interface import (
     ModuleStatus,
     StartupCheck,
 )
+from daisy_runtime.drivers.stream_timing import StreamTiming
 
 log = logging.getLogger(__name__)
 
@@ -109,6 +110,7 @@ class HebiActuators(Actuators):
         self._cmd = None
         self._led_cmd = None
         self._stream = CommandStream(base_period_s)
+        self.stream_timing = StreamTiming(1.0 / float(cfg.feedback_rate_hz))
         self._lock = threading.Lock()
         self._fbk: dict[str, np.ndarray] = {}  # the newest message's fields, copied out
         self._stamp: float | None = None
@@ -278,6 +280,7 @@ class HebiActuators(Actuators):
         now = float("nan")
         try:
             now = self.clock()
+            self.stream_timing.arrived(now)
             with self._lock:
                 before = self._stamp
                 for name in self.FIELDS:
@@ -292,6 +295,7 @@ class HebiActuators(Actuators):
             command = self._stream.at(now) if self.active and not self._failed else None
             if command is not None:
                 self._transmit(command)
+                self.stream_timing.sent(now)
         except Exception as exc:  # the SDK's thread must survive; the runtime must know
             self._failed = True  # nothing more is streamed: the modules let go on the lifetime
             self._stream.clear()
@@ -344,6 +348,7 @@ class HebiActuators(Actuators):
                 )
         if stamp is None:
             return None  # before the first message (configure() waits for it)
+        self.stream_timing.read(stamp)
         return ActuatorFeedback(pos, vel, eff, healthy, stamp)
 
     def status(self) -> ModuleStatus | None:
@@ -383,6 +388,7 @@ class HebiActuators(Actuators):
     def _send(self, command: ActuatorCommand) -> bool:
         """Into the stream; the feedback handler sends it, interpolated, at the feedback rate."""
         self._stream.push(command, self.clock())
+        self.stream_timing.commanded()
         return True
 
     def _transmit(self, command: ActuatorCommand) -> None:

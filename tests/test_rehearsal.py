@@ -91,6 +91,13 @@ def test_the_stairs_rehearsal_stands_up_cleanly_and_walks(tmp_path, stairs):
     assert s["handover_peak_speed_rad_s"] < v_max, "no snap from standing to walking"
     assert s["commands_sent"] > 150 * 40 and s["led_messages"] >= 2
     assert s["feedback_messages"] >= 0.9 * 40 * stairs.robot.hebi.feedback_rate_hz
+    # the 200 Hz stream: a command per feedback message, each 50 Hz command reaching the
+    # modules within two base periods of the message it was computed from
+    cs, period_ms = s["command_stream"], 1e3 / stairs.robot.hebi.feedback_rate_hz
+    assert 0.99 * s["commands_sent"] < cs["interval_ms"]["n"] < s["commands_sent"]  # still sending
+    assert abs(cs["interval_ms"]["p50"] - period_ms) < 0.2 * period_ms
+    assert cs["latency_ms"]["n"] > 0.8 * 30 * stairs.rates.base_rate_hz
+    assert 0.0 < cs["latency_ms"]["p50"] < 2e3 / stairs.rates.base_rate_hz
     sidecar = json.loads(log.with_suffix(".summary.json").read_text())
     assert sidecar["config_sha256"] and log.with_suffix(".config.yaml").exists()
 

@@ -148,6 +148,10 @@ def suite(quick: bool, progress=print) -> dict:
             lambda: rt.bench_rss(STAIRS, 20.0 if quick else 60.0),
         ),
         (
+            "memory growth: a long headless daisy-run --sim (flat, adaptive)",
+            lambda: rt.bench_rss_growth(DEFAULT_CONFIG, 60.0 if quick else 1800.0),
+        ),
+        (
             "a cold start: daisy-run --sim with an empty kernel cache",
             lambda: rt.bench_cold_start(DEFAULT_CONFIG, jit_too=not quick),
         ),

@@ -28,6 +28,7 @@ GOALS: dict[str, tuple[str, float, str]] = {
     ),
     "cpu_core_fraction": ("<=", 0.5, "the runtime's CPU time over wall time in a rehearsal"),
     "rss_mb": ("<=", 250.0, "peak memory of a headless daisy-run --sim"),
+    "rss_growth_mb_per_h": ("<=", 5.0, "its memory's growth per simulated hour, 30 min stepped"),
 }
 
 

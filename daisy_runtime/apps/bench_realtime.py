@@ -9,8 +9,10 @@ the cold start.
   D435i through pyrealsense2) with the adaptive controller and a telemetry log, in a child
   process that samples its own threads' CPU time: `cpu_core_fraction` = the process's CPU time
   minus the simulator's threads' (physics, the simulated network, the simulated camera) over
-  wall time, while the scheduler runs.
-- `bench_rss`: peak resident memory of a headless `daisy-run --sim` child.
+  wall time, while the scheduler runs; and the same run's 200 Hz command stream
+  (`command_stream`: its intervals, jitter and feedback-to-command latency).
+- `bench_rss`: peak resident memory of a headless `daisy-run --sim` child;
+  `bench_rss_growth`: its resident memory's growth over a long stepped run.
 - `bench_cold_start`: `daisy-run --sim` with an empty kernel cache (a temporary
   `NUMBA_CACHE_DIR`) to its first walking tick, in seconds.
 """
@@ -19,6 +21,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import subprocess
 import sys
 import tempfile
@@ -199,6 +202,8 @@ def bench_cpu(config: Path, duration_s: float) -> dict:
             str(duration_s),
             "--log",
             str(Path(tmp) / "cpu.mcap"),
+            "--summary",
+            str(Path(tmp) / "summary.json"),
         ]
         code = "import sys; from daisy_runtime.apps.bench_realtime import cpu_child; "
         code += "sys.exit(cpu_child(sys.argv[1:]))"
@@ -210,15 +215,17 @@ def bench_cpu(config: Path, duration_s: float) -> dict:
             check=False,
             cwd=tmp,
         )
-    lines = [ln for ln in done.stdout.splitlines() if ln.startswith(_MARK)]
-    if done.returncode != 0 or not lines:
-        raise RuntimeError(
-            f"daisy-run --rehearse for cpu_core_fraction failed ({done.returncode}): "
-            f"{done.stderr[-500:]}"
-        )
+        lines = [ln for ln in done.stdout.splitlines() if ln.startswith(_MARK)]
+        if done.returncode != 0 or not lines:
+            raise RuntimeError(
+                f"daisy-run --rehearse for cpu_core_fraction failed ({done.returncode}): "
+                f"{done.stderr[-500:]}"
+            )
+        stream = json.loads((Path(tmp) / "summary.json").read_text())["command_stream"]
     figure = json.loads(lines[-1][len(_MARK) :])
-    figure["run"] = "daisy-run " + " ".join(run[:-2]) + " --log FILE"
-    return {"cpu_core_fraction": figure}
+    figure["run"] = "daisy-run " + " ".join(run[:-4]) + " --log FILE"
+    # the same run's 200 Hz stream, as the simulated HEBI network's feedback thread sent it
+    return {"cpu_core_fraction": figure, "command_stream": {**stream, "run": figure["run"]}}
 
 
 # --- memory --------------------------------------------------------------------------------------
@@ -263,6 +270,51 @@ def bench_rss(config: Path, duration_s: float) -> dict:
             "value": peak,
             "peak": peak,
             "duration_s": duration_s,
+            "run": "daisy-run " + " ".join(cmd[3:]),
+        }
+    }
+
+
+_PROGRESS = re.compile(r"^sim\s+([0-9.]+) s")
+
+
+def _rss_kb(pid: int) -> int | None:
+    try:
+        text = Path(f"/proc/{pid}/status").read_text()
+    except OSError:
+        return None
+    line = next((ln for ln in text.splitlines() if ln.startswith("VmRSS")), None)
+    return int(line.split()[1]) if line else None
+
+
+def bench_rss_growth(config: Path, duration_s: float) -> dict:
+    """RSS of a `daisy-run --sim --headless` child of `duration_s` simulated seconds, sampled
+    at each of its progress lines (every 0.5 s of wall): the slope of a line fitted over the
+    run's second half, in MB per hour of simulated time (the ticks of an hour on the robot)."""
+    cmd = [sys.executable, "-c", _CLI, *_sim_run(config, duration_s)]
+    samples: list[tuple[float, float]] = []  # (sim s, MB)
+    with subprocess.Popen(
+        cmd, env=_env(), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True
+    ) as child:
+        assert child.stderr is not None
+        for line in child.stderr:
+            m = _PROGRESS.match(line)
+            kb = _rss_kb(child.pid) if m else None
+            if m and kb is not None:
+                samples.append((float(m.group(1)), kb / 1024.0))
+    if child.returncode != 0 or len(samples) < 8:
+        raise RuntimeError(f"rss_growth_mb_per_h: daisy-run failed ({child.returncode})")
+    t, mb = np.array(samples).T
+    half = t >= t[-1] / 2.0
+    slope_mb_per_s = float(np.polyfit(t[half], mb[half], 1)[0])
+    return {
+        "rss_growth_mb_per_h": {
+            "value": slope_mb_per_s * 3600.0,
+            "rss_start_mb": float(mb[0]),
+            "rss_half_mb": float(mb[half][0]),
+            "rss_end_mb": float(mb[-1]),
+            "simulated_s": float(t[-1]),
+            "samples": len(samples),
             "run": "daisy-run " + " ".join(cmd[3:]),
         }
     }

@@ -86,6 +86,10 @@ class RunReport:
             "commands_sent": a.commands_sent,
             "led_messages": a.led_messages,
             "feedback_messages": a.feedback_messages,
+            # the 200 Hz stream: intervals, jitter, and the feedback-to-command latency
+            **(
+                {"command_stream": a.stream_timing.summary()} if hasattr(a, "stream_timing") else {}
+            ),
         }
 
     def failed_start_summary(self, reason: str) -> dict:
