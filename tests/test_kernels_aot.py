@@ -18,6 +18,7 @@ import pytest
 from daisy_runtime.apps import build_kernels
 from daisy_runtime.core import kernels
 from daisy_runtime.core.kinematics import GeometryArgs
+from daisy_runtime.core.sources import source_digest
 
 BUILT = kernels.mode()[0] == "aot"
 needs_built = pytest.mark.skipif(not BUILT, reason=f"kernels on the JIT: {kernels.mode()[1]}")
@@ -74,6 +75,9 @@ def test_the_jit_serves_and_says_why_without_a_matching_build(tmp_path, monkeypa
     kernels.MANIFEST.write_text(json.dumps({"digest": "0" * 40, "entries": []}))
     compiler, why = kernels._decide()
     assert compiler == "jit" and "built from other sources" in why
+    kernels.MANIFEST.write_text(json.dumps({"digest": source_digest(), "cpu": "0", "entries": []}))
+    compiler, why = kernels._decide()
+    assert compiler == "jit" and "built on another CPU" in why
     monkeypatch.setenv(kernels.MODE_ENV, "aot")
     with pytest.raises(RuntimeError, match="DAISY_KERNELS=aot: .*run daisy-build-kernels"):
         kernels._decide()

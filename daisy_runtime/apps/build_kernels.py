@@ -25,7 +25,7 @@ import warnings
 from collections.abc import Iterator
 from pathlib import Path
 
-from daisy_runtime.core.sources import source_digest
+from daisy_runtime.core.sources import cpu_digest, source_digest
 
 SIGNATURES = Path(__file__).resolve().parents[1] / "core" / "kernel_signatures.json"
 # in-process `daisy-run` runs whose Python-side kernel calls are recorded: long enough to walk
@@ -140,6 +140,7 @@ def build(out_dir: Path | None = None) -> dict:
 
     manifest = {
         "digest": source_digest(),
+        "cpu": cpu_digest(),
         "numba": numba.__version__,
         "python": sys.version.split()[0],
         "compile_s": timings,

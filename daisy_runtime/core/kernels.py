@@ -33,7 +33,7 @@ from typing import Any
 
 import numpy as np
 
-from daisy_runtime.core.sources import source_digest
+from daisy_runtime.core.sources import cpu_digest, source_digest
 
 log = logging.getLogger(__name__)
 
@@ -114,6 +114,8 @@ def _aot_unusable() -> str | None:
         return f"{MANIFEST}: unreadable ({exc})"
     if manifest.get("digest") != source_digest():
         return f"{MANIFEST.name}: built from other sources than these (run daisy-build-kernels)"
+    if manifest.get("cpu") != cpu_digest():  # built for the host CPU's instruction set
+        return f"{MANIFEST.name}: built on another CPU than this one (run daisy-build-kernels)"
     modules = {}
     for nogil, name in AOT_MODULES.items():
         try:

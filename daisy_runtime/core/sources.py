@@ -33,3 +33,21 @@ def source_digest() -> str:
                 digest.update(path.read_bytes())
         _digest = digest.hexdigest()
     return _digest
+
+
+def cpu_digest() -> str:
+    """SHA-1 (hex) of this machine's CPU model and instruction-set flags (Linux's /proc/cpuinfo;
+    elsewhere the platform's machine name): kernels built for the host CPU run only on one
+    like it."""
+    import platform
+
+    try:
+        lines = Path("/proc/cpuinfo").read_text().splitlines()
+    except OSError:
+        lines = []
+    wanted = ("model name", "flags", "Features", "CPU part")
+    seen = {
+        ln.split(":", 1)[0].strip(): ln for ln in lines if ln.split(":", 1)[0].strip() in wanted
+    }
+    text = "\n".join(seen[k] for k in sorted(seen)) or platform.machine()
+    return hashlib.sha1(text.encode()).hexdigest()
