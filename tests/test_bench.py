@@ -12,6 +12,7 @@ import pytest
 
 from daisy_runtime.apps import bench_baselines, bench_goals, bench_realtime, benchmarks
 from daisy_runtime.apps.bench import main
+from daisy_runtime.core import kernels
 from daisy_runtime.planning.potential_field import FieldSpec, brute_force_potential
 
 
@@ -28,7 +29,8 @@ def test_quick_bench_judges_every_goal_and_strict_says_so(tmp_path, capsys):
         top, _, part = key.partition(".")
         entry = figures[top][part] if part else figures[top]
         value = entry["value"]
-        assert isinstance(value, float) and math.isfinite(value) and value > 0, (key, value)
+        assert isinstance(value, float) and math.isfinite(value), (key, value)
+        assert value > 0 or key == "rss_growth_mb_per_h", (key, value)  # a slope: any sign
         assert entry["goal"] == f"{cmp} {goal:g}"
         met = value <= goal if cmp == "<=" else value >= goal
         assert entry["verdict"] == ("met" if met else "not met"), key
@@ -56,7 +58,12 @@ def test_quick_bench_judges_every_goal_and_strict_says_so(tmp_path, capsys):
     assert set(cpu["excluded_cpu_s"]) >= {"physics", "sim-hebi-feedback"}  # the rehearsal's
     assert 0 < cpu["value"] < cpu["process_core_fraction"]
     cold = figures["cold_start_s"]
-    assert cold["value"] > cold["warm_start_s"]  # the empty cache compiled what the warm one loads
+    assert cold["kernels"] == kernels.mode()[0]  # as installed: built ahead of time, or not
+    if cold["kernels"] == "jit":
+        assert cold["value"] > cold["warm_start_s"]  # the empty cache compiled what warm loads
+    stream = figures["command_stream"]  # the rehearsal's 200 Hz stream
+    assert stream["interval_ms"]["n"] > 0 and stream["latency_ms"]["n"] > 0
+    assert figures["rss_growth_mb_per_h"]["samples"] >= 8
     assert figures["map_update_ms"]["points"] > 50_000  # a full-resolution frame
     printed = capsys.readouterr().out
     for key in bench_goals.GOALS:

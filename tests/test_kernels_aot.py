@@ -16,9 +16,9 @@ import numpy as np
 import pytest
 
 from daisy_runtime.apps import build_kernels
-from daisy_runtime.core import kernels
+from daisy_runtime.core import kernel_types, kernels
 from daisy_runtime.core.kinematics import GeometryArgs
-from daisy_runtime.core.sources import source_digest
+from daisy_runtime.core.sources import cpu_digest, source_digest
 
 BUILT = kernels.mode()[0] == "aot"
 needs_built = pytest.mark.skipif(not BUILT, reason=f"kernels on the JIT: {kernels.mode()[1]}")
@@ -51,10 +51,17 @@ VALUES = [
 def test_an_argument_is_described_as_numba_types_it(value):
     """The entry a call takes is chosen by `describe`: it must type a value as numba.typeof
     does, or an entry built for one type would be handed another."""
-    desc = kernels.describe(value)
-    as_read = kernels._as_tuple(json.loads(json.dumps(kernels.as_json(desc))))
+    desc = kernel_types.describe(value)
+    as_read = kernel_types.from_json(json.loads(json.dumps(kernel_types.as_json(desc))))
     assert as_read == desc  # through the manifest's JSON and back
-    assert build_kernels.numba_type(kernels.as_json(desc)) == numba.typeof(value)
+    assert build_kernels.numba_type(kernel_types.as_json(desc)) == numba.typeof(value)
+    # the fast path takes exactly these arguments, and no value of another description
+    check = kernel_types.fast_check((desc,))
+    assert check((value,))
+    for other in VALUES:
+        if kernel_types.describe(other) != desc:
+            assert not check((other,)), other
+    assert not check((value, value))
 
 
 def test_every_recorded_call_has_a_buildable_type():
@@ -86,6 +93,19 @@ def test_the_jit_serves_and_says_why_without_a_matching_build(tmp_path, monkeypa
         kernels._decide()
     monkeypatch.setenv(kernels.MODE_ENV, "jit")
     assert kernels._decide() == ("jit", "DAISY_KERNELS=jit")
+
+
+@needs_built
+def test_a_manifest_naming_an_entry_the_modules_lack_is_not_used(tmp_path, monkeypatch):
+    """A manifest and modules from two builds (one replaced while the other was read)."""
+    monkeypatch.setattr(kernels, "MANIFEST", tmp_path / "_kernels_aot.json")
+    monkeypatch.delenv(kernels.MODE_ENV, raising=False)
+    entry = {"kernel": "m.k", "args": [], "symbol": "k999_gone", "nogil": False}
+    manifest = {"digest": source_digest(), "cpu": cpu_digest(), "entries": [entry]}
+    kernels.MANIFEST.write_text(json.dumps(manifest))
+    compiler, why = kernels._decide()
+    assert compiler == "jit" and "k999_gone is not in the built modules" in why
+    assert "m.k" not in kernels._entries
 
 
 @needs_built

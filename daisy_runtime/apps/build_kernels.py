@@ -20,6 +20,7 @@ import json
 import logging
 import os
 import sys
+import tempfile
 import time
 import warnings
 from collections.abc import Iterator
@@ -56,7 +57,7 @@ def _jit_only() -> None:
 
 
 def numba_type(desc: list | tuple):
-    """numba's type for a `kernels.describe` tuple (lists where it came through JSON)."""
+    """numba's type for a `kernel_types.describe` tuple (lists where it came through JSON)."""
     import numpy as np
     from numba import from_dtype, types
 
@@ -114,39 +115,47 @@ def build(out_dir: Path | None = None) -> dict:
         from numba.pycc import CC
     out = Path(out_dir) if out_dir is not None else MANIFEST.parent
     recorded = json.loads(SIGNATURES.read_text())["calls"]
-    ccs = {}
-    for nogil, name in AOT_MODULES.items():
-        cc = CC(name)
-        cc.output_dir = str(out)
-        cc.target_cpu = "host"  # as numba's JIT: the machine it runs on
-        cc.verbose = False
-        ccs[nogil] = cc
-    entries = []
-    for i, call in enumerate(recorded):
-        module, name = call["kernel"].rsplit(".", 1)
-        dispatcher = getattr(importlib.import_module(module), name)
-        nogil = bool(dispatcher.targetoptions.get("nogil", False))
-        symbol = f"k{i}_{name.lstrip('_')}"
-        args = tuple(numba_type(d) for d in call["args"])
-        ccs[nogil].export(symbol, args)(dispatcher.py_func)
-        entries.append({**call, "symbol": symbol, "nogil": nogil})
-    timings = {}
-    for nogil, cc in ccs.items():
-        t0 = time.perf_counter()
-        with _gil_released(nogil):
-            cc.compile()
-        timings[AOT_MODULES[nogil]] = round(time.perf_counter() - t0, 1)
-    import numba
+    with tempfile.TemporaryDirectory(dir=out, prefix=".kernels-build-") as tmp:
+        ccs = {}
+        for nogil, name in AOT_MODULES.items():
+            cc = CC(name)
+            cc.output_dir = tmp  # built aside, then moved in: a running process keeps its copy
+            cc.target_cpu = "host"  # as numba's JIT: the machine it runs on
+            cc.verbose = False
+            ccs[nogil] = cc
+        entries = []
+        for i, call in enumerate(recorded):
+            module, name = call["kernel"].rsplit(".", 1)
+            dispatcher = getattr(importlib.import_module(module), name)
+            nogil = bool(dispatcher.targetoptions.get("nogil", False))
+            symbol = f"k{i}_{name.lstrip('_')}"
+            args = tuple(numba_type(d) for d in call["args"])
+            ccs[nogil].export(symbol, args)(dispatcher.py_func)
+            entries.append({**call, "symbol": symbol, "nogil": nogil})
+        timings = {}
+        for nogil, cc in ccs.items():
+            t0 = time.perf_counter()
+            with _gil_released(nogil):
+                cc.compile()
+            timings[AOT_MODULES[nogil]] = round(time.perf_counter() - t0, 1)
+        import numba
 
-    manifest = {
-        "digest": source_digest(),
-        "cpu": cpu_digest(),
-        "numba": numba.__version__,
-        "python": sys.version.split()[0],
-        "compile_s": timings,
-        "entries": entries,
-    }
-    (out / MANIFEST.name).write_text(json.dumps(manifest, indent=1) + "\n")
+        manifest = {
+            "digest": source_digest(),
+            "cpu": cpu_digest(),
+            "numba": numba.__version__,
+            "python": sys.version.split()[0],
+            "compile_s": timings,
+            "entries": entries,
+        }
+        (Path(tmp) / MANIFEST.name).write_text(json.dumps(manifest, indent=1) + "\n")
+        # the old manifest goes first and the new one last: a process starting in between
+        # finds none and runs on the JIT, never an old manifest with new modules
+        (out / MANIFEST.name).unlink(missing_ok=True)
+        for built in Path(tmp).iterdir():
+            if built.suffix in (".so", ".pyd"):  # the extension modules
+                os.replace(built, out / built.name)
+        os.replace(Path(tmp) / MANIFEST.name, out / MANIFEST.name)
     return manifest
 
 
@@ -155,7 +164,8 @@ def record() -> dict:
     kernel call made from Python; writes SIGNATURES and returns its content."""
     _jit_only()
     from daisy_runtime.apps.cli import main as daisy_run
-    from daisy_runtime.core.kernels import as_json, compiled_kernels, describe
+    from daisy_runtime.core.kernel_types import as_json, describe
+    from daisy_runtime.core.kernels import compiled_kernels
 
     seen: dict[tuple, None] = {}
     for argv in RECORD_RUNS:

@@ -31,8 +31,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
+from daisy_runtime.core.kernel_types import describe, fast_check, from_json
 from daisy_runtime.core.sources import cpu_digest, source_digest
 
 log = logging.getLogger(__name__)
@@ -46,48 +45,6 @@ MANIFEST = Path(__file__).resolve().parents[1] / "_kernels_aot.json"
 
 _mode: tuple[str, str] | None = None  # ("aot" | "jit", why)
 _entries: dict[str, list[tuple[Any, Callable]]] = {}  # kernel name -> (argument types, entry)
-
-
-_SCALARS: dict[type, tuple] = {
-    float: ("float64",),
-    np.float64: ("float64",),
-    bool: ("bool",),
-    np.bool_: ("bool",),
-    int: ("int64",),
-    np.int64: ("int64",),
-    type(None): ("none",),
-}
-_named: dict[int, tuple[object, tuple]] = {}  # id -> (named tuple, its description)
-
-
-def describe(value: object) -> tuple:
-    """A value's type as numba types it (`numba.typeof`), as plain data: arrays by dtype,
-    dimensions, layout and writability; scalars; tuples element by element; named tuples
-    also by their class. Called on every argument of every call: kept cheap."""
-    t = type(value)
-    if t is np.ndarray:
-        flags = value.flags  # type: ignore[attr-defined]
-        layout = "C" if flags.c_contiguous else "F" if flags.f_contiguous else "A"
-        # the dtype object, not its name: dtype.name costs microseconds
-        return ("array", value.dtype, value.ndim, layout, flags.writeable)  # type: ignore[attr-defined]
-    scalar = _SCALARS.get(t)
-    if scalar is not None:
-        return scalar
-    if t is tuple:
-        return ("tuple", *map(describe, value))  # type: ignore[call-overload]
-    if isinstance(value, tuple) and hasattr(t, "_fields"):
-        # the parameter tuples are built once and passed every tick: described once (the
-        # entry holds the tuple, so its id is not reused meanwhile)
-        cached = _named.get(id(value))
-        if cached is None or cached[0] is not value:
-            if len(_named) > 512:
-                _named.clear()
-            name = f"{t.__module__}:{t.__qualname__}"
-            cached = _named[id(value)] = (value, ("namedtuple", name, *map(describe, value)))
-        return cached[1]
-    if isinstance(value, np.generic):
-        return (value.dtype.name,)
-    return ("python", t.__qualname__)  # never built ahead of time
 
 
 def _decide() -> tuple[str, str]:
@@ -122,26 +79,14 @@ def _aot_unusable() -> str | None:
             modules[nogil] = importlib.import_module(f"{PACKAGE}.{name}")
         except ImportError as exc:
             return f"{PACKAGE}.{name}: {exc}"
+    found: dict[str, list] = {}
     for entry in manifest["entries"]:
-        fn = getattr(modules[entry["nogil"]], entry["symbol"])
-        _entries.setdefault(entry["kernel"], []).append((_as_tuple(entry["args"]), fn))
+        fn = getattr(modules[entry["nogil"]], entry["symbol"], None)
+        if fn is None:
+            return f"{MANIFEST.name}: {entry['symbol']} is not in the built modules (rebuild)"
+        found.setdefault(entry["kernel"], []).append((from_json(entry["args"]), fn))
+    _entries.update(found)
     return None
-
-
-def _as_tuple(value: object) -> object:
-    """JSON's form (`as_json`) back to the tuples `describe` gives."""
-    if isinstance(value, list):
-        if value and value[0] == "array":
-            return ("array", np.dtype(value[1]), *value[2:])
-        return tuple(_as_tuple(v) for v in value)
-    return value
-
-
-def as_json(desc: tuple) -> list:
-    """A `describe` tuple as JSON-ready lists (dtypes by name)."""
-    if desc[0] == "array":
-        return ["array", np.dtype(desc[1]).name, *desc[2:]]
-    return [as_json(d) if isinstance(d, tuple) else d for d in desc]
 
 
 def mode() -> tuple[str, str]:
@@ -178,6 +123,8 @@ class Kernel:
         self._options = options
         self._cold = dict(entries)  # argument types -> entry, not called yet
         self._hot: dict[tuple, Callable] = {}  # called at least once
+        self._fast: tuple[Callable[[tuple], bool], Callable] | None = None  # the last entry
+        self._checks: dict[tuple, Callable[[tuple], bool]] = {}
         self._jit: Callable | None = None
 
     @property
@@ -202,9 +149,16 @@ class Kernel:
                 )
                 fn = self.dispatcher()
             self._hot[key] = fn
+        check = self._checks.get(key)
+        if check is None:  # made once per argument types (exec): call sites may alternate
+            check = self._checks[key] = fast_check(key)
+        self._fast = (check, fn)
         return fn
 
     def __call__(self, *args: object) -> object:
+        fast = self._fast  # a call site passes the same types tick after tick
+        if fast is not None and fast[0](args):
+            return fast[1](*args)
         return self.entry(args)(*args)
 
     def dispatcher(self) -> Callable:

@@ -1,0 +1,99 @@
+"""Kernel arguments typed as numba types them, cheaply: which built entry a call takes.
+
+`describe` gives a value's numba type as plain data (`numba.typeof`'s rules, checked against
+it in a test); `as_json` / `from_json` carry it through the manifest; `fast_check` makes, for
+one description, a predicate a call's arguments are tested with before describing them.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+
+_SCALARS: dict[type, tuple] = {
+    float: ("float64",),
+    np.float64: ("float64",),
+    bool: ("bool",),
+    np.bool_: ("bool",),
+    int: ("int64",),
+    np.int64: ("int64",),
+    type(None): ("none",),
+}
+_named: dict[int, tuple[object, tuple]] = {}  # id -> (named tuple, its description)
+
+
+def describe(value: object) -> tuple:
+    """A value's type as numba types it (`numba.typeof`), as plain data: arrays by dtype,
+    dimensions, layout and writability; scalars; tuples element by element; named tuples
+    also by their class. Called on every argument of every call: kept cheap."""
+    t = type(value)
+    if t is np.ndarray:
+        flags = value.flags  # type: ignore[attr-defined]
+        layout = "C" if flags.c_contiguous else "F" if flags.f_contiguous else "A"
+        # the dtype object, not its name: dtype.name costs microseconds
+        return ("array", value.dtype, value.ndim, layout, flags.writeable)  # type: ignore[attr-defined]
+    scalar = _SCALARS.get(t)
+    if scalar is not None:
+        return scalar
+    if t is tuple:
+        return ("tuple", *map(describe, value))  # type: ignore[call-overload]
+    if isinstance(value, tuple) and hasattr(t, "_fields"):
+        # the parameter tuples are built once and passed every tick: described once (the
+        # entry holds the tuple, so its id is not reused meanwhile)
+        cached = _named.get(id(value))
+        if cached is None or cached[0] is not value:
+            if len(_named) > 512:
+                _named.clear()
+            name = f"{t.__module__}:{t.__qualname__}"
+            cached = _named[id(value)] = (value, ("namedtuple", name, *map(describe, value)))
+        return cached[1]
+    if isinstance(value, np.generic):
+        return (value.dtype.name,)
+    return ("python", t.__qualname__)  # never built ahead of time
+
+
+def from_json(value: object) -> object:
+    """JSON's form (`as_json`) back to the tuples `describe` gives."""
+    if isinstance(value, list):
+        if value and value[0] == "array":
+            return ("array", np.dtype(value[1]), *value[2:])
+        return tuple(from_json(v) for v in value)
+    return value
+
+
+def as_json(desc: tuple) -> list:
+    """A `describe` tuple as JSON-ready lists (dtypes by name)."""
+    if desc[0] == "array":
+        return ["array", np.dtype(desc[1]).name, *desc[2:]]
+    return [as_json(d) if isinstance(d, tuple) else d for d in desc]
+
+
+# numpy's flags bits (ndarray.flags.num): C-contiguous, Fortran-contiguous, writeable
+_C, _F, _W = 0x1, 0x2, 0x400
+_LAYOUT_BITS = {"C": (_C, _C), "F": (_C | _F, _F), "A": (_C | _F, 0)}  # (mask, value)
+
+
+def fast_check(key: tuple) -> Callable[[tuple], bool]:
+    """A predicate true only of argument tuples `describe` gives `key` for. False may be a
+    miss (a dtype equal but not the same object, a tuple argument): the caller describes."""
+    names: dict[str, object] = {"_nd": np.ndarray, "_describe": describe}
+    terms = [f"len(a) == {len(key)}"]
+    for i, d in enumerate(key):
+        if d[0] == "array":
+            mask, value = _LAYOUT_BITS[d[3]]
+            names[f"d{i}"] = d[1]
+            flags = value | (_W if d[4] else 0)
+            terms.append(
+                f"type(a[{i}]) is _nd and a[{i}].dtype is d{i} and a[{i}].ndim == {d[2]} "
+                f"and a[{i}].flags.num & {mask | _W} == {flags}"
+            )
+        elif d in _SCALARS.values():
+            names[f"t{i}"] = frozenset(t for t, s in _SCALARS.items() if s == d)
+            terms.append(f"type(a[{i}]) in t{i}")
+        else:
+            names[f"k{i}"] = d
+            terms.append(f"_describe(a[{i}]) == k{i}")
+    code = "def check(a):\n    return " + " and ".join(terms) + "\n"
+    exec(code, names)  # one predicate per entry, made once: the per-call test is inline
+    return names["check"]  # type: ignore[return-value]
