@@ -30,6 +30,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+import yaml
 
 from daisy_runtime.apps.bench_baselines import bare_lateness, lateness_windows
 from daisy_runtime.apps.scenarios import load_scenario
@@ -287,23 +288,48 @@ def _rss_kb(pid: int) -> int | None:
     return int(line.split()[1]) if line else None
 
 
+ENDLESS_COURSE_M = 100.0  # the schema's longest course: 30 min of walking end before it
+# the schema's highest winding limit: the simulated modules' thermal model (estimated: HEBI
+# publishes no continuous torque) trips the 140 C watchdog after 142 s of walking on the flat
+ENDLESS_WINDING_LIMIT_C = 200.0
+
+
+def _endless(config: Path, tmp: Path) -> Path:
+    """`config` for a long run, as a scenario file in `tmp`: its course as long as the schema
+    allows (a run ends at the course's end), the winding watchdog at ENDLESS_WINDING_LIMIT_C,
+    its robot file by absolute path."""
+    raw = yaml.safe_load(config.read_text())
+    raw["robot"] = str((config.parent / raw["robot"]).resolve())
+    raw["scenario"]["terrain"]["course_length_m"] = ENDLESS_COURSE_M
+    raw.setdefault("safety", {})["max_winding_temp_c"] = ENDLESS_WINDING_LIMIT_C
+    out = tmp / f"endless_{config.name}"
+    out.write_text(yaml.safe_dump(raw, sort_keys=False))
+    return out
+
+
 def bench_rss_growth(config: Path, duration_s: float) -> dict:
-    """RSS of a `daisy-run --sim --headless` child of `duration_s` simulated seconds, sampled
-    at each of its progress lines (every 0.5 s of wall): the slope of a line fitted over the
-    run's second half, in MB per hour of simulated time (the ticks of an hour on the robot)."""
-    cmd = [sys.executable, "-c", _CLI, *_sim_run(config, duration_s)]
+    """RSS of a `daisy-run --sim --headless` child of `duration_s` simulated seconds on
+    `config`'s terrain made endless, sampled at each of its progress lines (every 0.5 s of
+    wall): the slope of a line fitted over the run's second half, in MB per hour of simulated
+    time (the ticks of an hour on the robot). Raises when the run ends early."""
     samples: list[tuple[float, float]] = []  # (sim s, MB)
-    with subprocess.Popen(
-        cmd, env=_env(), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True
-    ) as child:
-        assert child.stderr is not None
-        for line in child.stderr:
-            m = _PROGRESS.match(line)
-            kb = _rss_kb(child.pid) if m else None
-            if m and kb is not None:
-                samples.append((float(m.group(1)), kb / 1024.0))
+    with tempfile.TemporaryDirectory() as tmp:
+        cmd = [sys.executable, "-c", _CLI, *_sim_run(_endless(config, Path(tmp)), duration_s)]
+        with subprocess.Popen(
+            cmd, env=_env(), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True
+        ) as child:
+            assert child.stderr is not None
+            for line in child.stderr:
+                m = _PROGRESS.match(line)
+                kb = _rss_kb(child.pid) if m else None
+                if m and kb is not None:
+                    samples.append((float(m.group(1)), kb / 1024.0))
     if child.returncode != 0 or len(samples) < 8:
         raise RuntimeError(f"rss_growth_mb_per_h: daisy-run failed ({child.returncode})")
+    if samples[-1][0] < 0.95 * duration_s:  # a fall or the course's end stopped it
+        raise RuntimeError(
+            f"rss_growth_mb_per_h: the run ended at {samples[-1][0]:.0f} s of {duration_s:.0f}"
+        )
     t, mb = np.array(samples).T
     half = t >= t[-1] / 2.0
     slope_mb_per_s = float(np.polyfit(t[half], mb[half], 1)[0])
@@ -315,6 +341,8 @@ def bench_rss_growth(config: Path, duration_s: float) -> dict:
             "rss_end_mb": float(mb[-1]),
             "simulated_s": float(t[-1]),
             "samples": len(samples),
+            "course_m": ENDLESS_COURSE_M,
+            "winding_limit_c": ENDLESS_WINDING_LIMIT_C,
             "run": "daisy-run " + " ".join(cmd[3:]),
         }
     }

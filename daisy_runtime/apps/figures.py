@@ -13,7 +13,8 @@ from the repository's root):
                 contacts, against the distance walked up to the picture
 
 The figures are ground truth from the simulator (the controller never sees it). About 10 s on
-two cores, a minute when the code changed since the last run (numba compiles the kernels again).
+two cores; a minute more when the code changed since the last `daisy-build-kernels` (numba
+compiles the kernels).
 Needs the `plot` extra (matplotlib) and, headless, EGL (MUJOCO_GL=egl, the default set here).
 """
 

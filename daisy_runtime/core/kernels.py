@@ -4,8 +4,9 @@ compiled by numba's JIT at the first run.
 `kernel(**options)` decorates a nopython function. Which compiler serves the package is decided
 once, at the first decoration (`mode()`), from `DAISY_KERNELS`:
 
-- unset: the ahead-of-time modules when their manifest was built from these very sources, else
-  numba's JIT (`mode()` says why; the warm-up logs it);
+- unset: the ahead-of-time modules when their manifest was built from these very sources on a
+  CPU like this one, else numba's JIT (`mode()` says why; so does the warm-up's line when it
+  compiles);
 - "aot": the ahead-of-time modules, else an error naming what is missing or stale;
 - "jit": numba's JIT (the builder itself, and tests that compare the two).
 
@@ -80,11 +81,14 @@ def _aot_unusable() -> str | None:
         except ImportError as exc:
             return f"{PACKAGE}.{name}: {exc}"
     found: dict[str, list] = {}
-    for entry in manifest["entries"]:
-        fn = getattr(modules[entry["nogil"]], entry["symbol"], None)
-        if fn is None:
-            return f"{MANIFEST.name}: {entry['symbol']} is not in the built modules (rebuild)"
-        found.setdefault(entry["kernel"], []).append((from_json(entry["args"]), fn))
+    try:
+        for entry in manifest["entries"]:
+            fn = getattr(modules[entry["nogil"]], entry["symbol"], None)
+            if fn is None:
+                return f"{MANIFEST.name}: {entry['symbol']} is not in the built modules (rebuild)"
+            found.setdefault(entry["kernel"], []).append((from_json(entry["args"]), fn))
+    except (KeyError, TypeError) as exc:
+        return f"{MANIFEST}: malformed ({type(exc).__name__}: {exc})"
     _entries.update(found)
     return None
 

@@ -48,6 +48,30 @@ def body_acceleration(imu: ImuSample) -> float:
     return math.sqrt(float(f @ f))
 
 
+class Samples:
+    """A series of floats that only grows, held as float64 (8 bytes a sample; a Python list
+    of floats takes 32): a run's 50 Hz accelerations, hours of them on the robot."""
+
+    def __init__(self) -> None:
+        self._a = np.empty(1024)
+        self._n = 0
+
+    def append(self, x: float) -> None:
+        if self._n == self._a.size:
+            self._a = np.concatenate([self._a, np.empty(self._a.size)])
+        self._a[self._n] = x
+        self._n += 1
+
+    def __len__(self) -> int:
+        return self._n
+
+    def __iter__(self):
+        return iter(self._a[: self._n].tolist())
+
+    def __array__(self, dtype=None) -> np.ndarray:
+        return self._a[: self._n].astype(dtype or float, copy=True)
+
+
 @dataclass
 class RunSummary:
     """Accumulates a run; `as_dict` gives the JSON summary (keys documented in README)."""
@@ -56,8 +80,8 @@ class RunSummary:
     controller: str
     seed: int
     observer: Observer
-    acc_samples: list[float] = field(default_factory=list)
-    acc_true_samples: list[float] = field(default_factory=list)  # from the exact IMU sample
+    acc_samples: Samples = field(default_factory=Samples)
+    acc_true_samples: Samples = field(default_factory=Samples)  # from the exact IMU sample
     nan_commands: int = 0
     limit_violations: int = 0
     step_limited: int = 0
