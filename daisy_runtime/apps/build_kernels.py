@@ -170,7 +170,7 @@ def record() -> dict:
     seen: dict[tuple, None] = {}
     for argv in RECORD_RUNS:
         # kernels are found after each run: a run's modules are imported by the run itself
-        with _calls_described(seen, compiled_kernels, describe, argv):
+        with _calls_described(seen, compiled_kernels, describe):
             rc = daisy_run(argv)
         if rc not in (0, None):
             raise RuntimeError(f"recording run {' '.join(argv)} exited {rc}")
@@ -184,7 +184,7 @@ def record() -> dict:
 
 
 @contextlib.contextmanager
-def _calls_described(seen: dict, compiled_kernels, describe, argv) -> Iterator[None]:
+def _calls_described(seen: dict, compiled_kernels, describe) -> Iterator[None]:
     """Every call from Python of a numba dispatcher defined in the package, described."""
     from numba.core.registry import CPUDispatcher
 
