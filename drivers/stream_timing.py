@@ -18,32 +18,34 @@ import threading
 
 import numpy as np
 
+from daisy_runtime.core.sample_stats import stats
+
 RING = 60_000  # samples kept: five minutes of 200 Hz commands
 
 
-def _tail(samples_ms: np.ndarray) -> dict:
-    if samples_ms.size == 0:
-        return {"p50": None, "p99": None, "max": None, "n": 0}
-    p50, p99 = np.percentile(samples_ms, [50.0, 99.0])
-    return {
-        "p50": float(p50),
-        "p99": float(p99),
-        "max": float(samples_ms.max()),
-        "n": samples_ms.size,
-    }
+class _Ring:
+    """The newest RING samples (s) of one series."""
+
+    def __init__(self) -> None:
+        self._a = np.zeros(RING)
+        self._n = 0
+
+    def add(self, x: float) -> None:
+        self._a[self._n % RING] = x
+        self._n += 1
+
+    def values(self) -> np.ndarray:
+        return self._a[: min(self._n, RING)].copy()
 
 
 class StreamTiming:
-    """Thread-safe: `read` and `commanded` from the 50 Hz task, `sent` from the SDK's thread.
-    Times in seconds on the driver's clock."""
+    """Thread-safe: `read` and `commanded` from the 50 Hz task, `arrived` and `sent` from the
+    SDK's thread. Times in seconds on the driver's clock."""
 
     def __init__(self, period_s: float) -> None:
         self.period_s = float(period_s)  # the stream's nominal interval (the feedback period)
         self._lock = threading.Lock()
-        self._interval = np.zeros(RING)
-        self._latency = np.zeros(RING)
-        self._arrival = np.zeros(RING)
-        self._counts = [0, 0, 0]  # intervals, latencies, arrival intervals recorded
+        self._interval, self._latency, self._arrival = _Ring(), _Ring(), _Ring()
         self._last_sent: float | None = None
         self._last_arrival: float | None = None
         self._read: float | None = None  # arrival of the newest message the 50 Hz task read
@@ -53,8 +55,7 @@ class StreamTiming:
         """A feedback message arrived at t_s."""
         with self._lock:
             if self._last_arrival is not None:
-                self._arrival[self._counts[2] % RING] = t_s - self._last_arrival
-                self._counts[2] += 1
+                self._arrival.add(t_s - self._last_arrival)
             self._last_arrival = t_s
 
     def read(self, stamp_s: float) -> None:
@@ -71,26 +72,22 @@ class StreamTiming:
         """The stream sent a command at t_s."""
         with self._lock:
             if self._last_sent is not None:
-                self._interval[self._counts[0] % RING] = t_s - self._last_sent
-                self._counts[0] += 1
+                self._interval.add(t_s - self._last_sent)
             self._last_sent = t_s
             if self._pending is not None:
-                self._latency[self._counts[1] % RING] = t_s - self._pending
-                self._counts[1] += 1
+                self._latency.add(t_s - self._pending)
                 self._pending = None
 
     def summary(self) -> dict:
         """interval_ms, jitter_ms (|interval - period|), feedback_jitter_ms, latency_ms: p50,
         p99, max and n of each."""
         with self._lock:
-            interval = self._interval[: min(self._counts[0], RING)] * 1e3
-            latency = self._latency[: min(self._counts[1], RING)] * 1e3
-            arrival = self._arrival[: min(self._counts[2], RING)] * 1e3
-        period_ms = self.period_s * 1e3
+            interval, latency = self._interval.values(), self._latency.values()
+            arrival = self._arrival.values()
         return {
-            "period_ms": period_ms,
-            "interval_ms": _tail(interval),
-            "jitter_ms": _tail(np.abs(interval - period_ms)),
-            "feedback_jitter_ms": _tail(np.abs(arrival - period_ms)),
-            "latency_ms": _tail(latency),
+            "period_ms": self.period_s * 1e3,
+            "interval_ms": stats(interval, 1e3),
+            "jitter_ms": stats(np.abs(interval - self.period_s), 1e3),
+            "feedback_jitter_ms": stats(np.abs(arrival - self.period_s), 1e3),
+            "latency_ms": stats(latency, 1e3),
         }

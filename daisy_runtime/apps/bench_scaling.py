@@ -34,8 +34,8 @@ from daisy_runtime.apps.benchmarks import (
     fused_ms,
     load_scenario,
     standing_frame,
-    stats,
 )
+from daisy_runtime.core.sample_stats import stats
 from daisy_runtime.messages import DepthFrame
 from daisy_runtime.planning.potential_field import FieldSpec, build_field
 from daisy_runtime.runtime.runtime import blas_threads_limited

@@ -39,6 +39,7 @@ from daisy_runtime.apps.bench_baselines import kernel_calls_recorded, time_calls
 from daisy_runtime.apps.scenarios import load_scenario
 from daisy_runtime.config import Scenario
 from daisy_runtime.core.robot_model import RobotModel
+from daisy_runtime.core.sample_stats import stats
 from daisy_runtime.messages import ActuatorCommand
 from daisy_runtime.planning.potential_field import FieldSpec, build_field, danger_map
 from daisy_runtime.runtime.gait_task import GaitTask
@@ -47,15 +48,6 @@ from daisy_runtime.runtime.safety import Watchdogs
 
 PACED_TICKS = 500  # ticks of cpg_tick_paced_us (10 s at 50 Hz)
 OVERHEAD_ROUNDS = 3  # interleaved rounds of the tick against its compiled calls
-
-
-def stats(samples_s, scale: float) -> dict:
-    """p50, p99, max and count of samples (s) in the unit `scale` per second."""
-    a = np.asarray(samples_s, float) * scale
-    if a.size == 0:
-        return {"p50": None, "p99": None, "max": None, "n": 0}
-    p50, p99 = np.percentile(a, [50.0, 99.0])
-    return {"p50": float(p50), "p99": float(p99), "max": float(a.max()), "n": int(a.size)}
 
 
 def _timed(samples: list[float], fn: Callable, keep: Callable[[], bool] | None = None):
