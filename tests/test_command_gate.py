@@ -3,9 +3,11 @@ fast reaches the actuators; every intervention is counted and logged once per jo
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -47,6 +49,18 @@ def test_a_jump_reaches_the_joints_as_bounded_steps(caplog):
     steps = [g.check(target, 0.02 * (k + 1))[0] for k in range(5)]
     np.testing.assert_allclose(steps, [0.1, 0.2, 0.3, 0.35, 0.35])
     assert g.counts.step_limited == 3
+
+
+def test_the_counts_a_snapshot_holds_stay_those_of_its_tick():
+    """The gait snapshot holds the gate's counts by reference: the gate replaces them as it
+    counts, it never changes the ones handed out."""
+    g = gate(max_step_rad=0.1)
+    g.check(np.zeros(18), 0.0)
+    held = g.counts
+    g.check(np.full(18, 0.35), 0.02)  # 18 joints step-limited
+    assert held.step_limited == 0 and g.counts.step_limited == 18
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        held.step_limited = 1  # type: ignore[misc]
 
 
 def test_velocities_are_clamped_and_non_finite_ones_zeroed():

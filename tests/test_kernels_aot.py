@@ -7,6 +7,7 @@ from __future__ import annotations
 import json
 import logging
 import os
+import pickle
 import subprocess
 import sys
 from pathlib import Path
@@ -141,6 +142,27 @@ def test_a_call_no_entry_was_built_for_compiles_with_numba_and_says_so_once(capl
     assert "rotations.quat_matrix: no entry built ahead of time" in said and "int64" in said
     np.testing.assert_allclose(as_ints, np.eye(3))
     np.testing.assert_allclose(built @ built.T, np.eye(3), atol=1e-12)
+
+
+@needs_built
+def test_steady_calls_take_the_fast_path_alternating_and_on_foreign_dtypes(monkeypatch):
+    """Two call sites alternating argument types, and an array whose dtype equals float64
+    without being numpy's own object (as a kernel's output carries): after the first call
+    of each, no call describes its arguments again (the slow path is `Kernel.entry`)."""
+    from daisy_runtime.runtime.safety import all_finite
+
+    foreign = np.zeros(3).astype(pickle.loads(pickle.dumps(np.dtype(float))))
+    assert foreign.dtype == np.float64 and foreign.dtype is not np.dtype(np.float64)
+    imu = (np.zeros(4), foreign, np.ones(3))
+    one = (foreign,)
+    all_finite(imu), all_finite(one)
+    slow: list[tuple] = []
+    entry = kernels.Kernel.entry
+    monkeypatch.setattr(kernels.Kernel, "entry", lambda self, a: slow.append(a) or entry(self, a))
+    for _ in range(3):
+        assert all_finite(imu) and all_finite(one)
+    assert not all_finite((np.array([0.0, np.nan, 1.0]),))
+    assert slow == []
 
 
 # A run's summary under each compiler, in a fresh process each (the compiler is per process).

@@ -90,8 +90,7 @@ def _plain(value, where: str) -> None:
         return
     assert dataclasses.is_dataclass(value), f"{where}: {type(value).__name__}"
     params = type(value).__dataclass_params__
-    frozen = params.frozen or type(value).__name__ == "GateCounts"
-    assert frozen, f"{where}: {type(value).__name__} is not frozen"
+    assert params.frozen, f"{where}: {type(value).__name__} is not frozen"
     for f in dataclasses.fields(value):
         _plain(getattr(value, f.name), f"{where}.{f.name}")
 
@@ -104,12 +103,6 @@ def test_the_gait_snapshot_is_a_frozen_record_of_arrays_and_scalars(recorded_sta
         _plain(snap, "GaitSnapshot")
     with pytest.raises(dataclasses.FrozenInstanceError):
         snapshots[-1].speed_mps = 0.0  # type: ignore[misc]
-
-
-def test_the_gate_counts_in_a_snapshot_are_a_copy(recorded_stairs_run):
-    runtime, _, snapshots, _ = recorded_stairs_run
-    assert snapshots[-1].gate_counts is not runtime.gait.gate.counts
-    assert snapshots[0].gate_counts is not snapshots[-1].gate_counts
 
 
 # A fresh process: kernels other tests loaded would hide one the warm-up misses.

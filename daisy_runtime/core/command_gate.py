@@ -13,7 +13,7 @@ violation cannot flood the log.
 from __future__ import annotations
 
 import logging
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -22,8 +22,10 @@ from daisy_runtime.core.kernels import kernel
 log = logging.getLogger(__name__)
 
 
-@dataclass
+@dataclass(frozen=True)
 class GateCounts:
+    """The gate's interventions so far (replaced, never changed: a snapshot may hold it)."""
+
     nan_commands: int = 0
     limit_violations: int = 0  # (tick, joint) pairs clamped to the position limits
     step_limited: int = 0  # (tick, joint) pairs whose step from the last command was cut
@@ -113,13 +115,13 @@ class CommandGate:
         """Count and log what `gate_positions(q, ...)` returned and keep its result as the
         last good command; returns what check returns."""
         if not finite:
-            self.counts.nan_commands += 1
+            self._count(nan_commands=1)
             bad = [self.names[i] for i in np.flatnonzero(~np.isfinite(q))]
             log.error("t=%.3f s: non-finite joint targets for %s; holding the last good", t_s, bad)
             return None if self._last_good is None else safe
         if limited.any():
+            self._count(limit_violations=int(limited.sum()))
             for i in np.flatnonzero(limited):
-                self.counts.limit_violations += 1
                 self._log_once(
                     "limit",
                     i,
@@ -131,8 +133,8 @@ class CommandGate:
                 )
         if stepped.any():
             last = self.last_good
+            self._count(step_limited=int(stepped.sum()))
             for i in np.flatnonzero(stepped):
-                self.counts.step_limited += 1
                 self._log_once(
                     "step",
                     i,
@@ -144,6 +146,11 @@ class CommandGate:
         self._last_good = safe
         return safe.copy()
 
+    def _count(self, **added: int) -> None:
+        """A new GateCounts with `added` on: each snapshot holds the counts of its tick."""
+        c = self.counts
+        self.counts = replace(c, **{k: getattr(c, k) + n for k, n in added.items()})
+
     def velocity(self, v: np.ndarray, t_s: float) -> np.ndarray:
         """The velocity targets (18,) within the joints' limits (non-finite entries: 0)."""
         v = np.ascontiguousarray(v, dtype=float)
@@ -153,8 +160,8 @@ class CommandGate:
     def accept_velocity(self, v, safe, clamped, t_s: float) -> np.ndarray:
         """Count and log what `gate_velocities(v, ...)` returned; returns safe."""
         if clamped.any():
+            self._count(velocity_limited=int(clamped.sum()))
             for i in np.flatnonzero(clamped):
-                self.counts.velocity_limited += 1
                 self._log_once(
                     "velocity",
                     i,

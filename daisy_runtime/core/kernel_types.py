@@ -75,25 +75,34 @@ _LAYOUT_BITS = {"C": (_C, _C), "F": (_C | _F, _F), "A": (_C | _F, 0)}  # (mask, 
 
 
 def fast_check(key: tuple) -> Callable[[tuple], bool]:
-    """A predicate true only of argument tuples `describe` gives `key` for. False may be a
-    miss (a dtype equal but not the same object, a tuple argument): the caller describes."""
-    names: dict[str, object] = {"_nd": np.ndarray, "_describe": describe}
+    """A predicate true exactly of the argument tuples `describe` gives `key` for."""
+    names: dict[str, object] = {"_nd": np.ndarray, "_matches": _matches}
     terms = [f"len(a) == {len(key)}"]
     for i, d in enumerate(key):
         if d[0] == "array":
             mask, value = _LAYOUT_BITS[d[3]]
             names[f"d{i}"] = d[1]
             flags = value | (_W if d[4] else 0)
+            # a kernel's output array may carry an equal dtype that is not numpy's own
             terms.append(
-                f"type(a[{i}]) is _nd and a[{i}].dtype is d{i} and a[{i}].ndim == {d[2]} "
-                f"and a[{i}].flags.num & {mask | _W} == {flags}"
+                f"type(x := a[{i}]) is _nd and (x.dtype is d{i} or x.dtype == d{i}) "
+                f"and x.ndim == {d[2]} and x.flags.num & {mask | _W} == {flags}"
             )
         elif d in _SCALARS.values():
             names[f"t{i}"] = frozenset(t for t, s in _SCALARS.items() if s == d)
             terms.append(f"type(a[{i}]) in t{i}")
-        else:
-            names[f"k{i}"] = d
-            terms.append(f"_describe(a[{i}]) == k{i}")
+        else:  # a tuple: the parameter tuples recur tick after tick, the same object
+            names[f"k{i}"], names[f"s{i}"] = d, [None]
+            terms.append(f"(a[{i}] is s{i}[0] or _matches(s{i}, a[{i}], k{i}))")
     code = "def check(a):\n    return " + " and ".join(terms) + "\n"
     exec(code, names)  # one predicate per entry, made once: the per-call test is inline
     return names["check"]  # type: ignore[return-value]
+
+
+def _matches(seen: list, value: object, desc: tuple) -> bool:
+    """`value` described as `desc`; if so it is kept in `seen` (the next call passing the very
+    same tuple is not described again)."""
+    if describe(value) == desc:
+        seen[0] = value
+        return True
+    return False

@@ -127,8 +127,8 @@ class Kernel:
         self._options = options
         self._cold = dict(entries)  # argument types -> entry, not called yet
         self._hot: dict[tuple, Callable] = {}  # called at least once
-        self._fast: tuple[Callable[[tuple], bool], Callable] | None = None  # the last entry
-        self._checks: dict[tuple, Callable[[tuple], bool]] = {}
+        # (check, entry) of every entry called, newest first: call sites may alternate types
+        self._fast: tuple[tuple[Callable[[tuple], bool], Callable], ...] = ()
         self._jit: Callable | None = None
 
     @property
@@ -153,16 +153,14 @@ class Kernel:
                 )
                 fn = self.dispatcher()
             self._hot[key] = fn
-        check = self._checks.get(key)
-        if check is None:  # made once per argument types (exec): call sites may alternate
-            check = self._checks[key] = fast_check(key)
-        self._fast = (check, fn)
+            # one predicate per argument types, made once (exec)
+            self._fast = ((fast_check(key), fn), *self._fast)
         return fn
 
     def __call__(self, *args: object) -> object:
-        fast = self._fast  # a call site passes the same types tick after tick
-        if fast is not None and fast[0](args):
-            return fast[1](*args)
+        for check, fn in self._fast:  # a call site passes the same types tick after tick
+            if check(args):
+                return fn(*args)
         return self.entry(args)(*args)
 
     def dispatcher(self) -> Callable:

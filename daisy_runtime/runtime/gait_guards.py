@@ -8,6 +8,7 @@ from dataclasses import replace
 
 import numpy as np
 
+from daisy_runtime.core.kernels import kernel
 from daisy_runtime.core.posture import (
     leg_sweep,
     ramp_to,
@@ -17,6 +18,25 @@ from daisy_runtime.runtime.gait_phase import LEGS_MOVE_S, LEGS_PERIOD_S, Phase
 from daisy_runtime.runtime.safety import all_finite
 
 log = logging.getLogger("daisy_runtime.runtime.gait_task")  # the gait task's log
+
+
+_EVERY_LEG = np.ones(6, dtype=bool)
+
+
+@kernel()
+def watched_error(position_rad, sent_rad, watched):
+    """|position - sent| (18,) rad on the legs `watched` ((6,) bool; NaN on the others), and
+    its largest value ignoring NaN (0.0 when none is finite), as numpy's nanmax gives it."""
+    err = np.full(position_rad.size, np.nan)
+    worst, any_finite = -np.inf, False
+    for i in range(position_rad.size):
+        if watched[i // 3]:
+            e = abs(position_rad[i] - sent_rad[i])
+            err[i] = e
+            any_finite = any_finite or np.isfinite(e)
+            if e > worst:
+                worst = e
+    return err, worst if any_finite else 0.0
 
 
 class GaitGuards:
@@ -114,14 +134,12 @@ class GaitGuards:
         self._sent_before = self._last_q if self.phase is not Phase.LEGS else self._legs_q
         if sent is None or self.watchdogs is None:
             return
-        err = np.abs(fb.position_rad - sent)
         out = self.last_output
-        if self.phase is Phase.WALK and out is not None:
-            # a swing that meets an obstacle is the terrain's, not a module's: the legs that
-            # carry the body are watched
-            err = np.where(np.repeat(out.stance, 3), err, np.nan)
+        # a swing that meets an obstacle is the terrain's, not a module's: while walking, the
+        # legs that carry the body are watched
+        watched = out.stance if self.phase is Phase.WALK and out is not None else _EVERY_LEG
+        err, worst = watched_error(fb.position_rad, sent, watched)
         key = self.phase.value
-        worst = float(np.nanmax(err)) if np.isfinite(err).any() else 0.0
         self.tracking_max_rad[key] = max(self.tracking_max_rad.get(key, 0.0), worst)
         if self.phase is Phase.SIT_DOWN:
             # sitting down is the watchdog's reaction already; from a walking pose (a tripod

@@ -26,6 +26,7 @@ from daisy_runtime.core.posture import (
 )
 from daisy_runtime.core.statics import feed_forward
 from daisy_runtime.messages import ActuatorFeedback, ImuSample
+from daisy_runtime.runtime.gait_guards import watched_error
 from daisy_runtime.runtime.gait_phase import (  # noqa: F401 (moved there)
     HANDOVER_S,
     LEGS_MOVE_S,
@@ -33,7 +34,7 @@ from daisy_runtime.runtime.gait_phase import (  # noqa: F401 (moved there)
     LOAD_BAND_RAD,
     Phase,
 )
-from daisy_runtime.runtime.safety import all_finite, imu_finite
+from daisy_runtime.runtime.safety import all_finite, imu_finite, module_reports, worst_abs
 
 
 class GaitPosture:
@@ -70,6 +71,8 @@ class GaitPosture:
         self._feed_forward(q, np.ones(6), None)
         fake_imu = ImuSample(np.array([1.0, 0.0, 0.0, 0.0]), np.zeros(3), np.zeros(3), 0.0)
         imu_finite(fake_imu), all_finite((q,))
+        legs, flags = np.ones(6, dtype=bool), np.zeros(18, dtype=bool)  # the guards' checks
+        module_reports(flags, q, q, flags), worst_abs(watched_error(q, q, legs)[0])
         for imu in (None, fake_imu):
             self._walk_kernel(self.targets, imu, q, 1.0)
         self.stroke_reachable(np.zeros(6), np.zeros(6))

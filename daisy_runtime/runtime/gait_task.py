@@ -16,7 +16,6 @@ the measured joint angles, shared between tripods around each hand-over.
 from __future__ import annotations
 
 import logging
-from dataclasses import replace
 
 import numpy as np
 
@@ -391,7 +390,7 @@ class GaitTask(GaitOffsets, GaitPosture, GaitModulation, GaitGuards):
             feedback=self.last_feedback,
             imu=self.last_imu,
             command=self._last_cmd,
-            gate_counts=replace(self.gate.counts),  # a copy: the gate counts on
+            gate_counts=self.gate.counts,  # frozen: the gate replaces it as it counts
             ik_unreachable=self.ik_unreachable,
             events=tuple(self._events),
             effects=tuple(self._effects),

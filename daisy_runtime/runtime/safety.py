@@ -29,6 +29,7 @@ reactions. Every watchdog reports its edges only: one event when it trips, one w
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -156,44 +157,44 @@ class Watchdogs:
         modules' names, for the detail)."""
         c, out = self.cfg, []
         pressed = status.mstop_pressed
-        if pressed.any() or self.tripped["mstop"]:
+        n_pressed, low, hot, n_other = module_reports(
+            pressed, status.voltage_v, status.winding_temperature_c, status.locked_by_other
+        )
+        if n_pressed or self.tripped["mstop"]:
             who = ", ".join(names[i] for i in np.flatnonzero(pressed))
-            self._update(out, t_s, "mstop", bool(pressed.any()), LIMP, f"M-stop pressed ({who})")
-            if self.tripped["mstop"] and not pressed.any():  # released: clears at once
+            self._update(out, t_s, "mstop", n_pressed > 0, LIMP, f"M-stop pressed ({who})")
+            if self.tripped["mstop"] and not n_pressed:  # released: clears at once
                 self.tripped["mstop"] = False
                 self._add(
                     out,
                     SafetyEvent(t_s, "mstop", False, "stand up, wait for go", "M-stop released"),
                 )
-        low = float(np.nanmin(status.voltage_v)) if np.isfinite(status.voltage_v).any() else None
-        if low is not None:
+        if low == low:  # a finite supply reading (NaN: none)
             self._update(
                 out,
                 t_s,
                 "voltage",
                 low < c.min_voltage_v,
                 SIT,
-                f"supply {low:.1f} V (limit {c.min_voltage_v:g})",
+                lambda: f"supply {low:.1f} V (limit {c.min_voltage_v:g})",
             )
-        temp = status.winding_temperature_c
-        if np.isfinite(temp).any():
-            hot = int(np.nanargmax(temp))
+        if hot >= 0:  # a finite winding reading
+            temp = float(status.winding_temperature_c[hot])
             self._update(
                 out,
                 t_s,
                 "winding_temperature",
-                temp[hot] > c.max_winding_temp_c,
+                temp > c.max_winding_temp_c,
                 SIT,
-                f"{names[hot]} winding {temp[hot]:.0f} C (limit {c.max_winding_temp_c:g})",
+                lambda: f"{names[hot]} winding {temp:.0f} C (limit {c.max_winding_temp_c:g})",
             )
-        other = status.locked_by_other
         self._update(
             out,
             t_s,
             "lifetime_lock",
-            bool(other.any()),
+            n_other > 0,
             ABORT,
-            f"{int(other.sum())} modules held by another program",
+            lambda: f"{n_other} modules held by another program",
         )
         return out
 
@@ -201,9 +202,8 @@ class Watchdogs:
         """A joint further than tracking_error_rad from its command (error (18,) rad, NaN:
         not commanded) for tracking_time_s."""
         c, out = self.cfg, []
-        err = np.where(np.isfinite(error_rad), np.abs(error_rad), 0.0)
-        worst = int(np.argmax(err))
-        if err[worst] > c.tracking_error_rad:
+        worst, err = worst_abs(error_rad)
+        if err > c.tracking_error_rad:
             self._off_since.setdefault("tracking", t_s)
         else:
             self._off_since.pop("tracking", None)
@@ -215,9 +215,11 @@ class Watchdogs:
             "tracking",
             bad,
             TRACK,
-            f"{names[worst]} {err[worst]:.2f} rad "
-            f"from its command for {0.0 if since is None else t_s - since:.2f} s "
-            f"(limit {c.tracking_error_rad:g} rad, {c.tracking_time_s:g} s)",
+            lambda: (
+                f"{names[worst]} {err:.2f} rad "
+                f"from its command for {0.0 if since is None else t_s - since:.2f} s "
+                f"(limit {c.tracking_error_rad:g} rad, {c.tracking_time_s:g} s)"
+            ),
         )
         return out[0] if out else None
 
@@ -236,13 +238,15 @@ class Watchdogs:
     def vision_ok(self) -> bool:
         return not (self.tripped["depth"] or self.tripped["odometry"])
 
-    def _update(self, out, t_s, name, bad, reaction, detail) -> None:
+    def _update(self, out, t_s, name, bad, reaction, detail: str | Callable[[], str]) -> None:
+        """An edge of watchdog `name`, if any, into `out` and `events`; a callable detail is
+        formatted only for an edge (the 50 Hz checks run every tick, edges are rare)."""
         was, event = self.tripped[name], None
         if bad:
             self._good_since.pop(name, None)
             if not was:
                 self.tripped[name] = True
-                event = SafetyEvent(t_s, name, True, reaction, detail)
+                event = SafetyEvent(t_s, name, True, reaction, _text(detail))
         elif was:
             since = self._good_since.setdefault(name, t_s)
             # feedback, tilt and imu stay tripped: their reactions end the walk
@@ -252,6 +256,50 @@ class Watchdogs:
         if event is not None:
             out.append(event)
             self.events.append(event)
+
+
+def _text(detail: str | Callable[[], str]) -> str:
+    return detail if isinstance(detail, str) else detail()
+
+
+@kernel()
+def module_reports(pressed, voltage_v, temperature_c, locked):
+    """The modules' reports summed up, as numpy's nan-reductions give them ((18,) each):
+    (M-stops pressed, the lowest supply (V) ignoring NaN (NaN: no finite reading), the
+    hottest winding's index ignoring NaN (-1: no finite reading), modules held by another
+    program). Compiled: the 50 Hz task asks every tick."""
+    n_pressed = n_locked = 0
+    for i in range(pressed.size):
+        n_pressed += pressed[i]
+        n_locked += locked[i]
+    any_finite = False
+    low = np.nan
+    for v in voltage_v:
+        any_finite = any_finite or np.isfinite(v)
+        if v == v and not (v >= low):  # NaN skipped; the first reading starts it
+            low = v
+    if not any_finite:
+        low = np.nan
+    any_finite = False
+    hot = -1
+    for i in range(temperature_c.size):
+        t = temperature_c[i]
+        any_finite = any_finite or np.isfinite(t)
+        if t == t and (hot < 0 or t > temperature_c[hot]):  # the first of equal maxima
+            hot = i
+    return n_pressed, low, hot if any_finite else -1, n_locked
+
+
+@kernel()
+def worst_abs(error_rad):
+    """(index, |error|) of the largest finite |error| ((18,) rad, non-finite counted as 0;
+    (0, 0.0) when none is finite, as numpy's argmax of the zeros)."""
+    worst, err = 0, 0.0
+    for i in range(error_rad.size):
+        e = abs(error_rad[i])
+        if np.isfinite(e) and e > err:
+            worst, err = i, e
+    return worst, err
 
 
 def imu_finite(imu: ImuSample) -> bool:
