@@ -11,7 +11,12 @@ import pytest
 
 from daisy_runtime.apps import bench_scaling
 from daisy_runtime.apps.bench import main
+from daisy_runtime.apps.scenarios import load_scenario
+from daisy_runtime.core.robot_model import RobotModel
 from daisy_runtime.messages import CameraIntrinsics, DepthFrame
+from daisy_runtime.perception.elevation_map import MapSnapshot
+from daisy_runtime.perception.mapping import ElevationMapper
+from daisy_runtime.planning.potential_field import build_field
 
 
 def test_the_exponent_is_fitted_over_the_upper_half():
@@ -38,6 +43,27 @@ def test_a_resampled_frame_keeps_each_pixel_s_ray():
         assert abs(ray[1] - (v0 - k.cy) / k.fy) <= 0.5 / k.fy + 1e-9
 
 
+def test_the_dangerous_cells_near_the_feet_are_all_the_map_has_and_lie_in_the_square():
+    """The foothold series' maps: counted from the field the obstacles' map task builds, as many
+    dangerous cells as asked, every one within the square around the feet, the rest ground."""
+    scenario = load_scenario(bench_scaling.OBSTACLES)
+    spec = ElevationMapper(scenario, RobotModel.of(scenario.robot), adaptive=True).field_spec
+    h = np.full((60, 60), 0.01)
+    h[:, :20] = np.nan  # unseen behind the robot
+    snap = MapSnapshot(np.array([-1.475, -1.525]), 0.05, h, np.zeros_like(h), 9.6)
+    centre = np.array([0.2, 0.04])
+    half = bench_scaling.NEAR_SIDE_M / 2 + 0.025  # half a side, and half a cell of rounding
+    for dangerous in bench_scaling.NEAR_FEET:
+        near = bench_scaling.near_feet_map(snap, centre, dangerous)
+        field = build_field(near.height_m, near.origin_xy_m, near.resolution_m, spec)
+        iy, ix = np.nonzero(field.danger)
+        assert len(ix) == dangerous
+        x, y = near.origin_xy_m[0] + (ix + 0.5) * 0.05, near.origin_xy_m[1] + (iy + 0.5) * 0.05
+        assert np.abs(np.column_stack([x, y]) - centre).max() <= half
+        safe = field.danger == 0
+        assert np.all(near.height_m[safe] == 0.01) and np.isfinite(near.height_m).all()
+
+
 def test_scaling_writes_every_series_its_exponent_and_the_plot(tmp_path, capsys):
     out, png = tmp_path / "scaling.json", tmp_path / "scaling.png"
     assert main(["scaling", "--quick", "--json", str(out), "--plot", str(png)]) == 0
@@ -49,6 +75,11 @@ def test_scaling_writes_every_series_its_exponent_and_the_plot(tmp_path, capsys)
         assert math.isfinite(series["exponent"]) and series["verdict"] in ("met", "not met")
     points = [r["points"] for r in figures["map_update_vs_points"]["rows"]]
     assert points[0] < 15_000 and points[-1] > 300_000  # 10k to 400k, within the resampling
+    foothold = figures["foothold_step_vs_dangerous_near_feet"]["rows"]
+    assert [r["dangerous"] for r in foothold] == list(bench_scaling.NEAR_FEET)
+    assert all(0 < r["p50"] <= r["p99"] and r["n"] == 5 for r in foothold)
+    # the square full of them: every swing foothold (three or more) is near one, and descends
+    assert foothold[-1]["descent_legs"] >= 3
     frame = figures["map_update_848x480_ms"]
     assert frame["image"] == "848x480" and frame["p50"] > 0
     assert png.read_bytes()[:4] == b"\x89PNG"
