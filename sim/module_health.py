@@ -14,6 +14,7 @@ from collections.abc import Callable
 import numpy as np
 
 from daisy_runtime.config.faults import param
+from daisy_runtime.core.kernels import kernel
 
 NOMINAL_V = 24.0
 AMBIENT_C = 30.0
@@ -23,6 +24,15 @@ FAILING_MODULE = 7  # L3_J2_shoulder, as the other module faults
 CRITICAL_C = 150.0  # winding temperature at which a simulated module limits its output
 
 
+@kernel()
+def warm(winding_c, k, torque_nm, rate):
+    """winding_c (18,) deg C moved by `rate` (dt / TAU_TH_S, at most 1) toward its steady state
+    under torque_nm (18,) N m: T_amb + k tau^2 (in place: the physics steps at 200 Hz)."""
+    for i in range(winding_c.size):
+        target = AMBIENT_C + k[i] * torque_nm[i] * torque_nm[i]
+        winding_c[i] += (target - winding_c[i]) * rate
+
+
 class ModuleHealth:
     def __init__(self, stall_torque_nm: np.ndarray, faults, clock: Callable[[], float]):
         """faults: the world's SimFaults; clock: the time they are scheduled on (s)."""
@@ -30,11 +40,11 @@ class ModuleHealth:
         self.faults = faults
         self.clock = clock
         self._winding = np.full(len(self.k), AMBIENT_C)
+        warm(self._winding.copy(), self.k, np.zeros(len(self.k)), 0.0)  # loaded before a step
 
     def update(self, dt_s: float, torque_nm: np.ndarray) -> None:
         """Advance the thermal model by dt_s under these output torques (18,) N m."""
-        target = AMBIENT_C + self.k * np.square(torque_nm)
-        self._winding += (target - self._winding) * min(1.0, dt_s / TAU_TH_S)
+        warm(self._winding, self.k, torque_nm, min(1.0, dt_s / TAU_TH_S))
 
     def voltage_v(self) -> np.ndarray:
         """(18,) bus voltage each module measures (V)."""

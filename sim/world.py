@@ -37,6 +37,7 @@ from daisy_runtime.sim.model import (
     build_model,
 )
 from daisy_runtime.sim.module_health import FAILING_MODULE, ModuleHealth
+from daisy_runtime.sim.module_imu import module_imu
 from daisy_runtime.sim.series_spring import SeriesSpring
 from daisy_runtime.sim.servo import ServoGains, Strategy4
 
@@ -44,6 +45,7 @@ _EPS = 1e-9
 # A landing counts as a touchdown after this long in the air: shorter contacts are scuffs and
 # stance chatter, not footholds (a swing lasts pi / omega, about 3 s).
 MIN_AIR_TIME_S = 0.3
+_DRAWS_AHEAD = 256  # a link's jitter draws per call of its generator
 
 
 @dataclass(frozen=True)
@@ -63,9 +65,14 @@ class Latency:
     def __init__(self, latency_s: float, jitter_s: float = 0.0, rng=None):
         self.latency_s, self.jitter_s, self._rng = latency_s, jitter_s, rng
         self._last = -np.inf
+        self._extra: list[float] = []  # drawn ahead, in batches: the same draws, one call each
 
     def arrival(self, stamp_s: float) -> float:
-        extra = self._rng.uniform(0.0, self.jitter_s) if self.jitter_s > 0 else 0.0
+        extra = 0.0
+        if self.jitter_s > 0:
+            if not self._extra:
+                self._extra = self._rng.uniform(0.0, self.jitter_s, _DRAWS_AHEAD).tolist()[::-1]
+            extra = self._extra.pop()
         self._last = max(self._last, stamp_s + self.latency_s + extra)
         return self._last
 
@@ -205,6 +212,7 @@ class SimWorld:
             mat = np.empty(9)
             mujoco.mju_quat2Mat(mat, turn)
             self._module_turn_mat[i] = mat.reshape(3, 3)
+        self._module_imu()  # its kernel loaded here, not in the first tick
         self._foot_sites = [
             mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, f"L{i + 1}_foot") for i in range(6)
         ]
@@ -416,7 +424,7 @@ class SimWorld:
         touching = force[:6] > 0.0
         if force[6] > 0.0:
             self.chassis_contact = True
-        if np.array_equal(touching, self._in_contact):
+        if touching.tobytes() == self._in_contact.tobytes():  # as most steps: nothing changed
             return
         landed = touching & ~self._in_contact & (now - self._air_since > MIN_AIR_TIME_S)
         for leg in np.flatnonzero(landed):
@@ -476,19 +484,12 @@ class SimWorld:
             return self._module_imu()
 
     def _module_imu(self):
-        """Vectorised over the 18 modules (the 50 Hz task asks every tick): housing rotation
-        R = R_body R_turn; cvel's rotational part is the body's angular velocity in world
-        axes."""
         d, bodies = self.data, self._module_ids
-        a, b = d.xquat[bodies], self._module_turn
-        quat = np.stack(
-            [
-                a[:, 0] * b[:, 0] - np.einsum("ki,ki->k", a[:, 1:], b[:, 1:]),
-                *(a[:, :1] * b[:, 1:] + b[:, :1] * a[:, 1:] + np.cross(a[:, 1:], b[:, 1:])).T,
-            ],
-            axis=1,
+        return module_imu(
+            d.xquat[bodies],
+            d.xmat[bodies],
+            d.cvel[bodies],
+            self._module_turn,
+            self._module_turn_mat,
+            self.model.opt.gravity,
         )
-        rot = d.xmat[bodies].reshape(18, 3, 3) @ self._module_turn_mat
-        gyro = np.einsum("kji,kj->ki", rot, d.cvel[bodies, :3])
-        acc = np.einsum("kji,j->ki", rot, -np.asarray(self.model.opt.gravity, float))
-        return quat, gyro, acc  # acc at rest: the body's own acceleration is left out

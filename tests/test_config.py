@@ -290,7 +290,9 @@ NULLABLE_KEYS = {
     "estop_key",
     "fifo_priority",
     "directory",
-}  # null: "none" / "any"
+    "fixed_pitch_deg",
+    "stereo_width_px",
+}  # null: "none" / "any" / "the default"
 ROBOT_LEAVES = sorted(leaf_paths(RESOLVED["robot"]))
 SCENARIO_LEAVES = sorted(
     p for p in leaf_paths({k: v for k, v in RESOLVED.items() if k not in ("robot", "robot_file")})

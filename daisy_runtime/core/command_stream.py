@@ -15,12 +15,18 @@ import threading
 
 import numpy as np
 
+from daisy_runtime.core.kernels import kernel
 from daisy_runtime.messages import ActuatorCommand
 
 
-def _blend(a: np.ndarray, b: np.ndarray, w: float) -> np.ndarray:
-    out = a + w * (b - a)
-    return np.where(np.isnan(a) | np.isnan(b), b, out)
+@kernel()
+def blend(a: np.ndarray, b: np.ndarray, w: float) -> np.ndarray:
+    """a + w (b - a), elementwise; b itself where a or b is NaN ("not commanded")."""
+    out = np.empty(b.size)
+    for i in range(b.size):
+        x, y = a[i], b[i]
+        out[i] = y if np.isnan(x) or np.isnan(y) else x + w * (y - x)
+    return out
 
 
 class CommandStream:
@@ -35,6 +41,7 @@ class CommandStream:
         self._from: ActuatorCommand | None = None
         self._to: ActuatorCommand | None = None
         self._t0 = -np.inf
+        blend(np.zeros(18), np.zeros(18), 0.5)  # loaded here, not in the feedback thread
 
     def push(self, command: ActuatorCommand, t_s: float) -> None:
         """A new 50 Hz command, written at t_s (s): the segment from where the stream is now
@@ -64,7 +71,7 @@ class CommandStream:
         a, b = self._from, self._to
         assert a is not None and b is not None  # sampled only while streaming
         return ActuatorCommand(
-            _blend(a.position_rad, b.position_rad, w),
-            _blend(a.velocity_rad_s, b.velocity_rad_s, w),
-            _blend(a.effort_nm, b.effort_nm, w),
+            blend(a.position_rad, b.position_rad, w),
+            blend(a.velocity_rad_s, b.velocity_rad_s, w),
+            blend(a.effort_nm, b.effort_nm, w),
         )

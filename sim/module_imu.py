@@ -1,0 +1,41 @@
+"""What each joint module's own IMU reads, from the bodies MuJoCo has just stepped.
+
+A module's housing sits on a body (base modules on the chassis, shoulders on the hip, elbows on
+the thigh) turned by a fixed rotation (its leg's mount angle): housing-to-world R = R_body
+R_turn. Compiled: the 50 Hz task reads the modules' status every tick.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from daisy_runtime.core.kernels import kernel
+
+
+@kernel()
+def module_imu(body_quat, body_mat, body_cvel, turn_quat, turn_mat, gravity):
+    """(orientation (n, 4) wxyz housing to world, gyro (n, 3) rad/s, accelerometer (n, 3)
+    m/s^2, housing frame) of n modules: body_quat (n, 4) and body_mat (n, 9) the bodies'
+    xquat and xmat, body_cvel (n, 6) their cvel (rotational part first, world axes),
+    turn_quat (n, 4) and turn_mat (n, 3, 3) each housing in its body, gravity (3,) m/s^2.
+    The accelerometer reads the specific force at rest: the body's own acceleration is left
+    out."""
+    n = body_quat.shape[0]
+    quat, gyro, acc = np.empty((n, 4)), np.empty((n, 3)), np.empty((n, 3))
+    for k in range(n):
+        a, b = body_quat[k], turn_quat[k]
+        quat[k, 0] = a[0] * b[0] - a[1] * b[1] - a[2] * b[2] - a[3] * b[3]
+        quat[k, 1] = a[0] * b[1] + b[0] * a[1] + a[2] * b[3] - a[3] * b[2]
+        quat[k, 2] = a[0] * b[2] + b[0] * a[2] + a[3] * b[1] - a[1] * b[3]
+        quat[k, 3] = a[0] * b[3] + b[0] * a[3] + a[1] * b[2] - a[2] * b[1]
+        for i in range(3):
+            g = w = 0.0
+            for j in range(3):
+                # R[j, i] of R_body R_turn: the housing's axis i in world axes, component j
+                r = 0.0
+                for m in range(3):
+                    r += body_mat[k, 3 * j + m] * turn_mat[k, m, i]
+                w += r * body_cvel[k, j]
+                g -= r * gravity[j]
+            gyro[k, i], acc[k, i] = w, g
+    return quat, gyro, acc

@@ -1,0 +1,44 @@
+"""The 200 Hz stream between 50 Hz commands: linear over one base period, NaN ("not
+commanded") never blended, nothing streamed once the 50 Hz task has stopped writing."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from daisy_runtime.core.command_stream import CommandStream, blend
+from daisy_runtime.messages import ActuatorCommand
+
+
+def _cmd(value: float, nan_at: int | None = None) -> ActuatorCommand:
+    p = np.full(18, value)
+    if nan_at is not None:
+        p[nan_at] = np.nan
+    return ActuatorCommand(p, np.full(18, 2 * value), np.full(18, -value))
+
+
+def test_a_segment_goes_linearly_from_where_the_stream_was_to_the_new_command():
+    s = CommandStream(0.02)
+    s.push(_cmd(0.0), 0.0)
+    s.push(_cmd(1.0), 0.02)
+    for k, expected in enumerate([0.0, 0.25, 0.5, 0.75, 1.0]):
+        c = s.at(0.02 + 0.005 * k)
+        np.testing.assert_allclose(c.position_rad, expected)
+        np.testing.assert_allclose(c.velocity_rad_s, 2 * expected)
+        np.testing.assert_allclose(c.effort_nm, -expected)
+
+
+def test_not_commanded_entries_take_the_newest_value_unblended():
+    a, b = _cmd(0.0, nan_at=3).position_rad, _cmd(1.0, nan_at=5).position_rad
+    out = blend(a, b, 0.25)
+    assert np.isnan(out[5]) and out[3] == 1.0
+    rest = np.ones(18, dtype=bool)
+    rest[[3, 5]] = False
+    np.testing.assert_allclose(out[rest], 0.25)
+    np.testing.assert_array_equal(blend(a, b, 0.0)[rest], a[rest])
+
+
+def test_nothing_is_streamed_once_the_writer_stops():
+    s = CommandStream(0.02)  # held two periods by default
+    s.push(_cmd(1.0), 0.0)
+    assert s.at(0.04) is not None
+    assert s.at(0.0401) is None and s.at(-0.001) is None
