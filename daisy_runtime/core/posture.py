@@ -18,6 +18,7 @@ and acceleration at both ends, as the kit's waypoints).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -34,15 +35,17 @@ LIFT_RAD = np.array([0.0, -0.3, -0.15])  # the kit's mid-waypoint offsets (left 
 RESYNC_HOLD_S = 2.0  # after the modules let go: held where they lie this long, then the rise
 
 
-def minimum_jerk(s: float | np.ndarray) -> np.ndarray:
-    """10 s^3 - 15 s^4 + 6 s^5 on s clipped to [0, 1]."""
-    s = np.clip(s, 0.0, 1.0)
+def minimum_jerk(s: float) -> float:
+    """10 s^3 - 15 s^4 + 6 s^5 on s clipped to [0, 1] (a float: the 50 Hz task's postures
+    call it every tick, where numpy's scalar clip costs microseconds)."""
+    s = min(max(float(s), 0.0), 1.0)
     return s**3 * (10.0 - 15.0 * s + 6.0 * s * s)
 
 
-def bump(s: float | np.ndarray) -> np.ndarray:
-    """64 s^3 (1 - s)^3: 1 at s = 1/2, zero with its first two derivatives at 0 and 1."""
-    s = np.clip(s, 0.0, 1.0)
+def bump(s: float) -> float:
+    """64 s^3 (1 - s)^3 on s clipped to [0, 1]: 1 at s = 1/2, zero with its first two
+    derivatives at 0 and 1."""
+    s = min(max(float(s), 0.0), 1.0)
     return 64.0 * (s * (1.0 - s)) ** 3
 
 
@@ -55,6 +58,16 @@ class Move:
     start: float
     end: float
     lift: np.ndarray
+
+    @cached_property
+    def joints(self) -> np.ndarray:
+        """(18,) bool: the moving legs' joints."""
+        return np.repeat(self.legs, 3)
+
+    @cached_property
+    def lifting(self) -> bool:
+        """The feet pass a lifted waypoint (in the air half-way)."""
+        return bool(np.any(self.lift != 0))
 
 
 @dataclass(frozen=True)
@@ -74,9 +87,8 @@ class StandUp:
             if frac <= move.start:
                 break
             s = min((frac - move.start) / (move.end - move.start), 1.0)
-            on = np.repeat(move.legs, 3)
             leg = a + (b - a) * minimum_jerk(s) + (b + move.lift - 0.5 * (a + b)) * bump(s)
-            q = np.where(on, leg, q)
+            q = np.where(move.joints, leg, q)
         return q
 
     def lifted(self, t_s: float) -> np.ndarray:
@@ -84,7 +96,7 @@ class StandUp:
         frac = t_s / self.duration_s
         out = np.zeros(6, dtype=bool)
         for move in self.moves:
-            if move.start < frac < move.end and np.any(move.lift != 0):
+            if move.start < frac < move.end and move.lifting:
                 out |= move.legs
         return out
 
@@ -116,7 +128,7 @@ def legs_loaded(
     (the stand-up and the sit-down happen on the ground the robot sits on)."""
     feet = forward_kinematics(geom, paper_from_actuator(geom, np.reshape(q, (6, 3))))
     lowest = float((feet[:, 2] - foot_radius_m).min())
-    return float(minimum_jerk(np.asarray((chassis_bottom_m - lowest) / LOAD_TRAVEL_M)))
+    return minimum_jerk((chassis_bottom_m - lowest) / LOAD_TRAVEL_M)
 
 
 # the six legs begin to raise the body at this fraction of a stand-up: the first 4.5 s of the
@@ -170,7 +182,7 @@ def _lift(geom: LegGeometry) -> np.ndarray:
 
 def ramp_to(start: np.ndarray, end: np.ndarray, t_s: float, duration_s: float) -> np.ndarray:
     """(18,) a minimum-jerk move from start to end, t_s into a move of duration_s."""
-    return start + (end - start) * minimum_jerk(np.asarray(t_s / duration_s))
+    return start + (end - start) * minimum_jerk(t_s / duration_s)
 
 
 def leg_sweep(
@@ -178,5 +190,5 @@ def leg_sweep(
 ) -> np.ndarray:
     """(18,) the `--legs` sweep: each leg's base joint swings +-amplitude (18,) about `centre`
     (18,) with period_s, starting at the centre with zero speed's ramp-in over one period."""
-    envelope = float(minimum_jerk(np.asarray(t_s / period_s)))
+    envelope = minimum_jerk(t_s / period_s)
     return centre + envelope * amplitude_rad * np.sin(2.0 * np.pi * t_s / period_s)
