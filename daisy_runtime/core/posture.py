@@ -22,6 +22,7 @@ from functools import cached_property
 
 import numpy as np
 
+from daisy_runtime.core.kernels import kernel
 from daisy_runtime.core.kinematics import (
     LegGeometry,
     actuator_from_paper,
@@ -35,18 +36,40 @@ LIFT_RAD = np.array([0.0, -0.3, -0.15])  # the kit's mid-waypoint offsets (left 
 RESYNC_HOLD_S = 2.0  # after the modules let go: held where they lie this long, then the rise
 
 
+@kernel()
 def minimum_jerk(s: float) -> float:
-    """10 s^3 - 15 s^4 + 6 s^5 on s clipped to [0, 1] (a float: the 50 Hz task's postures
-    call it every tick, where numpy's scalar clip costs microseconds)."""
-    s = min(max(float(s), 0.0), 1.0)
+    """10 s^3 - 15 s^4 + 6 s^5 on s clipped to [0, 1] (a float)."""
+    s = min(max(s, 0.0), 1.0)
     return s**3 * (10.0 - 15.0 * s + 6.0 * s * s)
 
 
+@kernel()
 def bump(s: float) -> float:
     """64 s^3 (1 - s)^3 on s clipped to [0, 1]: 1 at s = 1/2, zero with its first two
     derivatives at 0 and 1."""
-    s = min(max(float(s), 0.0), 1.0)
+    s = min(max(s, 0.0), 1.0)
     return 64.0 * (s * (1.0 - s)) ** 3
+
+
+@kernel()
+def moves_at(poses, joints, lifts, starts, ends, frac):
+    """(18,) rad: from poses[0], each move k that has begun at `frac` (of the whole) takes its
+    joints (joints[k], (18,) bool) from poses[k] toward poses[k + 1] by a minimum-jerk blend,
+    through a waypoint lifts[k] (18,) above poses[k + 1] half-way; moves over
+    [starts[k], ends[k]], in order (a move starts where the one before left its legs)."""
+    q = poses[0].copy()
+    for k in range(starts.size):
+        if frac <= starts[k]:
+            break
+        s = min((frac - starts[k]) / (ends[k] - starts[k]), 1.0)
+        blend, lift = minimum_jerk(s), bump(s)
+        a, b = poses[k], poses[k + 1]
+        for j in range(q.size):
+            if joints[k, j]:
+                q[j] = (
+                    a[j] + (b[j] - a[j]) * blend + (b[j] + lifts[k, j] - 0.5 * (a[j] + b[j])) * lift
+                )
+    return q
 
 
 @dataclass(frozen=True)
@@ -58,11 +81,6 @@ class Move:
     start: float
     end: float
     lift: np.ndarray
-
-    @cached_property
-    def joints(self) -> np.ndarray:
-        """(18,) bool: the moving legs' joints."""
-        return np.repeat(self.legs, 3)
 
     @cached_property
     def lifting(self) -> bool:
@@ -79,17 +97,20 @@ class StandUp:
     duration_s: float
 
     def at(self, t_s: float) -> np.ndarray:
-        """(18,) targets t_s after the start: each move that has begun, in order (a move
-        starts where the one before left its legs)."""
-        q = self.poses[0].copy()
-        frac = t_s / self.duration_s
-        for move, a, b in zip(self.moves, self.poses[:-1], self.poses[1:], strict=True):
-            if frac <= move.start:
-                break
-            s = min((frac - move.start) / (move.end - move.start), 1.0)
-            leg = a + (b - a) * minimum_jerk(s) + (b + move.lift - 0.5 * (a + b)) * bump(s)
-            q = np.where(move.joints, leg, q)
-        return q
+        """(18,) targets t_s after the start (`moves_at`)."""
+        return moves_at(*self._arrays, t_s / self.duration_s)
+
+    @cached_property
+    def _arrays(self) -> tuple[np.ndarray, ...]:
+        """`moves_at`'s poses, joints, lifts, starts and ends."""
+        m = self.moves
+        return (
+            np.array(self.poses, dtype=float),
+            np.array([np.repeat(move.legs, 3) for move in m]),
+            np.array([move.lift for move in m], dtype=float),
+            np.array([move.start for move in m], dtype=float),
+            np.array([move.end for move in m], dtype=float),
+        )
 
     def lifted(self, t_s: float) -> np.ndarray:
         """(6,) the legs whose feet are in the air t_s after the start (in a lifting move)."""
