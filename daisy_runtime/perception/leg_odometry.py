@@ -19,6 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from daisy_runtime.core.kernels import kernel
 from daisy_runtime.core.kinematics import LegGeometry, forward_kinematics, paper_from_actuator
 from daisy_runtime.core.rotations import quat_to_matrix
 from daisy_runtime.messages import Fault, OdometrySample
@@ -54,16 +55,35 @@ def leg_odometry_step(
         down = np.where(stance, settle, 0)
         anchors = np.where(stance[:, None], position + feet_w, np.nan)
         return LegOdometryState(position, anchors, down)
-    down = np.where(stance, state.down_ticks + 1, 0)
-    held = (down > settle) & np.all(np.isfinite(state.anchors_m), axis=1)
-    if held.any():
-        position = (state.anchors_m[held] - feet_w[held]).mean(axis=0)
-    else:  # no settled foot: no new information, keep the estimate
-        position = state.position_m
-    anchors = np.where(held[:, None], state.anchors_m, position + feet_w)
-    anchors = np.where((down >= settle)[:, None], anchors, np.nan)
-    step = float(np.linalg.norm(position[:2] - state.position_m[:2]))
+    position, anchors, down, step = _settled_step(
+        state.position_m, state.anchors_m, state.down_ticks, feet_w, stance, settle
+    )
     return LegOdometryState(position, anchors, down, state.travelled_m + step)
+
+
+@kernel()
+def _settled_step(last_m, anchors_m, down_ticks, feet_w, stance, settle):
+    """`leg_odometry_step` after the first (compiled: every base tick): the feet in stance
+    longer than `settle` ticks with an anchor say where the body is (their mean; none: it
+    stays at last_m (3,)); a foot settling now is anchored there, one in the air has none
+    (NaN). Returns (position (3,) m, anchors (6, 3) m, down ticks (6,), xy step (m))."""
+    down = np.zeros(6, dtype=down_ticks.dtype)
+    held = np.zeros(6, dtype=np.bool_)
+    position = np.zeros(3)
+    n = 0
+    for i in range(6):
+        down[i] = down_ticks[i] + 1 if stance[i] else 0
+        held[i] = down[i] > settle and np.isfinite(anchors_m[i]).all()
+        if held[i]:
+            position += anchors_m[i] - feet_w[i]
+            n += 1
+    position = position / n if n else last_m.copy()  # none settled: no new information
+    anchors = np.full((6, 3), np.nan)
+    for i in range(6):
+        if down[i] >= settle:
+            anchors[i] = anchors_m[i] if held[i] else position + feet_w[i]
+    step = np.sqrt((position[0] - last_m[0]) ** 2 + (position[1] - last_m[1]) ** 2)
+    return position, anchors, down, step
 
 
 class LegOdometryEstimator:
@@ -96,6 +116,8 @@ class LegOdometryEstimator:
     def warm_up(self) -> None:
         """Call the estimator's compiled kernels once on throw-away data (nothing changes)."""
         quat_to_matrix(np.array([1.0, 0.0, 0.0, 0.0]))
+        feet, stance = np.zeros((6, 3)), np.ones(6, dtype=bool)
+        leg_odometry_step(leg_odometry_step(None, feet, np.eye(3), stance), feet, np.eye(3), stance)
 
     def update(self, t_s: float, period_s: float, inputs: Inputs) -> OdometrySample | None:
         fb, imu = inputs.feedback, inputs.imu
