@@ -198,6 +198,11 @@ class SimImu(Imu):
             # the D435i's one BMI055, or the six HEBI base modules averaged (drivers/robot.py)
             d435i = world.scenario.robot.sensors.depth_camera.use_imu
             self._real_params = imu_error_params(sim.imu_model, 1 if d435i else HEBI_BASE_MODULES)
+            spare = np.random.default_rng(0)  # the kernels loaded now, on a throw-away state
+            at_rest = (np.array([1.0, 0.0, 0.0, 0.0]), np.zeros(3), np.array([0.0, 0.0, 9.81]))
+            imu_step(
+                new_imu_state(self._real_params, spare), self._real_params, *at_rest, 0.0, spare
+            )
             self._real_rng = _own_rng(self._rng, 0x1A0)
             self._real = new_imu_state(self._real_params, self._real_rng)
 
@@ -243,6 +248,7 @@ class SimOdometry(Odometry):
         self._yaw = 0.0
         self._travel = 0.0
         self._last_true = world.body_pose()[0]  # drift accumulates along the path from here
+        quat_mul(rotvec_quat(np.zeros(3)), yaw_quat(0.0))  # kernels loaded now, not in a tick
         self._last_stamp = None
         self._sample: OdometrySample | None = None
         self._real: T265State | None = None  # sensors: realistic (sim/odometry_model.py)

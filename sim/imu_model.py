@@ -1,4 +1,4 @@
-"""The body IMU's errors with `sim.sensors: realistic`: pure numpy, arrays in and arrays out.
+"""The body IMU's errors with `sim.sensors: realistic`: arrays in and arrays out, compiled.
 
 What the controller reads on the robot is an estimate: the rates and the specific force through
 the sensor's own low-pass filter with its noise and the gyro's bias, and an orientation from an
@@ -35,7 +35,8 @@ import numpy as np
 
 from daisy_runtime.config.sim_motion import ImuRealism
 from daisy_runtime.core.constants import GRAVITY_MPS2
-from daisy_runtime.core.rotations import quat_mul, quat_to_matrix
+from daisy_runtime.core.kernels import kernel
+from daisy_runtime.core.rotations import quat_matrix, quat_mul, quat_to_matrix
 
 HEBI_BASE_MODULES = 6  # the body IMU averages the six base modules (drivers/hebi_imu.py)
 
@@ -86,25 +87,35 @@ def new_imu_state(p: ImuErrorParams, rng: np.random.Generator) -> ImuErrorState:
     return ImuErrorState(bias_rad_s=rng.normal(0.0, p.bias_sigma_rad_s, 3))
 
 
+@kernel()
 def low_pass(y: np.ndarray, x: np.ndarray, bandwidth_hz: float, dt_s: float) -> np.ndarray:
     """One step of a first-order low-pass at `bandwidth_hz` (-3 dB), exact for an input held
     at `x` over `dt_s`: a unit step reaches 1 - exp(-2 pi f t)."""
     return y + (1.0 - math.exp(-2.0 * math.pi * bandwidth_hz * dt_s)) * (x - y)
 
 
+@kernel()
 def accel_tilt_error(r_true: np.ndarray, accel_mps2: np.ndarray) -> np.ndarray:
     """(3,) world-frame rotation (z = 0) that would take the up the accelerometer reads onto
     the true up: the tilt error of an accelerometer-only level."""
-    up = r_true @ (accel_mps2 / max(math.sqrt(float(accel_mps2 @ accel_mps2)), 1e-9))
+    a = accel_mps2
+    norm = max(math.sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2]), 1e-9)
+    up = np.zeros(2)
+    for i in range(2):
+        up[i] = (r_true[i, 0] * a[0] + r_true[i, 1] * a[1] + r_true[i, 2] * a[2]) / norm
     return np.array([up[1], -up[0], 0.0])
 
 
+@kernel()
 def rotvec_quat(rotvec: np.ndarray) -> np.ndarray:
     """(w, x, y, z) of a rotation vector (rad)."""
-    angle = math.sqrt(float(rotvec @ rotvec))
-    if angle == 0.0:
-        return np.array([1.0, 0.0, 0.0, 0.0])
-    return np.concatenate([[math.cos(angle / 2)], (math.sin(angle / 2) / angle) * rotvec])
+    angle = math.sqrt(rotvec[0] * rotvec[0] + rotvec[1] * rotvec[1] + rotvec[2] * rotvec[2])
+    out = np.zeros(4)
+    out[0] = 1.0
+    if angle > 0.0:
+        out[0] = math.cos(angle / 2)
+        out[1:] = (math.sin(angle / 2) / angle) * rotvec
+    return out
 
 
 def imu_step(
@@ -118,40 +129,86 @@ def imu_step(
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The estimate (orientation w, x, y, z; rate rad/s; specific force m/s^2, body frame) from
     the exact sample at `stamp_s`; advances `s` by the time since its last sample."""
-    r_true = quat_to_matrix(quat_wxyz / math.sqrt(float(quat_wxyz @ quat_wxyz)))
     dt = 0.0 if s.stamp_s is None else max(stamp_s - s.stamp_s, 0.0)
     s.stamp_s = stamp_s
     n = rng.standard_normal(12)  # bias walk, rate noise, force noise, attitude noise
-    s.bias_rad_s = s.bias_rad_s + (p.bias_walk * math.sqrt(dt)) * n[0:3]
-    rate_in = gyro_rad_s + s.bias_rad_s
-    if s.gyro_lp is None or s.accel_lp is None:
-        s.gyro_lp, s.accel_lp = rate_in.copy(), accel_mps2.copy()
-    else:
-        s.gyro_lp = low_pass(s.gyro_lp, rate_in, p.gyro_bandwidth_hz, dt)
-        s.accel_lp = low_pass(s.accel_lp, accel_mps2, p.accel_bandwidth_hz, dt)
-    gyro = s.gyro_lp + p.gyro_sigma_rad_s * n[3:6]
-    acc = s.accel_lp + p.accel_sigma_mps2 * n[6:9]
-    ref = accel_tilt_error(r_true, acc)
-    g = math.sqrt(float(acc @ acc))
-    level = abs(g - GRAVITY_MPS2) < p.gravity_tolerance * GRAVITY_MPS2
-    if not s.started:  # roll and pitch from the first reading of gravity, as the filter starts
-        if level:  # (the simulator's first samples, before a step, read no specific force)
-            s.err_rad, s.started = ref, True
-    elif dt > 0.0:
-        b = r_true @ s.bias_rad_s
-        e = s.err_rad.copy()
-        walk = p.gyro_density * math.sqrt(dt)
-        if level:
-            a = math.exp(-dt / p.tau_s)
-            noise = p.gyro_density * math.sqrt(p.tau_s / 2.0 * (1.0 - a * a))
-            e[:2] = a * e[:2] + (1.0 - a) * (p.tau_s * b[:2] + ref[:2]) + noise * n[9:11]
-        else:  # accelerating: the gyro alone
-            e[:2] += b[:2] * dt + walk * n[9:11]
-        e[2] += b[2] * dt + walk * n[11]
-        s.err_rad = e
-    quat = quat_mul(rotvec_quat(s.err_rad), quat_wxyz)
-    quat /= math.sqrt(float(quat @ quat))
+    first = s.gyro_lp is None or s.accel_lp is None
+    quat, gyro, acc, s.bias_rad_s, s.gyro_lp, s.accel_lp, s.err_rad, s.started = _estimate(
+        np.ascontiguousarray(quat_wxyz, float),
+        np.ascontiguousarray(gyro_rad_s, float),
+        np.ascontiguousarray(accel_mps2, float),
+        dt,
+        n,
+        s.bias_rad_s,
+        gyro_rad_s if first else s.gyro_lp,  # the filters start at the first sample
+        accel_mps2 if first else s.accel_lp,
+        first,
+        s.started,
+        s.err_rad,
+        (p.bias_walk, p.gyro_bandwidth_hz, p.accel_bandwidth_hz, p.gyro_sigma_rad_s),
+        (p.accel_sigma_mps2, p.gravity_tolerance, p.tau_s, p.gyro_density),
+    )
     return quat, gyro, acc
+
+
+@kernel()
+def _estimate(
+    quat_wxyz,
+    gyro_rad_s,
+    accel_mps2,
+    dt,
+    n,
+    bias,
+    gyro_lp,
+    accel_lp,
+    first,
+    started,
+    err_rad,
+    p_rates,
+    p_filter,
+):
+    """`imu_step` on arrays (compiled: the 50 Hz task's IMU read): returns the estimate and the
+    state after it (bias, the two low-passes, err, started). p_rates: bias walk, the gyro's and
+    the accelerometer's bandwidths, the rate's sigma; p_filter: the force's sigma, the gravity
+    tolerance, tau, the gyro's noise density."""
+    bias_walk, gyro_bw, accel_bw, gyro_sigma = p_rates
+    accel_sigma, gravity_tolerance, tau_s, gyro_density = p_filter
+    q = quat_wxyz / math.sqrt(np.sum(quat_wxyz * quat_wxyz))
+    r_true = quat_matrix(q[0], q[1], q[2], q[3])
+    bias = bias + (bias_walk * math.sqrt(dt)) * n[0:3]
+    rate_in = gyro_rad_s + bias
+    if first:
+        gyro_lp, accel_lp = rate_in.copy(), accel_mps2.copy()
+    else:
+        gyro_lp = low_pass(gyro_lp, rate_in, gyro_bw, dt)
+        accel_lp = low_pass(accel_lp, accel_mps2, accel_bw, dt)
+    gyro = gyro_lp + gyro_sigma * n[3:6]
+    acc = accel_lp + accel_sigma * n[6:9]
+    ref = accel_tilt_error(r_true, acc)
+    g = math.sqrt(np.sum(acc * acc))
+    level = abs(g - GRAVITY_MPS2) < gravity_tolerance * GRAVITY_MPS2
+    err = err_rad.copy()
+    if not started:  # roll and pitch from the first reading of gravity, as the filter starts
+        if level:  # (the simulator's first samples, before a step, read no specific force)
+            err, started = ref, True
+    elif dt > 0.0:
+        b = np.array(
+            [
+                r_true[i, 0] * bias[0] + r_true[i, 1] * bias[1] + r_true[i, 2] * bias[2]
+                for i in range(3)
+            ]
+        )
+        walk = gyro_density * math.sqrt(dt)
+        if level:
+            a = math.exp(-dt / tau_s)
+            noise = gyro_density * math.sqrt(tau_s / 2.0 * (1.0 - a * a))
+            err[:2] = a * err[:2] + (1.0 - a) * (tau_s * b[:2] + ref[:2]) + noise * n[9:11]
+        else:  # accelerating: the gyro alone
+            err[:2] += b[:2] * dt + walk * n[9:11]
+        err[2] += b[2] * dt + walk * n[11]
+    quat = quat_mul(rotvec_quat(err), quat_wxyz)
+    quat /= math.sqrt(np.sum(quat * quat))
+    return quat, gyro, acc, bias, gyro_lp, accel_lp, err, started
 
 
 def tilt_error_bound_rad(p: ImuErrorParams, dt_s: float, duration_s: float) -> float:
