@@ -5,12 +5,21 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from daisy_runtime.config import Safety
 from daisy_runtime.drivers.interface import ImuSample, OdometrySample
+from daisy_runtime.runtime.gait_guards import watched_error
 from daisy_runtime.runtime.gait_task import Phase
 from daisy_runtime.runtime.runtime import Runtime
-from daisy_runtime.runtime.safety import RECOVER_S, Watchdogs, tilt_deg
+from daisy_runtime.runtime.safety import (
+    RECOVER_S,
+    Watchdogs,
+    module_reports,
+    tilt_deg,
+    worst_abs,
+)
 
 
 def odo(t, position=(0.0, 0.0, 0.3), confidence=1.0):
@@ -176,3 +185,38 @@ def test_a_tilted_body_stops_walking_and_sits_down(flat):
     assert tilt_at <= e.time_s <= tilt_at + 0.15
     phases = [p for t, p, *_ in trace if t > e.time_s + 0.1]
     assert Phase.WALK not in phases and phases[-1] in (Phase.SIT_DOWN, Phase.DONE)
+
+
+_reading = st.one_of(st.floats(-50.0, 200.0), st.just(np.nan), st.just(np.inf), st.just(-np.inf))
+_readings = st.lists(_reading, min_size=18, max_size=18).map(np.array)
+_flags = st.lists(st.booleans(), min_size=18, max_size=18).map(np.array)
+
+
+@settings(max_examples=200, deadline=None)
+@given(pressed=_flags, voltage=_readings, temperature=_readings, locked=_flags)
+def test_the_modules_reports_are_summed_as_numpy_s_nan_reductions_sum_them(
+    pressed, voltage, temperature, locked
+):
+    """The compiled summary the watchdogs judge: NaN ignored, infinities kept, nothing judged
+    without one finite reading, the first of equal maxima named."""
+    n_pressed, low, hot, n_locked = module_reports(pressed, voltage, temperature, locked)
+    assert (n_pressed, n_locked) == (pressed.sum(), locked.sum())
+    if np.isfinite(voltage).any():
+        assert low == np.nanmin(voltage)
+    else:
+        assert np.isnan(low)
+    assert hot == (int(np.nanargmax(temperature)) if np.isfinite(temperature).any() else -1)
+
+
+@settings(max_examples=200, deadline=None)
+@given(position=_readings, sent=_readings, watched=st.lists(st.booleans(), min_size=6, max_size=6))
+def test_the_tracking_error_is_numpy_s_on_the_watched_legs(position, sent, watched):
+    watched = np.array(watched)
+    err, worst = watched_error(position, sent, watched)
+    with np.errstate(invalid="ignore"):  # inf - inf: NaN, as the kernel's
+        expected = np.where(np.repeat(watched, 3), np.abs(position - sent), np.nan)
+    np.testing.assert_array_equal(err, expected)
+    assert worst == (float(np.nanmax(expected)) if np.isfinite(expected).any() else 0.0)
+    i, e = worst_abs(expected)
+    finite = np.where(np.isfinite(expected), np.abs(expected), 0.0)
+    assert (i, e) == (int(np.argmax(finite)), float(finite.max()))
