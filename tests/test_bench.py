@@ -63,6 +63,9 @@ def test_quick_bench_judges_every_goal_and_strict_says_so(tmp_path, capsys):
         assert cold["value"] > cold["warm_start_s"]  # the empty cache compiled what warm loads
     stream = figures["command_stream"]  # the rehearsal's 200 Hz stream
     assert stream["interval_ms"]["n"] > 0 and stream["latency_ms"]["n"] > 0
+    jitter = figures["command_stream_jitter_ratio"]  # against the messages it is sent from
+    assert jitter["command_p99_ms"] == stream["jitter_ms"]["p99"]
+    assert jitter["feedback_p99_ms"] == stream["feedback_jitter_ms"]["p99"]
     assert figures["rss_growth_mb_per_h"]["samples"] >= 8
     assert figures["map_update_ms"]["points"] > 50_000  # a full-resolution frame
     printed = capsys.readouterr().out

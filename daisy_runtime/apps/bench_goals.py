@@ -26,6 +26,11 @@ GOALS: dict[str, tuple[str, float, str]] = {
         10.0,
         "daisy-run --sim with an empty kernel cache to its first walking tick",
     ),
+    "command_stream_jitter_ratio": (
+        "<=",
+        1.5,
+        "the 200 Hz stream's jitter p99 against its feedback messages'",
+    ),
     "cpu_core_fraction": ("<=", 0.5, "the runtime's CPU time over wall time in a rehearsal"),
     "rss_mb": ("<=", 250.0, "peak memory of a headless daisy-run --sim"),
     "rss_growth_mb_per_h": ("<=", 5.0, "its memory's growth per simulated hour, 30 min stepped"),

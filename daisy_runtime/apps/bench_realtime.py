@@ -32,7 +32,12 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from daisy_runtime.apps.bench_baselines import bare_lateness, lateness_windows
+from daisy_runtime.apps.bench_baselines import (
+    RATIO_FLOOR_MS,
+    bare_lateness,
+    floored_ratio,
+    lateness_windows,
+)
 from daisy_runtime.apps.scenarios import load_scenario
 from daisy_runtime.runtime.runtime import SWITCH_INTERVAL_S, Runtime
 
@@ -225,8 +230,19 @@ def bench_cpu(config: Path, duration_s: float) -> dict:
         stream = json.loads((Path(tmp) / "summary.json").read_text())["command_stream"]
     figure = json.loads(lines[-1][len(_MARK) :])
     figure["run"] = "daisy-run " + " ".join(run[:-4]) + " --log FILE"
-    # the same run's 200 Hz stream, as the simulated HEBI network's feedback thread sent it
-    return {"cpu_core_fraction": figure, "command_stream": {**stream, "run": figure["run"]}}
+    # the same run's 200 Hz stream, as the simulated HEBI network's feedback thread sent it;
+    # its baseline: the messages it is sent from (a handler that sent at once would be as steady)
+    jitter, bare = stream["jitter_ms"]["p99"], stream["feedback_jitter_ms"]["p99"]
+    return {
+        "cpu_core_fraction": figure,
+        "command_stream": {**stream, "run": figure["run"]},
+        "command_stream_jitter_ratio": {
+            "value": floored_ratio(jitter, bare),
+            "command_p99_ms": jitter,
+            "feedback_p99_ms": bare,
+            "floor_ms": RATIO_FLOOR_MS,
+        },
+    }
 
 
 # --- memory --------------------------------------------------------------------------------------
