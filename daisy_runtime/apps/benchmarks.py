@@ -349,6 +349,7 @@ def field_test_map(n: int = 60, dangerous: int = 200, seed: int = 0) -> np.ndarr
     rng = np.random.default_rng(seed)
     h = np.zeros((n, n))
     h.flat[rng.choice(n * n, dangerous, replace=False)] = rng.uniform(0.04, 0.30, dangerous)
+    h.setflags(write=False)  # as a map snapshot's: the kernels' entries are built for those
     return h
 
 
