@@ -469,9 +469,7 @@ class Runtime(RunReport, StartWait):
                     duration_s + self._tail_s(),
                     stop_event=stop_event,
                     fifo_priority=self._fifo(),
-                    # the 50 Hz task alone: a second thread polling for the same deadline
-                    # holds the GIL half the time it comes (up to a switch interval late)
-                    spin_s={"cpg": spin},
+                    spin_s={"cpg": spin},  # alone: a second poller holds the GIL at deadlines
                 )
         finally:
             sys.setswitchinterval(switch)
