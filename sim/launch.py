@@ -44,8 +44,7 @@ class SimObserver:
         return self.world.fallen()
 
     def touchdown_counts(self) -> tuple[int, int]:
-        tds = self.world.touchdowns
-        return len(tds), sum(td.dangerous for td in tds)
+        return self.world.touchdowns.count, self.world.touchdowns.dangerous
 
     def goal(self) -> tuple[float | None, tuple[tuple[str, float], ...]]:
         return self.terrain.goal_x_m, tuple((s.name, s.end_x_m) for s in self.terrain.stages)

@@ -10,7 +10,7 @@ become readable after their latency, as over the robot's network.
 
 Ground truth for scoring (never for the controller): body pose, foot touchdowns (MuJoCo touch
 sensors on the feet) classified against the terrain's dangerous ground, chassis contacts and
-falls.
+falls. Touchdowns are counted without end, the newest kept (sim/touchdowns.py).
 """
 
 from __future__ import annotations
@@ -19,7 +19,6 @@ import collections
 import math
 import threading
 from collections.abc import Callable
-from dataclasses import dataclass
 
 import mujoco
 import numpy as np
@@ -40,22 +39,13 @@ from daisy_runtime.sim.module_health import FAILING_MODULE, ModuleHealth
 from daisy_runtime.sim.module_imu import module_imu
 from daisy_runtime.sim.series_spring import SeriesSpring
 from daisy_runtime.sim.servo import ServoGains, Strategy4
+from daisy_runtime.sim.touchdowns import Touchdown, Touchdowns
 
 _EPS = 1e-9
 # A landing counts as a touchdown after this long in the air: shorter contacts are scuffs and
 # stance chatter, not footholds (a swing lasts pi / omega, about 3 s).
 MIN_AIR_TIME_S = 0.3
 _DRAWS_AHEAD = 256  # a link's jitter draws per call of its generator
-
-
-@dataclass(frozen=True)
-class Touchdown:
-    """A foot landing: where, when, and whether the ground there is dangerous."""
-
-    time_s: float
-    leg: int  # 0..5
-    position_m: np.ndarray  # foot centre, world frame
-    dangerous: bool
 
 
 class Latency:
@@ -225,7 +215,7 @@ class SimWorld:
         self._touch_adr = touch[0]
         self._in_contact = np.zeros(6, dtype=bool)
         self._air_since = np.zeros(6)
-        self.touchdowns: list[Touchdown] = []
+        self.touchdowns = Touchdowns()
         self.chassis_contact = False
         self._sensor = {
             name: m.sensor_adr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SENSOR, name)]
@@ -430,7 +420,7 @@ class SimWorld:
         for leg in np.flatnonzero(landed):
             p = d.site_xpos[self._foot_sites[leg]].copy()
             danger = bool(self.terrain.dangerous(np.array([p[0]]), np.array([p[1]]))[0])
-            self.touchdowns.append(Touchdown(now, int(leg), p, danger))
+            self.touchdowns.add(Touchdown(now, int(leg), p, danger))
         lifted = ~touching & self._in_contact
         self._air_since[lifted] = now
         self._in_contact = touching

@@ -351,19 +351,62 @@ def test_realtime_spin_polls_the_last_stretch_before_each_deadline():
     assert polls["n"] >= 9 * 10  # ~10 polls in each spin window
 
 
-def test_recorder_grows_then_keeps_the_newest_samples(monkeypatch):
+def test_recorder_is_exact_while_its_ring_holds_every_sample(monkeypatch):
     from daisy_runtime.runtime import scheduler as sch
 
     monkeypatch.setattr(sch, "_RING", 4096)
     rec = sch._Recorder()
     spec = TaskSpec("t", 10.0, lambda t: None)
-    for k in range(3000):  # growing: 1024 -> 2048 -> 4096, nothing lost
-        rec.add(k * 1e-3, 0.0, False, 0)
-    assert rec.snapshot(spec).lateness_max_ms == pytest.approx(2999.0)
-    assert rec.snapshot(spec).lateness_p50_ms == pytest.approx(np.percentile(np.arange(3000), 50))
-    for k in range(3000, 10000):  # a ring of the newest 4096
-        rec.add(k * 1e-3, 0.0, False, 0)
+    assert rec.ms.shape == (2, 4096)  # allocated whole: it never grows
+    for k in range(4096):
+        rec.add(k * 1e-3, 2e-3, False, 0)
     snap = rec.snapshot(spec)
-    assert rec.ms.shape[1] == 4096 and snap.ticks == 10000
-    newest = np.arange(10000 - 4096, 10000)
-    assert snap.lateness_p50_ms == pytest.approx(np.percentile(newest, 50))
+    assert snap.ticks == 4096 and rec.ms.shape == (2, 4096)
+    ms = np.arange(4096) * 1e-3 * 1e3  # as recorded (s to ms)
+    assert snap.lateness_max_ms == ms.max()
+    assert snap.lateness_p50_ms == np.percentile(ms, 50)
+    assert snap.lateness_p99_ms == np.percentile(ms, 99)
+    assert snap.exec_p50_ms == snap.exec_p99_ms == snap.exec_max_ms == 2.0
+
+
+def test_recorder_past_its_ring_keeps_every_sample_in_its_histogram(monkeypatch):
+    from daisy_runtime.runtime import scheduler as sch
+
+    monkeypatch.setattr(sch, "_RING", 4096)
+    rec = sch._Recorder()
+    spec = TaskSpec("t", 10.0, lambda t: None)
+    rng = np.random.default_rng(5)
+    # a tail early in the run: a ring of the newest samples alone would have forgotten it
+    late = np.concatenate([rng.lognormal(1.0, 0.5, 500), rng.lognormal(-2.0, 1.0, 19_500)])
+    exe = rng.lognormal(-1.0, 0.3, late.size)
+    exe[100] = 80.0  # one long invocation, long ago
+    for a, b in zip(late, exe, strict=True):
+        rec.add(a * 1e-3, b * 1e-3, False, 0)
+    snap = rec.snapshot(spec)
+    assert snap.ticks == late.size and rec.ms.shape == (2, 4096)
+    for got, want in [
+        (snap.lateness_p50_ms, np.percentile(late, 50)),
+        (snap.lateness_p99_ms, np.percentile(late, 99)),
+        (snap.exec_p50_ms, np.percentile(exe, 50)),
+        (snap.exec_p99_ms, np.percentile(exe, 99)),
+    ]:
+        assert got == pytest.approx(want, rel=0.006)  # bins 1 % wide, read at their centres
+    assert snap.lateness_max_ms == pytest.approx(late.max()) and snap.exec_max_ms == 80.0
+    assert snap.exec_total_s == pytest.approx(exe.sum() * 1e-3)
+    # the lateness samples kept for the benchmarks: the newest _RING
+    sched = Scheduler(10.0, [spec])
+    sched._rec["t"] = rec
+    kept = sched.lateness_ms("t")
+    assert kept.size == 4096 and set(kept) == set(late[-4096:] * 1e-3 * 1e3)
+
+
+def test_recorder_past_its_ring_stays_exact_at_zero_and_at_a_constant(monkeypatch):
+    from daisy_runtime.runtime import scheduler as sch
+
+    monkeypatch.setattr(sch, "_RING", 1024)
+    rec = sch._Recorder()
+    for _ in range(5000):  # stepped: lateness exactly 0
+        rec.add(0.0, 3e-3, False, 0)
+    snap = rec.snapshot(TaskSpec("t", 10.0, lambda t: None))
+    assert (snap.lateness_p50_ms, snap.lateness_p99_ms, snap.lateness_max_ms) == (0.0, 0.0, 0.0)
+    assert snap.exec_p50_ms == snap.exec_p99_ms == snap.exec_max_ms == pytest.approx(3.0)

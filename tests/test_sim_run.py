@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import logging
 import math
 
 import numpy as np
@@ -49,6 +50,22 @@ def test_flat_60s_walks_straight_at_the_predicted_speed(flat60):
     # every foot lands once per period
     periods = walked_s * cfg.cpg.omega0_rad_s / (2 * math.pi)
     assert summary["touchdowns"] == pytest.approx(6 * periods, abs=8)
+
+
+def test_touchdowns_past_those_kept_are_counted_and_the_first_drop_logged(monkeypatch, caplog):
+    from daisy_runtime.sim import touchdowns
+
+    monkeypatch.setattr(touchdowns, "KEPT", 5)
+    with caplog.at_level(logging.WARNING, logger="daisy_runtime.sim.touchdowns"):
+        summary, backend, _ = run_flat(30.0)
+    world = backend.world
+    assert len(world.touchdowns) == 5 and world.touchdowns.count == 5 + world.touchdowns.dropped
+    assert world.touchdowns.dropped > 0
+    times = [td.time_s for td in world.touchdowns]  # the newest, in order
+    assert times == sorted(times) and times[-1] <= world.time_s
+    assert summary["touchdowns"] > 5  # from the counts, not from what is kept
+    dropped = [r for r in caplog.records if "the oldest are dropped" in r.getMessage()]
+    assert len(dropped) == 1
 
 
 def test_summary_has_every_documented_key(flat60):

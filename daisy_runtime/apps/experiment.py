@@ -163,6 +163,7 @@ def _trial(task: dict) -> dict:
         teleop=scripted_source(scenario),  # a course's route (configs/*_route.yaml), if any
     )
     holder.append(runtime)
+    runtime.summary.acc_samples.keep()  # the trace's series (a daisy-run keeps its summary only)
     summary = runtime.run_stepped(task["duration_s"], backend.world.step_to)
     footholds = [
         {

@@ -16,8 +16,14 @@ mode an overrun is an invocation whose execution time exceeded the task's period
 benchmarks; nothing is skipped).
 
 Measurements: lateness = actual start - scheduled deadline (ms, on the injected clock; 0 in
-stepped mode); exec = duration of `run` (ms, `time.perf_counter`). Percentiles are taken over the
-last 100 000 invocations of each task. An invocation that raises is recorded in `errors()`, not in
+stepped mode); exec = duration of `run` (ms, `time.perf_counter`). Statistics are over every
+invocation of a task, in constant memory: its newest _RING samples are kept in a ring (exact
+percentiles while a task has run at most _RING times: the ring holds them all), and every full
+ring is folded into a histogram of log-spaced bins 1 % wide, from which the percentiles of a
+longer run are read (a bin's geometric centre: within 0.5 % of the exact value, clamped to the
+exact minimum and maximum). Maxima and totals are exact. (The percentiles were over the newest
+100 000 invocations, a ring grown by doubling: 1.6 MB a task, still filling, and so growing the
+process, half an hour into a run.) An invocation that raises is recorded in `errors()`, not in
 the statistics.
 """
 
@@ -38,7 +44,18 @@ from daisy_runtime.core.edges import Edges
 log = logging.getLogger(__name__)
 
 _RATE_TOL = 1e-9  # relative tolerance on base_rate / rate being a whole number
-_RING = 100_000  # samples kept per task for the percentiles
+_RING = 8192  # newest samples kept per task (128 KB; 164 s of a 50 Hz task): see the docstring
+# the histogram of the samples folded out of the ring: bin 0 below _HIST_LO_MS (0 included), then
+# bins _HIST_RATIO wide up to _HIST_HI_MS, the last bin everything above (33 KB a task)
+_HIST_LO_MS = 1e-4
+_HIST_HI_MS = 1e5
+_HIST_RATIO = 1.01
+_LOG_RATIO = math.log(_HIST_RATIO)
+_HIST_BINS = 2 + math.ceil(math.log(_HIST_HI_MS / _HIST_LO_MS) / _LOG_RATIO)
+# what a bin reports: its geometric centre (bin 0: 0; the last: inf, i.e. the maximum)
+_HIST_VALUE_MS = np.concatenate(
+    [[0.0], _HIST_LO_MS * _HIST_RATIO ** (np.arange(1, _HIST_BINS - 1) - 0.5), [np.inf]]
+)
 _POLL_S = 0.005  # s, how often run_realtime looks at the caller's stop_event
 _EPS = 1e-9  # slack, in periods, when counting grid points
 
@@ -55,7 +72,9 @@ class TaskSpec:
 
 @dataclass(frozen=True)
 class TaskStats:
-    """A snapshot of one task's statistics. Times in milliseconds; 0.0 while ticks == 0."""
+    """A snapshot of one task's statistics over all its invocations (percentiles exact up to
+    _RING of them, within 0.5 % beyond: the module docstring). Times in milliseconds; 0.0 while
+    ticks == 0."""
 
     name: str
     rate_hz: float
@@ -77,37 +96,78 @@ class TaskStats:
         return d
 
 
+def _bins(ms: np.ndarray) -> np.ndarray:
+    """The histogram bin of each sample (ms)."""
+    out = np.zeros(ms.shape, dtype=np.intp)
+    above = ms >= _HIST_LO_MS
+    out[above] = 1 + np.floor(np.log(ms[above] / _HIST_LO_MS) / _LOG_RATIO).astype(np.intp)
+    return np.minimum(out, _HIST_BINS - 1, out=out)
+
+
+def _hist_percentiles(counts: np.ndarray, q: Sequence[float], lo: float, hi: float) -> np.ndarray:
+    """Percentiles q (0-100) of the samples counted in `counts` (n > 0; lo and hi: their exact
+    minimum and maximum), interpolated between ranks as np.percentile does, each rank read as
+    its bin's value clamped to [lo, hi]."""
+    cum = np.cumsum(counts)
+    pos = np.asarray(q, dtype=float) / 100.0 * (cum[-1] - 1)
+    below = np.floor(pos)
+    ranks = np.stack([below, np.ceil(pos)])
+    value = np.clip(_HIST_VALUE_MS[np.searchsorted(cum, ranks, side="right")], lo, hi)
+    return value[0] + (value[1] - value[0]) * (pos - below)
+
+
 class _Recorder:
-    """One task's counters and ring buffers of lateness and execution time (ms)."""
+    """One task's counters, the ring of its newest lateness and execution times (ms) and the
+    histogram of the older ones (see the module docstring): bounded from the start."""
 
     def __init__(self) -> None:
         self.lock = threading.Lock()
-        # rows: lateness, exec; grown by doubling up to _RING samples (1.6 MB a task), then a
-        # ring: a short run does not hold ten tasks' worth of empty buffers
-        self.ms = np.zeros((2, 1024))
+        self.ms = np.zeros((2, _RING))  # rows: lateness, exec; whole: no allocation per tick
         self.ticks = self.overruns = self.skipped = 0
         self.exec_total_s = 0.0
+        self._hist: np.ndarray | None = None  # (2, _HIST_BINS) counts of the rings folded
+        self._min = np.full(2, np.inf)  # per row, of the samples folded
+        self._max = np.full(2, -np.inf)
 
     def add(self, lateness_s: float, exec_s: float, overrun: bool, skipped: int) -> None:
         with self.lock:
-            size = self.ms.shape[1]
-            if self.ticks == size and size < _RING:
-                grown = np.zeros((2, min(2 * size, _RING)))
-                grown[:, :size] = self.ms
-                self.ms = grown
-            self.ms[:, self.ticks % self.ms.shape[1]] = lateness_s * 1e3, exec_s * 1e3
+            self.ms[:, self.ticks % _RING] = lateness_s * 1e3, exec_s * 1e3
             self.exec_total_s += exec_s
             self.ticks += 1
             self.overruns += int(overrun)
             self.skipped += skipped
+            if self.ticks % _RING == 0:  # the ring holds _RING new samples: fold them
+                self._fold(self.ms)
+
+    def _fold(self, ms: np.ndarray) -> None:
+        if self._hist is None:
+            self._hist = np.zeros((2, _HIST_BINS), dtype=np.int64)
+        for row in range(2):
+            self._hist[row] += np.bincount(_bins(ms[row]), minlength=_HIST_BINS)
+        np.minimum(self._min, ms.min(axis=1), out=self._min)
+        np.maximum(self._max, ms.max(axis=1), out=self._max)
 
     def snapshot(self, spec: TaskSpec) -> TaskStats:
         with self.lock:
-            ms = self.ms[:, : min(self.ticks, self.ms.shape[1])].copy()
             counts = self.ticks, self.overruns, self.skipped
             total = self.exec_total_s
+            if self.ticks <= _RING:  # every sample is in the ring
+                ms, hist = self.ms[:, : self.ticks].copy(), None
+            else:  # the histogram (folded at the ring's first fill), and the samples since
+                assert self._hist is not None
+                ms = self.ms[:, : self.ticks % _RING].copy()
+                hist = self._hist.copy()
+                lo, hi = self._min.copy(), self._max.copy()
         summary = np.zeros((2, 3))  # [p50, p99, max] per row
-        if ms.size:
+        if hist is not None:
+            if ms.size:
+                for row in range(2):
+                    hist[row] += np.bincount(_bins(ms[row]), minlength=_HIST_BINS)
+                lo, hi = np.minimum(lo, ms.min(axis=1)), np.maximum(hi, ms.max(axis=1))
+            for row in range(2):
+                summary[row, :2] = _hist_percentiles(hist[row], [50.0, 99.0], lo[row], hi[row])
+            summary[:, 2] = hi
+        elif ms.size:
             summary[:, :2] = np.percentile(ms, [50.0, 99.0], axis=1).T
             summary[:, 2] = ms.max(axis=1)
         return TaskStats(
@@ -201,11 +261,11 @@ class Scheduler:
         return [self._rec[spec.name].snapshot(spec) for spec in self._tasks]
 
     def lateness_ms(self, name: str) -> np.ndarray:
-        """Task `name`'s lateness samples (ms) kept so far: the newest _RING, in ring order
+        """Task `name`'s lateness samples (ms) kept: the newest _RING (8192), in ring order
         (for percentiles, not a time series)."""
         rec = self._rec[name]
         with rec.lock:
-            return rec.ms[0, : min(rec.ticks, rec.ms.shape[1])].copy()
+            return rec.ms[0, : min(rec.ticks, _RING)].copy()
 
     def errors(self) -> list[tuple[str, BaseException]]:
         """(task name, exception) for every invocation that raised, oldest first."""

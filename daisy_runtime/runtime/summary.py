@@ -49,27 +49,68 @@ def body_acceleration(imu: ImuSample) -> float:
 
 
 class Samples:
-    """A series of floats that only grows, held as float64 (8 bytes a sample; a Python list
-    of floats takes 32): a run's 50 Hz accelerations, hours of them on the robot."""
+    """A run's 50 Hz series (hours of it on the robot) summarised as it comes, in constant
+    memory: count, mean and standard deviation (Welford's update in float64: numpy's over the
+    whole series to ~1e-13, relative) and peak. The values themselves are kept only once `keep()`
+    is called (an experiment's trace: a run of a set duration), as float64 (8 bytes each)."""
 
     def __init__(self) -> None:
-        self._a = np.empty(1024)
         self._n = 0
+        self._mean = 0.0
+        self._m2 = 0.0  # sum of squared distances from the mean
+        self._peak = -math.inf
+        self._a: np.ndarray | None = None  # the values, when kept
+
+    def keep(self) -> None:
+        """Keep every value from now on (call before the first)."""
+        if self._n:
+            raise RuntimeError("Samples.keep: values already came and were not kept")
+        if self._a is None:
+            self._a = np.empty(1024)
+
+    @property
+    def kept(self) -> bool:
+        return self._a is not None
 
     def append(self, x: float) -> None:
-        if self._n == self._a.size:
-            self._a = np.concatenate([self._a, np.empty(self._a.size)])
-        self._a[self._n] = x
-        self._n += 1
+        n = self._n + 1
+        delta = x - self._mean
+        self._mean += delta / n
+        self._m2 += delta * (x - self._mean)
+        if self._peak == self._peak and not x <= self._peak:  # a NaN stays, as in numpy's max
+            self._peak = x
+        if self._a is not None:
+            if self._n == self._a.size:
+                self._a = np.concatenate([self._a, np.empty(self._a.size)])
+            self._a[self._n] = x
+        self._n = n
 
     def __len__(self) -> int:
         return self._n
 
+    @property
+    def mean(self) -> float:
+        return self._mean
+
+    @property
+    def std(self) -> float:
+        """Population standard deviation (numpy's default, ddof 0)."""
+        return math.sqrt(self._m2 / self._n) if self._n else 0.0
+
+    @property
+    def peak(self) -> float:
+        return self._peak if self._n else 0.0
+
+    def _values(self) -> np.ndarray:
+        if self._a is None:
+            raise RuntimeError("Samples: the values were not kept (Samples.keep)")
+        return self._a[: self._n]
+
     def __iter__(self):
-        return iter(self._a[: self._n].tolist())
+        return iter(self._values().tolist())
 
     def __array__(self, dtype=None) -> np.ndarray:
-        return self._a[: self._n].astype(dtype or float, copy=True)
+        return self._values().astype(dtype or float, copy=True)
 
 
 @dataclass
@@ -159,8 +200,8 @@ class RunSummary:
         dist, drift = self.progress()
         touchdowns, failed = self._touchdowns_at_stop or self.observer.touchdown_counts()
         t0, f0 = self._touchdowns_at_walk
-        acc = np.asarray(self.acc_samples) if self.acc_samples else np.zeros(1)
-        true = np.asarray(self.acc_true_samples) if self.acc_true_samples else None
+        acc = self.acc_samples  # no samples: 0.0 each, as the mean of one zero
+        true = self.acc_true_samples if self.acc_true_samples else None
         return {
             "scenario": self.scenario,
             "controller": self.controller,
@@ -178,13 +219,13 @@ class RunSummary:
             "stage_times_s": dict(self.stage_times_s),
             "touchdowns": touchdowns - t0,
             "failed_footholds": failed - f0,
-            "body_acc_mean_mps2": float(acc.mean()),
-            "body_acc_std_mps2": float(acc.std()),
-            "body_acc_peak_mps2": float(acc.max()),
+            "body_acc_mean_mps2": acc.mean,
+            "body_acc_std_mps2": acc.std,
+            "body_acc_peak_mps2": acc.peak,
             # from the simulator's exact body motion (None on the robot)
-            "body_acc_true_mean_mps2": None if true is None else float(true.mean()),
-            "body_acc_true_std_mps2": None if true is None else float(true.std()),
-            "body_acc_true_peak_mps2": None if true is None else float(true.max()),
+            "body_acc_true_mean_mps2": None if true is None else true.mean,
+            "body_acc_true_std_mps2": None if true is None else true.std,
+            "body_acc_true_peak_mps2": None if true is None else true.peak,
             "nan_commands": self.nan_commands,
             "limit_violations": self.limit_violations,
             "step_limited": self.step_limited,
