@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 
@@ -54,6 +55,15 @@ class ImuErrorParams:
     bias_walk: float  # rad/s^2/sqrt(Hz)
     tau_s: float
     gravity_tolerance: float
+
+    @cached_property
+    def kernel_args(self) -> tuple[tuple[float, ...], tuple[float, ...]]:
+        """`_estimate`'s p_rates and p_filter, made once (the same tuples every sample)."""
+        rates = (self.bias_walk, self.gyro_bandwidth_hz, self.accel_bandwidth_hz)
+        return (
+            (*rates, self.gyro_sigma_rad_s),
+            (self.accel_sigma_mps2, self.gravity_tolerance, self.tau_s, self.gyro_density),
+        )
 
 
 def imu_error_params(cfg: ImuRealism, units: int = 1) -> ImuErrorParams:
@@ -145,8 +155,7 @@ def imu_step(
         first,
         s.started,
         s.err_rad,
-        (p.bias_walk, p.gyro_bandwidth_hz, p.accel_bandwidth_hz, p.gyro_sigma_rad_s),
-        (p.accel_sigma_mps2, p.gravity_tolerance, p.tau_s, p.gyro_density),
+        *p.kernel_args,
     )
     return quat, gyro, acc
 

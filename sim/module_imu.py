@@ -10,6 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from daisy_runtime.core.kernels import kernel
+from daisy_runtime.core.rotations import quat_mul
 
 
 @kernel()
@@ -23,11 +24,7 @@ def module_imu(body_quat, body_mat, body_cvel, turn_quat, turn_mat, gravity):
     n = body_quat.shape[0]
     quat, gyro, acc = np.empty((n, 4)), np.empty((n, 3)), np.empty((n, 3))
     for k in range(n):
-        a, b = body_quat[k], turn_quat[k]
-        quat[k, 0] = a[0] * b[0] - a[1] * b[1] - a[2] * b[2] - a[3] * b[3]
-        quat[k, 1] = a[0] * b[1] + b[0] * a[1] + a[2] * b[3] - a[3] * b[2]
-        quat[k, 2] = a[0] * b[2] + b[0] * a[2] + a[3] * b[1] - a[1] * b[3]
-        quat[k, 3] = a[0] * b[3] + b[0] * a[3] + a[1] * b[2] - a[2] * b[1]
+        quat[k] = quat_mul(body_quat[k], turn_quat[k])
         for i in range(3):
             g = w = 0.0
             for j in range(3):
