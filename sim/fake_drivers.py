@@ -153,7 +153,7 @@ class SimActuators(Actuators):
         on = (lambda kind: w.faults.active(kind, t) is not None) if w.faults else (lambda k: False)
         quat, gyro, acc = w.module_imu()
         winding = w.health.winding_c()
-        full = lambda v: np.full(18, v, dtype=bool)  # noqa: E731
+        full = lambda v: np.ones(18, dtype=bool) if v else np.zeros(18, dtype=bool)  # noqa: E731
         return ModuleStatus(
             orientation_wxyz=quat,
             gyro_rad_s=gyro,
@@ -164,7 +164,7 @@ class SimActuators(Actuators):
             voltage_v=w.health.voltage_v(),
             locked_by_other=full(on("lifetime_locked")),
             held_by_us=full(not w.lifetime_expired(w.time_s)),
-            outside_limits=full(False),
+            outside_limits=np.zeros(18, dtype=bool),
             stamp_s=w.time_s,
         )
 

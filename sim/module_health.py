@@ -40,6 +40,7 @@ class ModuleHealth:
         self.faults = faults
         self.clock = clock
         self._winding = np.full(len(self.k), AMBIENT_C)
+        self._nominal = np.full(len(self.k), NOMINAL_V)
         warm(self._winding.copy(), self.k, np.zeros(len(self.k)), 0.0)  # loaded before a step
 
     def update(self, dt_s: float, torque_nm: np.ndarray) -> None:
@@ -49,7 +50,9 @@ class ModuleHealth:
     def voltage_v(self) -> np.ndarray:
         """(18,) bus voltage each module measures (V)."""
         spec = self.faults.active("low_voltage", self.clock()) if self.faults else None
-        return np.full(len(self.k), NOMINAL_V if spec is None else param(spec, "voltage_v"))
+        if spec is None:
+            return self._nominal.copy()
+        return np.full(len(self.k), param(spec, "voltage_v"))
 
     def winding_c(self) -> np.ndarray:
         """(18,) estimated winding temperatures (deg C)."""

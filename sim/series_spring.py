@@ -87,8 +87,10 @@ class SeriesSpring:
         """Tangent stiffness d tau_s / d d (18,) N m/rad."""
         return _stiffnesses(np.asarray(deflection, float), self.spring)
 
-    def step(self, servo: Strategy4, q, v, targets, dt: float, limit_nm) -> np.ndarray:
+    def step(self, servo: Strategy4, q, v, targets, dt: float, limit_nm, out=None) -> np.ndarray:
         """One physics step of dt (s): the motor side driven by strategy 4 (targets: position,
         velocity, effort, NaN = off) against the spring, whose torque on the output (18,) N m
-        is returned. limit_nm (18,): the motor's torque bound (peak and the effort limit)."""
-        return servo.elastic(q, v, targets, self.spring, self.state, dt, limit_nm)
+        is written into out (default: a new array) and returned. limit_nm (18,): the motor's
+        torque bound (peak and the effort limit). Every argument an (18,) float array."""
+        out = np.empty(q.shape[0]) if out is None else out
+        return servo.run(q, v, targets, limit_nm, out, self.spring, self.state, dt)

@@ -189,11 +189,20 @@ class Strategy4:
     def torque(self, q, v, q_target, v_target, tau_target, limit=None) -> np.ndarray:
         """(18,) N m at a rigid output for positions q (rad), speeds v (rad/s) and the targets
         (NaN: that loop off), within +-limit (18,) N m (default: the peak torques)."""
-        out = np.empty(self.stall.shape[0])
-        args = (np.asarray(x, float) for x in (q, v, q_target, v_target, tau_target))
-        rigid, no_state = self._rigid, self._no_state
+        q, v, *targets = (np.asarray(x, float) for x in (q, v, q_target, v_target, tau_target))
         bound = self.peak if limit is None else limit
-        _servo_step(*args, self._matrix, self.stall, self.w_nl, bound, rigid, no_state, 0.0, out)
+        return self.run(q, v, targets, bound, np.empty(self.stall.shape[0]))
+
+    def run(self, q, v, targets, limit, out, spring=None, state=None, dt=0.0) -> np.ndarray:
+        """Strategy 4 into out (18,) N m, every argument already an (18,) float array (the
+        physics step's path: nothing converted, nothing allocated): q (rad), v (rad/s), targets
+        (position, velocity, effort; NaN: off), limit (N m); spring (4, 18): k_low, k_full, d_full,
+        motor inertia, and state (2, 18): the motor sides' angle (rad) and speed (rad/s), stepped
+        over dt (s) in place (None: a rigid output)."""
+        if spring is None:
+            spring, state = self._rigid, self._no_state
+        g, stall, w_nl = self._matrix, self.stall, self.w_nl
+        _servo_step(q, v, *targets, g, stall, w_nl, limit, spring, state, dt, out)
         return out
 
     def warm_up(self) -> None:
@@ -203,13 +212,5 @@ class Strategy4:
         zero, nan = np.zeros(n), np.full(n, np.nan)
         self.torque(zero, zero, zero, nan, nan)
         spring = np.stack([np.full(n, 50.0), np.full(n, 500.0), np.full(n, 0.1), np.ones(n)])
-        self.elastic(zero, zero, (zero, nan, nan), spring, np.zeros((2, n)), 0.005, self.peak)
-
-    def elastic(self, q, v, targets, spring: np.ndarray, state: np.ndarray, dt, limit):
-        """(18,) N m from series springs (spring (4, 18): k_low, k_full, d_full, motor inertia)
-        whose motor sides (state (2, 18): angle rad, speed rad/s) step over dt (s) in place;
-        limit (18,): the motors' torque bound."""
-        out = np.empty(self.stall.shape[0])
-        args = (np.asarray(x, float) for x in (q, v, *targets))
-        _servo_step(*args, self._matrix, self.stall, self.w_nl, limit, spring, state, dt, out)
-        return out
+        state = np.zeros((2, n))
+        self.run(zero, zero, (zero, nan, nan), self.peak, np.empty(n), spring, state, 0.005)

@@ -27,6 +27,21 @@ from daisy_runtime.config import Scenario
 from daisy_runtime.drivers.interface import ActuatorCommand
 from daisy_runtime.sim.body_draws import BodyDraw, apply_body, draw_body
 from daisy_runtime.sim.faults import SimFaults
+from daisy_runtime.sim.measurements import (
+    BASE_POS,
+    BASE_QUAT,
+    CHASSIS_TOUCHES,
+    FEET_CHANGED,
+    IMU_ACC,
+    IMU_GYRO,
+    IMU_QUAT,
+    JOINT_Q,
+    JOINT_TAU,
+    JOINT_V,
+    Channel,
+    Latency,
+    measure,
+)
 from daisy_runtime.sim.model import (
     BASE_BODY,
     CAMERA,
@@ -45,47 +60,6 @@ _EPS = 1e-9
 # A landing counts as a touchdown after this long in the air: shorter contacts are scuffs and
 # stance chatter, not footholds (a swing lasts pi / omega, about 3 s).
 MIN_AIR_TIME_S = 0.3
-_DRAWS_AHEAD = 256  # a link's jitter draws per call of its generator
-
-
-class Latency:
-    """A link's delay (s): `latency_s`, plus up to `jitter_s` more (uniform) with realistic
-    physics; a sample never overtakes the one sent before it."""
-
-    def __init__(self, latency_s: float, jitter_s: float = 0.0, rng=None):
-        self.latency_s, self.jitter_s, self._rng = latency_s, jitter_s, rng
-        self._last = -np.inf
-        self._extra: list[float] = []  # drawn ahead, in batches: the same draws, one call each
-
-    def arrival(self, stamp_s: float) -> float:
-        extra = 0.0
-        if self.jitter_s > 0:
-            if not self._extra:
-                self._extra = self._rng.uniform(0.0, self.jitter_s, _DRAWS_AHEAD).tolist()[::-1]
-            extra = self._extra.pop()
-        self._last = max(self._last, stamp_s + self.latency_s + extra)
-        return self._last
-
-
-class Channel:
-    """Samples that become readable after their link's latency."""
-
-    def __init__(self, latency: Latency, maxlen: int = 64):
-        self.latency = latency
-        self._queue: collections.deque = collections.deque(maxlen=maxlen)
-        self._latest = None
-        self._lock = threading.Lock()  # real time: several task threads read one channel
-
-    def push(self, stamp_s: float, sample) -> None:
-        with self._lock:
-            self._queue.append((self.latency.arrival(stamp_s), sample))
-
-    def latest(self, now_s: float):
-        """The newest sample visible at now_s (or the last one seen), None before the first."""
-        with self._lock:
-            while self._queue and self._queue[0][0] <= now_s + _EPS:
-                self._latest = self._queue.popleft()[1]
-            return self._latest
 
 
 def _place(data: mujoco.MjData, sim, seed: int) -> tuple[float, float, float]:
@@ -135,12 +109,20 @@ class SimWorld:
         # the time faults are scheduled on: the world's own, or (the rehearsal) the runtime's
         self.fault_clock: Callable[[], float] = lambda: self.data.time
         mujoco.mj_forward(self.model, self.data)
+        self._views(self.data)
         m = self.model
         robot = scenario.robot
         names = robot.hebi.module_names
         jids = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, n) for n in names]
         self._qadr = np.array([m.jnt_qposadr[j] for j in jids])
         self._vadr = np.array([m.jnt_dofadr[j] for j in jids])
+        q0, v0 = int(self._qadr[0]), int(self._vadr[0])
+        if list(self._qadr) != list(range(q0, q0 + 18)) or list(self._vadr) != list(
+            range(v0, v0 + 18)
+        ):
+            raise RuntimeError("sim model: the joints are not contiguous in HEBI module order")
+        # views of the joints' positions and speeds in MjData, read by every physics step
+        self._joint_q, self._joint_v = self._qpos[q0 : q0 + 18], self._qvel[v0 : v0 + 18]
         aids = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_ACTUATOR, n) for n in names]
         if aids != list(range(18)):
             raise RuntimeError("sim model: actuators are not in HEBI module order")
@@ -202,6 +184,7 @@ class SimWorld:
             mat = np.empty(9)
             mujoco.mju_quat2Mat(mat, turn)
             self._module_turn_mat[i] = mat.reshape(3, 3)
+        self._gravity = self.model.opt.gravity  # (3,) m/s^2, a view of the model's
         self._module_imu()  # its kernel loaded here, not in the first tick
         self._foot_sites = [
             mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, f"L{i + 1}_foot") for i in range(6)
@@ -212,16 +195,24 @@ class SimWorld:
         ]
         if touch != list(range(touch[0], touch[0] + 7)):
             raise RuntimeError("sim model: touch sensors are not contiguous")
-        self._touch_adr = touch[0]
+        self._touch = self._sensordata[touch[0] : touch[0] + 7]  # a view: read each step
         self._in_contact = np.zeros(6, dtype=bool)
         self._air_since = np.zeros(6)
         self.touchdowns = Touchdowns()
         self.chassis_contact = False
-        self._sensor = {
-            name: m.sensor_adr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SENSOR, name)]
-            for name in ("imu_quat", "imu_gyro", "imu_acc")
-        }
-        self._sample(force=True)
+        self._imu_adr = np.array(
+            [
+                m.sensor_adr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SENSOR, name)]
+                for name in ("imu_quat", "imu_gyro", "imu_acc")
+            ]
+        )
+        self._base_pos, self._base_quat = self._xpos[self._base], self._xquat[self._base]
+        self._feedback_period = self._periods["feedback"]
+        self._samplers = tuple(
+            (name, period, getattr(self, f"_sample_{name}"))
+            for name, period in self._periods.items()
+        )
+        self._sample(self._measure()[0], force=True)
 
     def _realistic_body(self, realism, seed: int) -> BodyDraw:
         """The seed's mass, centre of mass, friction and spring stiffness, and compliant feet,
@@ -280,23 +271,53 @@ class SimWorld:
     def _step(self) -> None:
         d = self.data
         now = d.time
-        while self._pending and self._pending[0][0] <= now + _EPS:
-            self._apply(*self._pending.popleft()[1:])
+        pending = self._pending
+        while pending and pending[0][0] <= now + _EPS:
+            self._apply(*pending.popleft()[1:])
             self._cmd_time = now
-        fault_now = self.fault_clock()
-        powered = not self.faults or self.faults.active("mstop", fault_now) is None
-        d.ctrl[:] = self.servo_torque(now, fault_now) if powered else 0.0  # M-stop: let go
-        if not powered and self.spring is not None:  # unpowered, the spring relaxes
-            self.spring.reset(d.qpos[self._qadr], d.qvel[self._vadr])
-        if self.faults:
+        faults = self.faults
+        fault_now = self.fault_clock() if faults else now
+        if not faults or faults.active("mstop", fault_now) is None:
+            self.servo_torque(now, fault_now, out=self._ctrl)
+        else:  # M-stop: let go
+            self._ctrl[:] = 0.0
+            if self.spring is not None:  # unpowered, the spring relaxes
+                self.spring.reset(self._joint_q, self._joint_v)
+        if faults:
             w, x, y, z = d.xquat[self._base]
             yaw = math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
-            force = self.faults.body_force(fault_now, yaw)
+            force = faults.body_force(fault_now, yaw)
             d.xfrc_applied[self._base, :3] = 0.0 if force is None else force
         mujoco.mj_step(self.model, d)
-        self._track_contacts()
-        if d.time >= self._next_sample - _EPS:
-            self._sample()
+        now = d.time
+        values, contacts = self._measure()
+        if contacts & CHASSIS_TOUCHES:
+            self.chassis_contact = True
+        if contacts & FEET_CHANGED:
+            self._contacts_changed(now)
+        if now >= self._next_sample - _EPS:
+            self._sample(values)
+
+    def _measure(self) -> tuple[np.ndarray, int]:
+        return measure(
+            self._joint_q,
+            self._joint_v,
+            self._force,
+            self._sensordata,
+            self._imu_adr,
+            self._base_pos,
+            self._base_quat,
+            self._touch,
+            self._in_contact,
+        )
+
+    def _views(self, d: mujoco.MjData) -> None:
+        """The MjData arrays each physics step reads or writes, as views made once (MjData's
+        buffers live as long as it does; each attribute access would make a new array)."""
+        self._qpos, self._qvel, self._ctrl = d.qpos, d.qvel, d.ctrl
+        self._force, self._sensordata = d.actuator_force, d.sensordata
+        self._xpos, self._xquat = d.xpos, d.xquat
+        self._xmat, self._cvel = d.xmat, d.cvel
 
     def _apply(self, pos: np.ndarray, vel: np.ndarray, eff: np.ndarray) -> None:
         """A command reaches the servos: NaN fields are "not commanded", as in a HEBI command."""
@@ -317,22 +338,25 @@ class SimWorld:
     def lifetime_expired(self, now_s: float) -> bool:
         return now_s - self._cmd_time > self.command_lifetime_s
 
-    def servo_torque(self, now_s: float, fault_now_s: float | None = None) -> np.ndarray:
-        """HEBI strategy 4 on the current command (18,) N m at the outputs. With series
-        springs this is the physics step's: it advances the motor sides by one timestep."""
-        q = self.data.qpos[self._qadr]
-        qd = self.data.qvel[self._vadr]
+    def servo_torque(
+        self, now_s: float, fault_now_s: float | None = None, out: np.ndarray | None = None
+    ) -> np.ndarray:
+        """HEBI strategy 4 on the current command (18,) N m at the outputs, into out (default:
+        a new array). With series springs this is the physics step's: it advances the motor
+        sides by one timestep."""
+        q, qd = self._joint_q, self._joint_v  # views: read by the kernel, never kept
         if self.lifetime_expired(now_s):  # no live target: PWM 0
             targets = self._no_targets
         else:
             targets = (self._cmd_pos, self._cmd_vel, self._cmd_eff)
+        out = np.empty(18) if out is None else out
         # the peak torque and the effort limit bound the motor (with springs, the output
         # feels the spring's torque instead)
         limit = self._motor_limit
         if self.spring is None:
-            tau = self.servo.torque(q, qd, *targets, limit=limit)
+            tau = self.servo.run(q, qd, targets, limit, out)
         else:
-            tau = self.spring.step(self.servo, q, qd, targets, self.model.opt.timestep, limit)
+            tau = self.spring.step(self.servo, q, qd, targets, self.model.opt.timestep, limit, out)
         if self.faults:  # a module whose drive failed: its joint goes slack, untracked
             t = self.data.time if fault_now_s is None else fault_now_s
             if self.faults.active("tracking_error", t) is not None:
@@ -341,33 +365,26 @@ class SimWorld:
 
     # --- measurements ---------------------------------------------------------------------------
 
-    def _sample(self, force: bool = False) -> None:
+    def _sample(self, values: np.ndarray, force: bool = False) -> None:
+        """Push `measure`'s values into the channels due (force: all, restarting their clocks)."""
         now = self.data.time
-        for name, period in self._periods.items():
-            if force or now >= self._next[name] - _EPS:
-                self._next[name] = now + period if force else self._next[name] + period
-                getattr(self, f"_sample_{name}")(now)
-        self._next_sample = min(self._next.values())
+        due = self._next
+        for name, period, sample in self._samplers:
+            if force or now >= due[name] - _EPS:
+                due[name] = now + period if force else due[name] + period
+                sample(now, values)
+        self._next_sample = min(due.values())
 
-    def _sample_feedback(self, now: float) -> None:
-        d = self.data
-        self.health.update(self._periods["feedback"], d.actuator_force)
-        # fancy indexing already copies
-        self.feedback.push(
-            now, (d.qpos[self._qadr], d.qvel[self._vadr], d.actuator_force.copy(), now)
-        )
+    def _sample_feedback(self, now: float, values: np.ndarray) -> None:
+        tau = values[JOINT_TAU]
+        self.health.update(self._feedback_period, tau)
+        self.feedback.push(now, (values[JOINT_Q], values[JOINT_V], tau, now))
 
-    def _sample_imu(self, now: float) -> None:
-        s = self._sensor
-        sd = self.data.sensordata
-        quat = sd[s["imu_quat"] : s["imu_quat"] + 4].copy()
-        gyro = sd[s["imu_gyro"] : s["imu_gyro"] + 3].copy()
-        acc = sd[s["imu_acc"] : s["imu_acc"] + 3].copy()
-        self.imu.push(now, (quat, gyro, acc, now))
+    def _sample_imu(self, now: float, values: np.ndarray) -> None:
+        self.imu.push(now, (values[IMU_QUAT], values[IMU_GYRO], values[IMU_ACC], now))
 
-    def _sample_odometry(self, now: float) -> None:
-        pos, quat = self.body_pose()
-        self.odometry.push(now, (pos, quat, now))
+    def _sample_odometry(self, now: float, values: np.ndarray) -> None:
+        self.odometry.push(now, (values[BASE_POS], values[BASE_QUAT], now))
 
     def depth_frame(self):
         """The newest depth frame (image, stamp) of a camera streaming at depth_rate_hz, or None.
@@ -407,18 +424,12 @@ class SimWorld:
     def foot_positions(self) -> np.ndarray:
         return np.array([self.data.site_xpos[s] for s in self._foot_sites])
 
-    def _track_contacts(self) -> None:
-        d = self.data
-        now = d.time
-        force = d.sensordata[self._touch_adr : self._touch_adr + 7]  # six feet, then the chassis
-        touching = force[:6] > 0.0
-        if force[6] > 0.0:
-            self.chassis_contact = True
-        if touching.tobytes() == self._in_contact.tobytes():  # as most steps: nothing changed
-            return
+    def _contacts_changed(self, now: float) -> None:
+        """A foot touched down or lifted off in the step that ended at now (s)."""
+        touching = self._touch[:6] > 0.0
         landed = touching & ~self._in_contact & (now - self._air_since > MIN_AIR_TIME_S)
         for leg in np.flatnonzero(landed):
-            p = d.site_xpos[self._foot_sites[leg]].copy()
+            p = self.data.site_xpos[self._foot_sites[leg]].copy()
             danger = bool(self.terrain.dangerous(np.array([p[0]]), np.array([p[1]]))[0])
             self.touchdowns.add(Touchdown(now, int(leg), p, danger))
         lifted = ~touching & self._in_contact
@@ -474,12 +485,12 @@ class SimWorld:
             return self._module_imu()
 
     def _module_imu(self):
-        d, bodies = self.data, self._module_ids
         return module_imu(
-            d.xquat[bodies],
-            d.xmat[bodies],
-            d.cvel[bodies],
+            self._xquat,
+            self._xmat,
+            self._cvel,
+            self._module_ids,
             self._module_turn,
             self._module_turn_mat,
-            self.model.opt.gravity,
+            self._gravity,
         )

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from daisy_runtime.core.command_stream import CommandStream, blend
+from daisy_runtime.core.command_stream import CommandStream, blend_command
 from daisy_runtime.messages import ActuatorCommand
 
 
@@ -28,13 +28,19 @@ def test_a_segment_goes_linearly_from_where_the_stream_was_to_the_new_command():
 
 
 def test_not_commanded_entries_take_the_newest_value_unblended():
-    a, b = _cmd(0.0, nan_at=3).position_rad, _cmd(1.0, nan_at=5).position_rad
-    out = blend(a, b, 0.25)
-    assert np.isnan(out[5]) and out[3] == 1.0
+    a, b = _cmd(0.0, nan_at=3), _cmd(1.0, nan_at=5)
+    ends = (a.position_rad, a.velocity_rad_s, a.effort_nm, b.position_rad, b.velocity_rad_s)
+    out = blend_command(*ends, b.effort_nm, 0.25)
+    assert out.shape == (3, 18)
+    assert np.isnan(out[0, 5]) and out[0, 3] == 1.0
     rest = np.ones(18, dtype=bool)
     rest[[3, 5]] = False
-    np.testing.assert_allclose(out[rest], 0.25)
-    np.testing.assert_array_equal(blend(a, b, 0.0)[rest], a[rest])
+    np.testing.assert_allclose(out[0, rest], 0.25)
+    np.testing.assert_allclose(out[1], 0.5)  # velocity 0 -> 2, effort 0 -> -1: no NaN there
+    np.testing.assert_allclose(out[2], -0.25)
+    np.testing.assert_array_equal(
+        blend_command(*ends, b.effort_nm, 0.0)[0, rest], a.position_rad[rest]
+    )
 
 
 def test_nothing_is_streamed_once_the_writer_stops():

@@ -44,6 +44,8 @@ VALUES = [
     None,
     (np.zeros(2), np.ones(2)),
     (1.0, np.zeros(2), False),
+    (np.zeros(2), np.ones(2, dtype=bool)),  # a plain tuple is checked element by element
+    (np.zeros(2), (1.0, np.ones(1))),
     GeometryArgs(np.zeros(6), np.zeros(6), np.ones(6), 0.1, 0.3, 0.3, 0.0),
 ]
 
@@ -149,7 +151,7 @@ def test_steady_calls_take_the_fast_path_alternating_and_on_foreign_dtypes(monke
     """Two call sites alternating argument types, and an array whose dtype equals float64
     without being numpy's own object (as a kernel's output carries): after the first call
     of each, no call describes its arguments again (the slow path is `Kernel.entry`)."""
-    from daisy_runtime.runtime.safety import all_finite
+    from daisy_runtime.core.finite import all_finite
 
     foreign = np.zeros(3).astype(pickle.loads(pickle.dumps(np.dtype(float))))
     assert foreign.dtype == np.float64 and foreign.dtype is not np.dtype(np.float64)

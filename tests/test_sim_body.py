@@ -13,9 +13,9 @@ from daisy_runtime.config.sim_body import BodyRealism
 from daisy_runtime.drivers.interface import ActuatorCommand
 from daisy_runtime.sim.body_draws import draw_body
 from daisy_runtime.sim.launch import make_world
+from daisy_runtime.sim.measurements import Latency
 from daisy_runtime.sim.series_spring import SeriesSpring
 from daisy_runtime.sim.servo import ServoGains, Strategy4
-from daisy_runtime.sim.world import Latency
 
 FLAT = SHIPPED_CONFIGS / "flat.yaml"
 

@@ -20,12 +20,21 @@ from daisy_runtime.messages import ActuatorCommand
 
 
 @kernel()
-def blend(a: np.ndarray, b: np.ndarray, w: float) -> np.ndarray:
-    """a + w (b - a), elementwise; b itself where a or b is NaN ("not commanded")."""
-    out = np.empty(b.size)
-    for i in range(b.size):
-        x, y = a[i], b[i]
-        out[i] = y if np.isnan(x) or np.isnan(y) else x + w * (y - x)
+def blend(x: float, y: float, w: float) -> float:
+    """x + w (y - x); y itself where x or y is NaN ("not commanded")."""
+    return y if np.isnan(x) or np.isnan(y) else x + w * (y - x)
+
+
+@kernel()
+def blend_command(a_pos, a_vel, a_eff, b_pos, b_vel, b_eff, w):
+    """(3, n): rows position, velocity, effort of `blend` from command a to command b at w,
+    elementwise. One call per sample: the feedback thread streams at 200 Hz."""
+    n = b_pos.size
+    out = np.empty((3, n))
+    for i in range(n):
+        out[0, i] = blend(a_pos[i], b_pos[i], w)
+        out[1, i] = blend(a_vel[i], b_vel[i], w)
+        out[2, i] = blend(a_eff[i], b_eff[i], w)
     return out
 
 
@@ -41,7 +50,8 @@ class CommandStream:
         self._from: ActuatorCommand | None = None
         self._to: ActuatorCommand | None = None
         self._t0 = -np.inf
-        blend(np.zeros(18), np.zeros(18), 0.5)  # loaded here, not in the feedback thread
+        zero = np.zeros(18)
+        blend_command(zero, zero, zero, zero, zero, zero, 0.5)  # loaded here, not in a stream
 
     def push(self, command: ActuatorCommand, t_s: float) -> None:
         """A new 50 Hz command, written at t_s (s): the segment from where the stream is now
@@ -70,8 +80,13 @@ class CommandStream:
         w = min(max((t_s - self._t0) / self.period_s, 0.0), 1.0)
         a, b = self._from, self._to
         assert a is not None and b is not None  # sampled only while streaming
-        return ActuatorCommand(
-            blend(a.position_rad, b.position_rad, w),
-            blend(a.velocity_rad_s, b.velocity_rad_s, w),
-            blend(a.effort_nm, b.effort_nm, w),
+        pos, vel, eff = blend_command(
+            a.position_rad,
+            a.velocity_rad_s,
+            a.effort_nm,
+            b.position_rad,
+            b.velocity_rad_s,
+            b.effort_nm,
+            w,
         )
+        return ActuatorCommand(pos, vel, eff)

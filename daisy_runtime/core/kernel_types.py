@@ -77,26 +77,36 @@ _LAYOUT_BITS = {"C": (_C, _C), "F": (_C | _F, _F), "A": (_C | _F, 0)}  # (mask, 
 def fast_check(key: tuple) -> Callable[[tuple], bool]:
     """A predicate true exactly of the argument tuples `describe` gives `key` for."""
     names: dict[str, object] = {"_nd": np.ndarray, "_matches": _matches}
-    terms = [f"len(a) == {len(key)}"]
-    for i, d in enumerate(key):
-        if d[0] == "array":
-            mask, value = _LAYOUT_BITS[d[3]]
-            names[f"d{i}"] = d[1]
-            flags = value | (_W if d[4] else 0)
-            # a kernel's output array may carry an equal dtype that is not numpy's own
-            terms.append(
-                f"type(x := a[{i}]) is _nd and (x.dtype is d{i} or x.dtype == d{i}) "
-                f"and x.ndim == {d[2]} and x.flags.num & {mask | _W} == {flags}"
-            )
-        elif d in _SCALARS.values():
-            names[f"t{i}"] = frozenset(t for t, s in _SCALARS.items() if s == d)
-            terms.append(f"type(a[{i}]) in t{i}")
-        else:  # a tuple: the parameter tuples recur tick after tick, the same object
-            names[f"k{i}"], names[f"s{i}"] = d, [None]
-            terms.append(f"(a[{i}] is s{i}[0] or _matches(s{i}, a[{i}], k{i}))")
-    code = "def check(a):\n    return " + " and ".join(terms) + "\n"
+    code = "def check(a):\n    return " + _terms("a", ("tuple", *key), names) + "\n"
     exec(code, names)  # one predicate per entry, made once: the per-call test is inline
     return names["check"]  # type: ignore[return-value]
+
+
+def _terms(expr: str, d: tuple, names: dict) -> str:
+    """The inline test that the value of `expr` is described as `d`; plain tuples element by
+    element (a tuple made anew each call is checked without being described)."""
+    n = len(names)  # a fresh name for each bound value
+    if d[0] == "array":
+        mask, value = _LAYOUT_BITS[d[3]]
+        names[f"d{n}"] = d[1]
+        flags = value | (_W if d[4] else 0)
+        # a kernel's output array may carry an equal dtype that is not numpy's own
+        return (
+            f"type(x{n} := {expr}) is _nd and (x{n}.dtype is d{n} or x{n}.dtype == d{n}) "
+            f"and x{n}.ndim == {d[2]} and x{n}.flags.num & {mask | _W} == {flags}"
+        )
+    if d in _SCALARS.values():
+        names[f"t{n}"] = frozenset(t for t, s in _SCALARS.items() if s == d)
+        return f"type({expr}) in t{n}"
+    if d[0] == "tuple":
+        names[f"_y{n}"] = None  # reserves the name: its items take the next ones
+        items = [_terms(f"y{n}[{i}]", sub, names) for i, sub in enumerate(d[1:])]
+        return " and ".join(
+            [f"type(y{n} := {expr}) is tuple", f"len(y{n}) == {len(d) - 1}", *items]
+        )
+    # a named tuple: the parameter tuples recur tick after tick, the same object
+    names[f"k{n}"], names[f"s{n}"] = d, [None]
+    return f"({expr} is s{n}[0] or _matches(s{n}, {expr}, k{n}))"
 
 
 def _matches(seen: list, value: object, desc: tuple) -> bool:

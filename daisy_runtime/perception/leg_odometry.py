@@ -19,6 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from daisy_runtime.core.finite import all_finite
 from daisy_runtime.core.kernels import kernel
 from daisy_runtime.core.kinematics import LegGeometry, forward_kinematics, paper_from_actuator
 from daisy_runtime.core.rotations import quat_to_matrix
@@ -27,6 +28,8 @@ from daisy_runtime.ports import Inputs
 
 DRIFT_PER_M = 0.02  # position uncertainty (1 sigma) per metre walked
 SETTLE_TICKS = 10  # base ticks in stance before a foot is trusted to stand still
+_POSITION_AXES = np.diag([1.0] * 3 + [0.0] * 3)  # the covariance's position block
+_ROTATION_VAR = np.diag([0.0] * 3 + [1e-4] * 3)  # rad^2: roll, pitch, yaw from the IMU
 
 
 @dataclass(frozen=True)
@@ -117,6 +120,7 @@ class LegOdometryEstimator:
         """Call the estimator's compiled kernels once on throw-away data (nothing changes)."""
         quat_to_matrix(np.array([1.0, 0.0, 0.0, 0.0]))
         feet, stance = np.zeros((6, 3)), np.ones(6, dtype=bool)
+        all_finite((feet, np.eye(3)))
         leg_odometry_step(leg_odometry_step(None, feet, np.eye(3), stance), feet, np.eye(3), stance)
 
     def update(self, t_s: float, period_s: float, inputs: Inputs) -> OdometrySample | None:
@@ -126,7 +130,7 @@ class LegOdometryEstimator:
         theta = paper_from_actuator(self.geom, fb.position_rad.reshape(6, 3))
         feet_b = forward_kinematics(self.geom, theta)
         rot = quat_to_matrix(imu.orientation_wxyz)
-        if not (np.all(np.isfinite(feet_b)) and np.all(np.isfinite(rot))):
+        if not all_finite((feet_b, rot)):
             self._unread.append(
                 Fault(
                     t_s, self.name, "nan", "joint feedback or IMU not finite; odometry not updated"
@@ -137,7 +141,7 @@ class LegOdometryEstimator:
             self._est, feet_b, rot, np.asarray(inputs.gait.carrying, bool), self.foot_radius_m
         )
         sigma = 0.002 + self.drift_per_m * self._est.travelled_m
-        cov = np.diag([sigma**2] * 3 + [1e-4] * 3)
+        cov = _ROTATION_VAR + sigma**2 * _POSITION_AXES  # diag(sigma^2 x 3, 1e-4 x 3)
         return OdometrySample(
             self._est.position_m.copy(), imu.orientation_wxyz.copy(), cov, 1.0, fb.stamp_s
         )

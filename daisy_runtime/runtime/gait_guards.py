@@ -8,6 +8,7 @@ from dataclasses import replace
 
 import numpy as np
 
+from daisy_runtime.core.finite import all_finite
 from daisy_runtime.core.kernels import kernel
 from daisy_runtime.core.posture import (
     leg_sweep,
@@ -15,7 +16,6 @@ from daisy_runtime.core.posture import (
 )
 from daisy_runtime.messages import ActuatorCommand, ActuatorFeedback
 from daisy_runtime.runtime.gait_phase import LEGS_MOVE_S, LEGS_PERIOD_S, Phase
-from daisy_runtime.runtime.safety import all_finite
 
 log = logging.getLogger("daisy_runtime.runtime.gait_task")  # the gait task's log
 

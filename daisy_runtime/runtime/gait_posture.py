@@ -11,6 +11,7 @@ from daisy_runtime.core.cpg import (
     observe,
     step,
 )
+from daisy_runtime.core.finite import all_finite
 from daisy_runtime.core.kinematics import (
     actuator_from_paper,
     elbow_ik,
@@ -34,7 +35,7 @@ from daisy_runtime.runtime.gait_phase import (  # noqa: F401 (moved there)
     LOAD_BAND_RAD,
     Phase,
 )
-from daisy_runtime.runtime.safety import all_finite, imu_finite, module_reports, worst_abs
+from daisy_runtime.runtime.safety import imu_finite, module_reports, worst_abs
 
 
 class GaitPosture:

@@ -35,6 +35,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from daisy_runtime.config import Safety
+from daisy_runtime.core.finite import all_finite
 from daisy_runtime.core.kernels import kernel
 from daisy_runtime.drivers.interface import ImuSample, OdometrySample
 
@@ -308,17 +309,6 @@ def imu_finite(imu: ImuSample) -> bool:
     return all_finite(
         (imu.orientation_wxyz, imu.angular_velocity_rad_s, imu.linear_acceleration_mps2)
     )
-
-
-@kernel()
-def all_finite(arrays):
-    """Every entry of every array of the tuple `arrays` finite (a tuple, not star arguments:
-    kernels built ahead of time take a fixed argument list)."""
-    for a in arrays:
-        for x in a.flat:
-            if not np.isfinite(x):
-                return False
-    return True
 
 
 def _odometry_bad(t_s, odo: OdometrySample | None, c: Safety, started_s: float):
