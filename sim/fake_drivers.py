@@ -178,8 +178,10 @@ class SimActuators(Actuators):
         self._stream.push(command, now)
         period = 1.0 / w.scenario.robot.hebi.feedback_rate_hz
         n = max(1, int(round(self._stream.period_s / period)))
-        for k in range(1, n + 1):  # what the feedback-driven stream sends until the next tick
-            w.submit(self._stream.at(now + k * period), now + k * period)
+        # what the feedback-driven stream sends until the next tick
+        times = [now + k * period for k in range(1, n + 1)]
+        for stamp, sent in zip(times, self._stream.at_times(times), strict=True):
+            w.submit(sent, stamp, copy=False)  # the stream's own arrays: nobody else holds them
         return True
 
 

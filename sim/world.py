@@ -248,16 +248,13 @@ class SimWorld:
     def time_s(self) -> float:
         return float(self.data.time)
 
-    def submit(self, command: ActuatorCommand, stamp_s: float) -> None:
-        """A command sent at stamp_s; it reaches the servos after the command link's latency."""
-        self._pending.append(
-            (
-                self.command_link.arrival(stamp_s),
-                np.array(command.position_rad, dtype=float),
-                np.array(command.velocity_rad_s, dtype=float),
-                np.array(command.effort_nm, dtype=float),
-            )
-        )
+    def submit(self, command: ActuatorCommand, stamp_s: float, copy: bool = True) -> None:
+        """A command sent at stamp_s; it reaches the servos after the command link's latency.
+        copy=False: its arrays are float and nobody writes them later (taken as they are)."""
+        fields = (command.position_rad, command.velocity_rad_s, command.effort_nm)
+        if copy:
+            fields = tuple(np.array(f, dtype=float) for f in fields)
+        self._pending.append((self.command_link.arrival(stamp_s), *fields))
 
     def step_to(self, t_s: float) -> None:
         """Advance the physics in whole steps until time t_s. Each step holds `lock`: in real

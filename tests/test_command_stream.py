@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from daisy_runtime.core.command_stream import CommandStream, blend_command
+from daisy_runtime.core.command_stream import CommandStream, blend_commands
 from daisy_runtime.messages import ActuatorCommand
 
 
@@ -30,17 +30,36 @@ def test_a_segment_goes_linearly_from_where_the_stream_was_to_the_new_command():
 def test_not_commanded_entries_take_the_newest_value_unblended():
     a, b = _cmd(0.0, nan_at=3), _cmd(1.0, nan_at=5)
     ends = (a.position_rad, a.velocity_rad_s, a.effort_nm, b.position_rad, b.velocity_rad_s)
-    out = blend_command(*ends, b.effort_nm, 0.25)
-    assert out.shape == (3, 18)
+    both = blend_commands(*ends, b.effort_nm, np.array([0.025, 0.02]), 0.02, 0.02)  # w 0.25, 0
+    assert both.shape == (2, 3, 18)
+    out = both[0]
     assert np.isnan(out[0, 5]) and out[0, 3] == 1.0
     rest = np.ones(18, dtype=bool)
     rest[[3, 5]] = False
     np.testing.assert_allclose(out[0, rest], 0.25)
     np.testing.assert_allclose(out[1], 0.5)  # velocity 0 -> 2, effort 0 -> -1: no NaN there
     np.testing.assert_allclose(out[2], -0.25)
-    np.testing.assert_array_equal(
-        blend_command(*ends, b.effort_nm, 0.0)[0, rest], a.position_rad[rest]
-    )
+    np.testing.assert_array_equal(both[1, 0, rest], a.position_rad[rest])
+
+
+def test_samples_at_several_times_equal_each_alone():
+    s = CommandStream(0.02)
+    s.push(_cmd(0.0, nan_at=2), 0.0)
+    s.push(_cmd(1.0), 0.02)
+    times = [0.015, 0.025, 0.04, 0.0601, 0.05]  # before the segment, in it, held, past its hold
+    together = s.at_times(times)
+    for t, c in zip(times, together, strict=True):
+        alone = s.at(t)
+        if alone is None:
+            assert c is None
+            continue
+        for x, y in zip(
+            (c.position_rad, c.velocity_rad_s, c.effort_nm),
+            (alone.position_rad, alone.velocity_rad_s, alone.effort_nm),
+            strict=True,
+        ):
+            np.testing.assert_array_equal(x, y)
+    assert [c is None for c in together] == [True, False, False, True, False]
 
 
 def test_nothing_is_streamed_once_the_writer_stops():

@@ -26,15 +26,19 @@ def blend(x: float, y: float, w: float) -> float:
 
 
 @kernel()
-def blend_command(a_pos, a_vel, a_eff, b_pos, b_vel, b_eff, w):
-    """(3, n): rows position, velocity, effort of `blend` from command a to command b at w,
-    elementwise. One call per sample: the feedback thread streams at 200 Hz."""
+def blend_commands(a_pos, a_vel, a_eff, b_pos, b_vel, b_eff, times_s, t0_s, period_s):
+    """(len(times_s), 3, n): at each time t, rows position, velocity, effort of `blend` from
+    command a to command b at w = (t - t0_s) / period_s clipped to [0, 1], elementwise. One
+    call for all the samples until the next 50 Hz command (the simulated modules), or for one
+    (the feedback thread, at 200 Hz)."""
     n = b_pos.size
-    out = np.empty((3, n))
-    for i in range(n):
-        out[0, i] = blend(a_pos[i], b_pos[i], w)
-        out[1, i] = blend(a_vel[i], b_vel[i], w)
-        out[2, i] = blend(a_eff[i], b_eff[i], w)
+    out = np.empty((times_s.size, 3, n))
+    for k in range(times_s.size):
+        w = min(max((times_s[k] - t0_s) / period_s, 0.0), 1.0)
+        for i in range(n):
+            out[k, 0, i] = blend(a_pos[i], b_pos[i], w)
+            out[k, 1, i] = blend(a_vel[i], b_vel[i], w)
+            out[k, 2, i] = blend(a_eff[i], b_eff[i], w)
     return out
 
 
@@ -51,7 +55,7 @@ class CommandStream:
         self._to: ActuatorCommand | None = None
         self._t0 = -np.inf
         zero = np.zeros(18)
-        blend_command(zero, zero, zero, zero, zero, zero, 0.5)  # loaded here, not in a stream
+        blend_commands(zero, zero, zero, zero, zero, zero, np.zeros(1), 0.0, 1.0)  # loaded here
 
     def push(self, command: ActuatorCommand, t_s: float) -> None:
         """A new 50 Hz command, written at t_s (s): the segment from where the stream is now
@@ -60,15 +64,21 @@ class CommandStream:
             if self._to is None or t_s - self._t0 > self.hold_s:
                 start = command  # nothing live to blend from: the command itself
             else:
-                start = self._sample(min(t_s, self._t0 + self.period_s))
+                (start,) = self._samples((min(t_s, self._t0 + self.period_s),))
             self._from, self._to, self._t0 = start, command, float(t_s)
 
     def at(self, t_s: float) -> ActuatorCommand | None:
         """The command to send at t_s, or None: no segment live (nothing written for hold_s)."""
+        return self.at_times((t_s,))[0]
+
+    def at_times(self, times_s) -> list[ActuatorCommand | None]:
+        """`at` of each of times_s (s), blended in one call."""
         with self._lock:
-            if self._to is None or not (self._t0 <= t_s <= self._t0 + self.hold_s):
-                return None
-            return self._sample(t_s)
+            if self._to is None:
+                return [None] * len(times_s)
+            start, end = self._t0, self._t0 + self.hold_s
+            sampled = self._samples(times_s)
+            return [c if start <= t <= end else None for c, t in zip(sampled, times_s, strict=True)]
 
     def clear(self) -> None:
         """Stop streaming at once (the modules' lifetime then lets them go)."""
@@ -76,17 +86,18 @@ class CommandStream:
             self._from = self._to = None
             self._t0 = -np.inf
 
-    def _sample(self, t_s: float) -> ActuatorCommand:
-        w = min(max((t_s - self._t0) / self.period_s, 0.0), 1.0)
+    def _samples(self, times_s) -> list[ActuatorCommand]:
         a, b = self._from, self._to
         assert a is not None and b is not None  # sampled only while streaming
-        pos, vel, eff = blend_command(
+        out = blend_commands(
             a.position_rad,
             a.velocity_rad_s,
             a.effort_nm,
             b.position_rad,
             b.velocity_rad_s,
             b.effort_nm,
-            w,
+            np.array(times_s, dtype=float),
+            self._t0,
+            self.period_s,
         )
-        return ActuatorCommand(pos, vel, eff)
+        return [ActuatorCommand(pos, vel, eff) for pos, vel, eff in out]
