@@ -2,7 +2,8 @@
 
 Two back ends with one output contract:
 
-- `RayCastDepth`: one vectorised `mujoco.mj_multiRay` per frame, no OpenGL needed.
+- `RayCastDepth`: one vectorised `mujoco.mj_multiRay` per frame (split over two threads on a
+  machine with two cores), no OpenGL needed.
 - `RendererDepth`: MuJoCo's offscreen renderer (`mujoco.Renderer` with depth rendering). Needs
   an OpenGL context; headless, set ``MUJOCO_GL=egl`` (or ``osmesa``) before `mujoco` is first
   imported in the process.
@@ -64,6 +65,7 @@ from daisy_runtime.sim.depth_artefacts import (
     realistic_depth,
     stereo_model,
 )
+from daisy_runtime.sim.ray_cast import SplitRayCast
 
 if TYPE_CHECKING:
     from daisy_runtime.config.sim_depth import DepthRealism
@@ -173,8 +175,14 @@ class RayCastDepth:
         exclude_body: str | None = None,
         realism: DepthRealism | None = None,
         mount_offset: tuple[np.ndarray, float] | None = None,
+        split: bool | None = None,
     ):
+        """split: cast each frame's rays on two threads (`sim/ray_cast.py`; default: when the
+        machine has two cores or more); the image is the same either way."""
         self.model, self.spec = model, spec
+        if split is None:
+            split = (os.cpu_count() or 1) >= 2
+        self._split = SplitRayCast(model) if split else None
         self.realism = realism
         self.mount_offset = mount_offset
         self._cid = _camera_id(model, camera_name)
@@ -212,20 +220,23 @@ class RayCastDepth:
             pnt = pnt + rot @ self._mount[1]
             rot = rot @ self._mount[0]
         vec = (self._dirs @ rot.T).ravel()
-        mujoco.mj_multiRay(
-            self.model,
-            data,
-            pnt,
-            vec,
-            GEOM_GROUPS,
-            1,
-            self._exclude,
-            self._geomid,
-            self._dist,
-            None,
-            self._zcomp.size,
-            self._cutoff,
-        )
+        hits, n = (self._geomid, self._dist), self._zcomp.size
+        if self._split is not None:
+            self._split.cast(data, pnt, vec, GEOM_GROUPS, 1, self._exclude, *hits, n, self._cutoff)
+        else:
+            mujoco.mj_multiRay(
+                self.model,
+                data,
+                pnt,
+                vec,
+                GEOM_GROUPS,
+                1,
+                self._exclude,
+                *hits,
+                None,
+                n,
+                self._cutoff,
+            )
         depth = np.where(self._geomid >= 0, self._dist * self._zcomp, 0.0)
         self.geomid = self._geomid.reshape(self.spec.height, self.spec.width).copy()
         depth = depth.reshape(self.spec.height, self.spec.width)

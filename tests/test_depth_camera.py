@@ -308,3 +308,21 @@ def test_only_geom_groups_0_to_2_are_seen(renderer_factory):
     np.testing.assert_allclose(ren, plain, atol=1e-4)
     model.geom_group[model.geom_group == 3] = 2  # the same box in a visible group is seen
     assert np.sum(RayCastDepth(model, "depth", SPEC).render(data) != plain) > 100
+
+
+def test_a_split_cast_gives_the_single_casts_image_and_raises_the_workers_error():
+    model, data = make(visor_m=0.5)  # ground, boxes and the camera's own visor: several geoms
+    split = RayCastDepth(model, "depth", SPEC, exclude_body="cam_body", split=True)
+    single = RayCastDepth(model, "depth", SPEC, exclude_body="cam_body", split=False)
+    for _ in range(3):  # the worker thread serves frame after frame
+        np.testing.assert_array_equal(split.render(data), single.render(data))
+        np.testing.assert_array_equal(split.geomid, single.geomid)
+    assert (single.geomid >= 0).mean() > 0.3
+    bad = np.zeros(3)  # a direction array of the wrong size: MuJoCo refuses it in each thread
+    with pytest.raises(Exception, match="vec"):
+        split._split.cast(data, np.zeros(3), bad, np.ones(6, np.uint8), 1, -1, *split_buffers(4))
+    np.testing.assert_array_equal(split.render(data), single.render(data))  # still serving
+
+
+def split_buffers(n: int) -> tuple:
+    return np.empty(n, np.int32), np.empty(n), n, 10.0

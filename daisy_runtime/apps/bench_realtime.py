@@ -42,8 +42,8 @@ from daisy_runtime.apps.scenarios import load_scenario
 from daisy_runtime.runtime.runtime import SWITCH_INTERVAL_S, Runtime
 
 # the simulator's threads in a rehearsal: not the runtime's cost (sim/rehearsal.py,
-# sim/hebi_group.py, sim/d435i_device.py)
-SIM_THREADS = ("physics", "sim-hebi-feedback", "sim-d435i")
+# sim/hebi_group.py, sim/d435i_device.py, sim/ray_cast.py)
+SIM_THREADS = ("physics", "sim-hebi-feedback", "sim-d435i", "sim-raycast")
 CPU_SAMPLE_S = 0.1
 _MARK = "daisy-bench-cpu:"
 _CLI = "import sys; from daisy_runtime.apps.cli import main; sys.exit(main(sys.argv[1:]))"
