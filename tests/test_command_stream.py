@@ -42,24 +42,30 @@ def test_not_commanded_entries_take_the_newest_value_unblended():
     np.testing.assert_array_equal(both[1, 0, rest], a.position_rad[rest])
 
 
-def test_samples_at_several_times_equal_each_alone():
+def test_samples_at_several_times_are_the_segment_s_and_each_alone_s():
     s = CommandStream(0.02)
     s.push(_cmd(0.0, nan_at=2), 0.0)
-    s.push(_cmd(1.0), 0.02)
+    s.push(_cmd(1.0), 0.02)  # the segment 0 -> 1 over [0.02, 0.04], held to 0.06
     times = [0.015, 0.025, 0.04, 0.0601, 0.05]  # before the segment, in it, held, past its hold
     together = s.at_times(times)
+    assert [c is None for c in together] == [True, False, False, True, False]
     for t, c in zip(times, together, strict=True):
-        alone = s.at(t)
-        if alone is None:
-            assert c is None
+        if c is None:
+            assert s.at(t) is None
             continue
+        w = min((t - 0.02) / 0.02, 1.0)
+        expected = np.full(18, w)
+        expected[2] = 1.0  # not commanded at the start: the newest value, unblended
+        np.testing.assert_allclose(c.position_rad, expected, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(c.velocity_rad_s, 2 * np.full(18, w), rtol=0, atol=1e-12)
+        np.testing.assert_allclose(c.effort_nm, -np.full(18, w), rtol=0, atol=1e-12)
+        alone = s.at(t)
         for x, y in zip(
             (c.position_rad, c.velocity_rad_s, c.effort_nm),
             (alone.position_rad, alone.velocity_rad_s, alone.effort_nm),
             strict=True,
         ):
             np.testing.assert_array_equal(x, y)
-    assert [c is None for c in together] == [True, False, False, True, False]
 
 
 def test_nothing_is_streamed_once_the_writer_stops():

@@ -318,9 +318,11 @@ def test_a_split_cast_gives_the_single_casts_image_and_raises_the_workers_error(
         np.testing.assert_array_equal(split.render(data), single.render(data))
         np.testing.assert_array_equal(split.geomid, single.geomid)
     assert (single.geomid >= 0).mean() > 0.3
-    bad = np.zeros(3)  # a direction array of the wrong size: MuJoCo refuses it in each thread
+    # four rays, directions for three: the first half (two) is whole, the worker's is short,
+    # so only the worker's cast fails, and its error is raised in the caller's thread
+    short = np.tile([0.0, 0.0, -1.0], 3)
     with pytest.raises(Exception, match="vec"):
-        split._split.cast(data, np.zeros(3), bad, np.ones(6, np.uint8), 1, -1, *split_buffers(4))
+        split._split.cast(data, np.zeros(3), short, np.ones(6, np.uint8), 1, -1, *split_buffers(4))
     np.testing.assert_array_equal(split.render(data), single.render(data))  # still serving
 
 

@@ -30,6 +30,8 @@ DRIFT_PER_M = 0.02  # position uncertainty (1 sigma) per metre walked
 SETTLE_TICKS = 10  # base ticks in stance before a foot is trusted to stand still
 _POSITION_AXES = np.diag([1.0] * 3 + [0.0] * 3)  # the covariance's position block
 _ROTATION_VAR = np.diag([0.0] * 3 + [1e-4] * 3)  # rad^2: roll, pitch, yaw from the IMU
+_POSITION_AXES.setflags(write=False)
+_ROTATION_VAR.setflags(write=False)
 
 
 @dataclass(frozen=True)
