@@ -62,21 +62,16 @@ def stereo_invalid(depth: np.ndarray, fb_px_m: float) -> np.ndarray:
 
 def _jumps(w: np.ndarray, valid: np.ndarray, axis: int, jump: float) -> np.ndarray:
     """Bool per neighbour pair along `axis` (size n - 1): a discontinuity in disparity w."""
-    dw = np.abs(np.diff(w, axis=axis))
-    both = np.logical_and(
-        np.take(valid, range(w.shape[axis] - 1), axis=axis),
-        np.take(valid, range(1, w.shape[axis]), axis=axis),
-    )
-    dw = np.where(both, dw, 0.0)
-    pad = [(0, 0), (0, 0)]
-    pad[axis] = (1, 1)
-    p = np.pad(dw, pad)
-    n = dw.shape[axis]
-    before = np.take(p, range(0, n), axis=axis)
-    after = np.take(p, range(2, n + 2), axis=axis)
-    far = np.minimum(np.take(w, range(n), axis=axis), np.take(w, range(1, n + 1), axis=axis))
+    if axis == 1:  # the same test on the transposed views: rows become columns
+        return _jumps(w.T, valid.T, 0, jump).T
+    both = valid[:-1] & valid[1:]
+    dw = np.where(both, np.abs(w[1:] - w[:-1]), 0.0)
+    # the steps before and after each (0 past the ends)
+    beside = np.zeros((dw.shape[0] + 2,) + dw.shape[1:])
+    beside[1:-1] = dw
+    far = np.minimum(w[:-1], w[1:])
     # 1/z_near - 1/z_far > jump / z_far  <=>  z_far / z_near > 1 + jump
-    return both & (dw - np.maximum(before, after) > jump * far)
+    return both & (dw - np.maximum(beside[:-2], beside[2:]) > jump * far)
 
 
 def depth_edges(depth: np.ndarray, jump: float) -> np.ndarray:
@@ -103,10 +98,13 @@ def _neighbour_extremes(depth: np.ndarray, valid: np.ndarray) -> tuple[np.ndarra
     p_lo = np.pad(np.where(valid, depth, np.inf), 1, constant_values=np.inf)
     p_hi = np.pad(np.where(valid, depth, -np.inf), 1, constant_values=-np.inf)
 
-    def five(p: np.ndarray) -> np.ndarray:
-        return np.stack([p[1:-1, 1:-1], p[:-2, 1:-1], p[2:, 1:-1], p[1:-1, :-2], p[1:-1, 2:]])
+    def five(p: np.ndarray, pick) -> np.ndarray:
+        out = pick(p[1:-1, 1:-1], p[:-2, 1:-1])
+        for side in (p[2:, 1:-1], p[1:-1, :-2], p[1:-1, 2:]):
+            pick(out, side, out=out)
+        return out
 
-    return five(p_lo).min(axis=0), five(p_hi).max(axis=0)
+    return five(p_lo, np.minimum), five(p_hi, np.maximum)
 
 
 def flying_pixels(

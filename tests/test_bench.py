@@ -53,6 +53,11 @@ def test_quick_bench_judges_every_goal_and_strict_says_so(tmp_path, capsys):
     assert sim["value"] == pytest.approx(
         sim["bare_real_time_factor"] / sim["runtime_real_time_factor"]
     )
+    floor = sim["compiled_floor"]  # what is compiled of a tick: below the tick, above bare
+    assert set(floor["parts_us_per_tick"]) == {"kernels", "mj_step", "mj_multiRay"}
+    assert floor["us_per_tick"] == pytest.approx(sum(floor["parts_us_per_tick"].values()))
+    assert floor["ratio"] == pytest.approx(floor["us_per_tick"] / floor["bare_us_per_tick"])
+    assert 1.0 < floor["ratio"] < sim["value"]
     assert figures["cpg_tick_overhead_ratio"]["kernel_calls_per_tick"] >= 3
     cpu = figures["cpu_core_fraction"]
     assert set(cpu["excluded_cpu_s"]) >= {"physics", "sim-hebi-feedback"}  # the rehearsal's
@@ -145,6 +150,50 @@ def test_kernel_calls_are_recorded_with_their_arguments_and_restored():
     assert recorded is not out and np.all(recorded == -1.0) and out[4] == 1.0
     assert len(bench_baselines.time_calls([calls, calls])) == 2
     np.testing.assert_array_equal(recorded, out)  # replayed: the same call, the same result
+
+
+def test_kernel_time_is_summed_on_the_opening_thread_only_and_restored():
+    """kernel_time_summed counts each compiled call the opening thread makes while it is open,
+    with the call's own result; another thread's calls and calls after it are not counted."""
+    import threading
+
+    from daisy_runtime.planning import potential_field
+
+    kernel = potential_field._gaussian_row  # fills `out` in place
+    timed, plain = np.full(9, -1.0), np.full(9, -1.0)
+    acc: dict = {}
+    with bench_baselines.kernel_time_summed(acc):
+        kernel(timed, 4, 0.5)
+        kernel(timed, 2, 0.5)
+        other = threading.Thread(target=kernel, args=(np.zeros(9), 4, 0.5))
+        other.start()
+        other.join()
+    kernel(plain, 4, 0.5)
+    kernel(plain, 2, 0.5)
+    assert acc["kernel_calls"] == 2 and acc["kernels"] > 0
+    np.testing.assert_array_equal(timed, plain)  # the calls ran, as without the timing
+
+
+def test_mujoco_calls_are_timed_on_the_opening_thread_only_and_restored():
+    import threading
+
+    import mujoco
+
+    from daisy_runtime.sim import bare_physics
+
+    model = mujoco.MjModel.from_xml_string(
+        "<mujoco><worldbody><body><freejoint/><geom size='0.1'/></body></worldbody></mujoco>"
+    )
+    data = mujoco.MjData(model)
+    step = mujoco.mj_step
+    acc: dict = {}
+    with bare_physics.vendor_calls_timed(acc):
+        mujoco.mj_step(model, data)
+        other = threading.Thread(target=mujoco.mj_step, args=(model, mujoco.MjData(model)))
+        other.start()
+        other.join()
+    assert mujoco.mj_step is step and data.time == model.opt.timestep  # restored; it stepped
+    assert acc["mj_step"] > 0 and acc["mj_multiRay"] == 0.0
 
 
 def test_the_cpu_share_leaves_out_the_simulator_s_threads():

@@ -186,6 +186,14 @@ def print_table(figures: dict, rows, out=None) -> None:
         f"{sim['bare_real_time_factor']:.1f}x (timestep {sim['bare_before']['timestep_s']} s)",
         file=out,
     )
+    floor = sim["compiled_floor"]
+    parts = ", ".join(f"{k} {v:.0f}" for k, v in floor["parts_us_per_tick"].items())
+    print(
+        f"  of a stepped tick, {floor['us_per_tick']:.0f} us are compiled calls ({parts}) "
+        f"against bare mj_step's {floor['bare_us_per_tick']:.0f} us: sim_overhead_ratio cannot "
+        f"go below {floor['ratio']:.2f} while they stay",
+        file=out,
+    )
     sched, ratio = figures["scheduler_lateness_ms"], figures["scheduler_lateness_ratio"]
     print(
         f"  scheduler lateness (ms, median of windows): p99 {ratio['p99']['runtime_ms']:.3f} "

@@ -15,6 +15,7 @@ from __future__ import annotations
 import copy
 import statistics
 import sys
+import threading
 import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
@@ -85,27 +86,26 @@ def lateness_windows(
 
 
 @contextmanager
-def kernel_calls_recorded(calls: list) -> Iterator[None]:
-    """While open, every call of one of the package's compiled kernels from Python is appended
-    to `calls` as (kernel, a deep copy of its arguments) before it runs; for a kernel built ahead
-    of time, the entry its arguments chose. The kernels' class is what is wrapped, not the
-    modules' globals: a kernel compiled meanwhile still sees its callees as kernels (calls
-    between kernels, inside compiled code, are not Python calls)."""
+def _kernel_calls_wrapped(around: Callable) -> Iterator[None]:
+    """While open, every call of one of the package's compiled kernels from Python goes through
+    around(kernel, entry, args, call): `entry` the callable its arguments chose for a kernel
+    built ahead of time (None under the JIT), call() the call as it would have been. The kernels'
+    class is what is wrapped, not the modules' globals: a kernel compiled meanwhile still sees
+    its callees as kernels (calls between kernels, inside compiled code, are not Python calls)."""
     kernels = compiled_kernels().values()
     ours = {id(k) for k in kernels}
     saved = []
     for cls in {type(k) for k in kernels}:
         call = cls.__call__
 
-        def recorder(self, *args, _call=call, **kwargs):
-            if id(self) in ours:
-                # built ahead of time: the entry itself, without the choosing of it
-                target = self.entry(args) if hasattr(self, "entry") else self
-                calls.append((target, copy.deepcopy(args)))
-            return _call(self, *args, **kwargs)
+        def wrapped(self, *args, _call=call, **kwargs):
+            if id(self) not in ours:
+                return _call(self, *args, **kwargs)
+            entry = self.entry(args) if hasattr(self, "entry") else None
+            return around(self, entry, args, lambda: _call(self, *args, **kwargs))
 
         saved.append((cls, cls.__dict__.get("__call__")))
-        cls.__call__ = recorder
+        cls.__call__ = wrapped
     try:
         yield
     finally:
@@ -114,6 +114,44 @@ def kernel_calls_recorded(calls: list) -> Iterator[None]:
                 del cls.__call__
             else:
                 cls.__call__ = own
+
+
+@contextmanager
+def kernel_calls_recorded(calls: list) -> Iterator[None]:
+    """While open, every call of one of the package's compiled kernels from Python is appended
+    to `calls` as (kernel, a deep copy of its arguments) before it runs; for a kernel built ahead
+    of time, the entry its arguments chose (`_kernel_calls_wrapped`)."""
+
+    def record(kernel, entry, args, call):
+        calls.append((kernel if entry is None else entry, copy.deepcopy(args)))
+        return call()
+
+    with _kernel_calls_wrapped(record):
+        yield
+
+
+@contextmanager
+def kernel_time_summed(acc: dict) -> Iterator[None]:
+    """While open, the time (s) the opening thread spends inside the package's compiled kernels
+    called from Python, summed into acc["kernels"], their number into acc["kernel_calls"]: for a
+    kernel built ahead of time the entry's call alone (the argument check that picks it is
+    left out), under the JIT numba's dispatcher's call."""
+    thread = threading.get_ident()
+    acc.setdefault("kernels", 0.0)
+    acc.setdefault("kernel_calls", 0)
+
+    def timed(kernel, entry, args, call):
+        if threading.get_ident() != thread:
+            return call()
+        t0 = time.perf_counter()
+        try:
+            return call() if entry is None else entry(*args)
+        finally:
+            acc["kernels"] += time.perf_counter() - t0
+            acc["kernel_calls"] += 1
+
+    with _kernel_calls_wrapped(timed):
+        yield
 
 
 def time_calls(per_tick: list[list[tuple]]) -> list[float]:
