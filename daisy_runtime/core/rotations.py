@@ -29,7 +29,7 @@ def quat_matrix(w, x, y, z):
 
 def quat_to_matrix(q: np.ndarray) -> np.ndarray:
     """(3, 3) rotation from a (w, x, y, z) unit quaternion."""
-    w, x, y, z = (float(c) for c in q)
+    w, x, y, z = np.asarray(q, dtype=np.float64).tolist()
     return quat_matrix(w, x, y, z)
 
 
