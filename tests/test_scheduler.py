@@ -351,6 +351,32 @@ def test_realtime_spin_polls_the_last_stretch_before_each_deadline():
     assert polls["n"] >= 9 * 10  # ~10 polls in each spin window
 
 
+def test_realtime_phase_releases_a_task_after_its_grid_deadlines():
+    """phase_s moves a task's deadlines (not its tick times) by that much; lateness is taken
+    from the moved deadline; a phase outside [0, period) or of an unknown task is refused."""
+    clock, log = VirtualClock(), []
+    sched = Scheduler(50.0, [logging_task("slow", 10.0, log, clock)])
+    sched.run_realtime(0.5, clock=clock, sleep=clock.sleep, phase_s={"slow": 0.01})
+    assert [t for _, t, _ in log] == [k / 10.0 for k in range(5)]
+    assert all(at == pytest.approx(t + 0.01) for _, t, at in log)
+    assert stats_of(sched)["slow"].lateness_max_ms < 1e-6
+    for bad, why in (({"slow": 0.1}, "period"), ({"slow": -0.01}, "period"), ({"x": 0.0}, "'x'")):
+        with pytest.raises(ValueError, match=why):
+            sched.run_realtime(0.1, clock=clock, sleep=clock.sleep, phase_s=bad)
+
+
+def test_realtime_lead_starts_the_grid_after_the_call():
+    """lead_s: the first deadline that long after the call; the duration counts from it."""
+    clock, log = VirtualClock(), []
+    clock.t = 1.0
+    sched = Scheduler(50.0, [logging_task("a", 10.0, log, clock)])
+    sched.run_realtime(0.3, clock=clock, sleep=clock.sleep, lead_s=0.005)
+    assert [t for _, t, _ in log] == [0.0, 0.1, 0.2]
+    assert [at for _, _, at in log] == pytest.approx([1.005, 1.105, 1.205])
+    with pytest.raises(ValueError, match="lead_s"):
+        sched.run_realtime(0.1, clock=clock, sleep=clock.sleep, lead_s=-1.0)
+
+
 def test_recorder_is_exact_while_its_ring_holds_every_sample(monkeypatch):
     from daisy_runtime.runtime import scheduler as sch
 

@@ -23,8 +23,8 @@ from contextlib import contextmanager
 import numpy as np
 
 from daisy_runtime.core.kernels import compiled_kernels
-from daisy_runtime.runtime.runtime import SWITCH_INTERVAL_S
 from daisy_runtime.runtime.scheduler import Scheduler, TaskSpec
+from daisy_runtime.runtime.thread_plan import START_LEAD_S, SWITCH_INTERVAL_S
 
 RATIO_FLOOR_MS = 0.1  # lateness ratios are (x + floor) / (bare + floor): 0 against 0 is 1
 
@@ -45,8 +45,8 @@ def bare_lateness(
 ) -> tuple[np.ndarray, dict]:
     """The scheduler's own loop with a task that does nothing, at rate_hz (Hz) for duration_s
     (s), its thread at fifo_priority (None: unprioritised) spinning the last spin_s (s) before
-    each deadline, under the runtime's switch interval: its lateness samples (ms) and whether
-    it got SCHED_FIFO."""
+    each deadline, under the runtime's switch interval and start lead (`thread_plan`): its
+    lateness samples (ms) and whether it got SCHED_FIFO."""
     sched = Scheduler(rate_hz, [TaskSpec("cpg", rate_hz, lambda t_s: None)])
     switch = sys.getswitchinterval()
     sys.setswitchinterval(SWITCH_INTERVAL_S)
@@ -55,6 +55,7 @@ def bare_lateness(
             duration_s,
             fifo_priority=None if fifo_priority is None else {"cpg": fifo_priority},
             spin_s={"cpg": spin_s},
+            lead_s=START_LEAD_S,
         )
     finally:
         sys.setswitchinterval(switch)

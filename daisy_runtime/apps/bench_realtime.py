@@ -39,7 +39,8 @@ from daisy_runtime.apps.bench_baselines import (
     lateness_windows,
 )
 from daisy_runtime.apps.scenarios import load_scenario
-from daisy_runtime.runtime.runtime import SWITCH_INTERVAL_S, Runtime
+from daisy_runtime.runtime.runtime import Runtime
+from daisy_runtime.runtime.thread_plan import SWITCH_INTERVAL_S
 
 # the simulator's threads in a rehearsal: not the runtime's cost (sim/rehearsal.py,
 # sim/hebi_group.py, sim/d435i_device.py, sim/ray_cast.py)

@@ -57,6 +57,12 @@ from daisy_runtime.runtime.scheduler import Scheduler, TaskSpec
 from daisy_runtime.runtime.start_wait import FirstSamples, StartupError, StartWait, sources_of
 from daisy_runtime.runtime.summary import Observer, RunSummary
 from daisy_runtime.runtime.teleop import TeleopSource
+from daisy_runtime.runtime.thread_plan import (
+    START_LEAD_S,
+    SWITCH_INTERVAL_S,
+    fifo_priorities,
+    release_phases,
+)
 from daisy_runtime.runtime.warm_up import warm_up
 from daisy_runtime.telemetry.telemetry import Tap, Telemetry
 
@@ -66,9 +72,6 @@ CONTROLLERS = ("open-loop", "adaptive")
 MODES = ("sim", "rehearsal", "robot")
 SUPERVISOR_RATE_HZ = 10.0
 PROGRESS_RATE_HZ = 1.0
-# Real time: how long a thread may hold the GIL while another waits for it (CPython's default
-# is 5 ms, a quarter of a 50 Hz period); daisy-bench measures the 50 Hz lateness with it.
-SWITCH_INTERVAL_S = 0.0005
 # BLAS threads while the runtime runs. OpenBLAS would split the field's matrix products over
 # both cores with threads that spin while they wait: on 2 cores they took the 50 Hz task's
 # core, and for a 60 x 60 field one thread is faster anyway (daisy-bench field_build_ms).
@@ -468,26 +471,16 @@ class Runtime(RunReport, StartWait):
                 self.scheduler.run_realtime(
                     duration_s + self._tail_s(),
                     stop_event=stop_event,
-                    fifo_priority=self._fifo(),
+                    fifo_priority=fifo_priorities(self.scenario.rates),
                     spin_s={"cpg": spin},  # alone: a second poller holds the GIL at deadlines
+                    phase_s=release_phases(self.scenario.rates, self.scheduler.task_names),
+                    lead_s=START_LEAD_S,
                 )
         finally:
             sys.setswitchinterval(switch)
             stop_event.set()
             self.shutdown()
         return self._finished_summary()
-
-    def _fifo(self) -> dict[str, int] | None:
-        prio = self.scenario.rates.fifo_priority
-        if prio is None:
-            return None
-        return {
-            "cpg": prio,
-            "odometry": prio,
-            "supervisor": prio - 5,
-            "foothold": prio - 10,
-            "map": prio - 20,
-        }
 
     def _watch(self, stop_event: threading.Event) -> None:
         while not stop_event.is_set():

@@ -234,6 +234,7 @@ class Scheduler:
         self._fifo_wanted: dict[str, int] = {}
         self._fifo_edges = Edges()  # a refusal is logged once per run
         self._spin_s: dict[str, float] = {}
+        self._phase_s: dict[str, float] = {}
         self.fifo_status: dict[str, bool | str] = {}  # per task of the last real-time run
 
     @property
@@ -253,7 +254,7 @@ class Scheduler:
         rt = self._rt
         if rt is not None:
             clock, t_start, t0_s = rt
-            return t0_s + (clock() - t_start)
+            return t0_s + max(0.0, clock() - t_start)  # not before the grid (its lead)
         return self._now_s
 
     def stats(self) -> list[TaskStats]:
@@ -321,6 +322,8 @@ class Scheduler:
         join_timeout_s: float = 1.0,
         fifo_priority: Mapping[str, int] | None = None,
         spin_s: Mapping[str, float] | None = None,
+        phase_s: Mapping[str, float] | None = None,
+        lead_s: float = 0.0,
     ) -> None:
         """Run every task in its own thread at absolute deadlines until `duration_s` (s, on
         `clock`) has elapsed or `stop_event` is set.
@@ -338,6 +341,12 @@ class Scheduler:
         spin_s: task name -> seconds before each deadline that task's thread stops sleeping
         and polls the clock instead: a timed sleep wakes up to ~1 ms late on a virtual
         machine, polling is exact (it costs that much CPU per period).
+        phase_s: task name -> seconds (in [0, the task's period)) its deadlines lie after the
+        grid's: released between another task's deadlines, its Python does not hold the
+        interpreter's lock when they come (their lateness). The tick a deadline runs is still
+        the grid's (the task's time argument).
+        lead_s: the grid starts this long (s) after the call, so that the threads have started
+        before its first deadline (`duration_s` counts from there).
         """
         if duration_s is not None and not duration_s >= 0.0:
             raise ValueError(f"duration_s must be >= 0 or None, got {duration_s}")
@@ -346,12 +355,15 @@ class Scheduler:
             # a fresh event per run: a thread left over from an earlier run stays stopped
             stop = threading.Event()
             n_errors = len(self.errors())
-            tick0, t_start = self._tick, clock()
+            if not lead_s >= 0.0:
+                raise ValueError(f"lead_s must be >= 0, got {lead_s}")
+            tick0, t_start = self._tick, clock() + lead_s
             t_end = None if duration_s is None else t_start + duration_s
             self._rt = (clock, t_start, tick0 / self._base)
             self._fifo_wanted = dict(fifo_priority or {})
             self._fifo_edges = Edges()
             self._spin_s = {k: float(v) for k, v in (spin_s or {}).items()}
+            self._phase_s = self._phases(phase_s or {})
             self.fifo_status = {}
             wait = stop.wait if sleep is None else sleep
             grid = (tick0, t_start, t_end, clock, wait, stop, stop_event)
@@ -408,9 +420,10 @@ class Scheduler:
             wanted = self._fifo_wanted[spec.name]
             self.fifo_status[spec.name] = _set_fifo(wanted, spec.name, self._fifo_edges)
         spin_s = self._spin_s.get(spec.name, 0.0)
+        phase_s = self._phase_s.get(spec.name, 0.0)
         j = -(-tick0 // div) * div  # first tick of this task's grid at or after tick0
         while not _is_set(stop, stop_event):
-            deadline = t_start + (j - tick0) / base
+            deadline = t_start + (j - tick0) / base + phase_s
             if t_end is not None and deadline >= t_end:
                 return
             now = clock()
@@ -439,6 +452,26 @@ class Scheduler:
                 j += missed * div
             rec.add(now - deadline, exec_s, missed >= 1, skipped)
             j += div
+
+    @property
+    def task_names(self) -> list[str]:
+        return list(self._div)
+
+    def _phases(self, phase_s: Mapping[str, float]) -> dict[str, float]:
+        out = {}
+        for name, value in phase_s.items():
+            if name not in self._div:
+                raise ValueError(
+                    f"phase_s: no task named {name!r}; expected one of {list(self._div)}"
+                )
+            period = self._div[name] / self._base
+            if not 0.0 <= value < period:
+                raise ValueError(
+                    f"phase_s[{name!r}] = {value} s: expected 0 <= phase < the task's period "
+                    f"{period} s"
+                )
+            out[name] = float(value)
+        return out
 
     def _record_error(self, name: str, exc: BaseException) -> None:
         with self._lock:
