@@ -7,18 +7,21 @@ so a figure alone cannot tell a regression from a noisy hour, a ratio to a basel
   alternating windows of the same length.
 - `tick_overhead`: the replayed 50 Hz tick against the compiled calls it made, with the same
   arguments, back to back and nothing around them.
-- The stepped simulation against bare `mj_step` of its own model: `sim/bare_physics.py`.
+- The stepped simulation against bare `mj_step` of its own model: `sim/bare_physics.py`;
+  `compiled_floor`: the lowest ratio the run's own compiled calls allow.
 """
 
 from __future__ import annotations
 
 import copy
+import os
 import statistics
 import sys
 import threading
 import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
+from pathlib import Path
 
 import numpy as np
 
@@ -164,3 +167,46 @@ def time_calls(per_tick: list[list[tuple]]) -> list[float]:
             kernel(*args)
         out.append(time.perf_counter() - t0)
     return out
+
+
+# --- the stepped run's compiled floor ----------------------------------------------------------
+
+
+def compiled_floor(config: Path, duration_s: float, bare_rtf: float, seed: int = 1) -> dict:
+    """The same stepped run again, instrumented: the time per 50 Hz tick spent inside compiled
+    code alone (the package's kernels' entries, mj_step, the caller's half of the camera's
+    ray cast), from the first physics step on. No Python around those calls can make the run
+    cheaper than that: `ratio` is the lowest `sim_overhead_ratio` the run's own compiled work
+    allows, against bare mj_step at `bare_rtf` (x real time)."""
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    from daisy_runtime.apps.scenarios import load_scenario
+    from daisy_runtime.runtime.runtime import Runtime
+    from daisy_runtime.sim.bare_physics import vendor_calls_timed
+    from daisy_runtime.sim.launch import make_sim
+
+    scenario = load_scenario(config)
+    backend = make_sim(scenario, seed)
+    runtime = Runtime(scenario, backend.drivers, backend.observer, "adaptive", seed, progress=False)
+    acc: dict = {}
+    start: list[dict] = []
+
+    def advance(t_s: float) -> None:
+        if not start:  # after the kernels' warm-up
+            start.append(dict(acc))
+        backend.world.step_to(t_s)
+
+    with kernel_time_summed(acc), vendor_calls_timed(acc):
+        summary = runtime.run_stepped(duration_s, advance)
+    ticks = summary["sim_time_s"] * scenario.rates.base_rate_hz
+    spent = {k: (v - start[0][k]) / ticks for k, v in acc.items()}
+    calls = spent.pop("kernel_calls")
+    floor_s = sum(spent.values())
+    bare_tick_s = 1.0 / (scenario.rates.base_rate_hz * bare_rtf)
+    return {
+        "ratio": floor_s / bare_tick_s,
+        "us_per_tick": floor_s * 1e6,
+        "parts_us_per_tick": {k: v * 1e6 for k, v in spent.items()},
+        "kernel_calls_per_tick": calls,
+        "bare_us_per_tick": bare_tick_s * 1e6,
+        "sim_time_s": summary["sim_time_s"],
+    }

@@ -36,11 +36,7 @@ from pathlib import Path
 
 import numpy as np
 
-from daisy_runtime.apps.bench_baselines import (
-    kernel_calls_recorded,
-    kernel_time_summed,
-    time_calls,
-)
+from daisy_runtime.apps.bench_baselines import compiled_floor, kernel_calls_recorded, time_calls
 from daisy_runtime.apps.scenarios import load_scenario
 from daisy_runtime.config import Scenario
 from daisy_runtime.core.robot_model import RobotModel
@@ -245,42 +241,6 @@ def record_run(config: Path, duration_s: float, seed: int = 1) -> RecordedRun:
     # the stepping alone: from the first physics step (after the kernels' warm-up) to the end
     summary["stepping_wall_s"] = time.perf_counter() - first_step[0]
     return RecordedRun(scenario, backend.observer, summary, cpg, foothold, records, backend.world)
-
-
-def compiled_floor(config: Path, duration_s: float, bare_rtf: float, seed: int = 1) -> dict:
-    """The same stepped run again, instrumented: the time per 50 Hz tick spent inside compiled
-    code alone (the package's kernels' entries, mj_step, the caller's half of the camera's
-    ray cast), from the first physics step on. No Python around those calls can make the run
-    cheaper than that: `ratio` is the lowest `sim_overhead_ratio` the run's own compiled work
-    allows, against bare mj_step at `bare_rtf` (x real time)."""
-    from daisy_runtime.sim.bare_physics import vendor_calls_timed
-
-    scenario = load_scenario(config)
-    backend = _sim().make_sim(scenario, seed)
-    runtime = Runtime(scenario, backend.drivers, backend.observer, "adaptive", seed, progress=False)
-    acc: dict = {}
-    start: list[dict] = []
-
-    def advance(t_s: float) -> None:
-        if not start:  # after the kernels' warm-up
-            start.append(dict(acc))
-        backend.world.step_to(t_s)
-
-    with kernel_time_summed(acc), vendor_calls_timed(acc):
-        summary = runtime.run_stepped(duration_s, advance)
-    ticks = summary["sim_time_s"] * scenario.rates.base_rate_hz
-    spent = {k: (v - start[0][k]) / ticks for k, v in acc.items()}
-    calls = spent.pop("kernel_calls")
-    floor_s = sum(spent.values())
-    bare_tick_s = 1.0 / (scenario.rates.base_rate_hz * bare_rtf)
-    return {
-        "ratio": floor_s / bare_tick_s,
-        "us_per_tick": floor_s * 1e6,
-        "parts_us_per_tick": {k: v * 1e6 for k, v in spent.items()},
-        "kernel_calls_per_tick": calls,
-        "bare_us_per_tick": bare_tick_s * 1e6,
-        "sim_time_s": summary["sim_time_s"],
-    }
 
 
 def bench_loops(
