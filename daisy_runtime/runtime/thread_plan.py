@@ -34,7 +34,8 @@ def fifo_priorities(rates: Rates) -> dict[str, int] | None:
 def release_phases(rates: Rates, names: list[str]) -> dict[str, float]:
     """Task name -> release phase (s): every task but the 50 Hz one half a base period after
     the grid's deadlines, so that its Python runs between the 50 Hz task's deadlines, not across
-    them (an A/B of eight 12 s stairs runs each: the second-latest tick of a run 0.16 ms late
-    at the median without, 0.012 ms with)."""
+    them. Such a task still runs its grid tick: it reads the reader's cache of that tick where
+    the 50 Hz task filled it, else the newest sample, whose age against the tick's time then
+    reads up to half a period short (the supervisor's odometry and IMU timeouts are 0.5 s)."""
     half = 0.5 / rates.base_rate_hz
     return {name: half for name in names if name != "cpg"}
