@@ -188,10 +188,11 @@ def test_mujoco_calls_are_timed_on_the_opening_thread_only_and_restored():
     step = mujoco.mj_step
     acc: dict = {}
     with bare_physics.vendor_calls_timed(acc):
-        mujoco.mj_step(model, data)
         other = threading.Thread(target=mujoco.mj_step, args=(model, mujoco.MjData(model)))
         other.start()
         other.join()
+        assert acc["mj_step"] == 0.0  # another thread's step is not counted
+        mujoco.mj_step(model, data)
     assert mujoco.mj_step is step and data.time == model.opt.timestep  # restored; it stepped
     assert acc["mj_step"] > 0 and acc["mj_multiRay"] == 0.0
 

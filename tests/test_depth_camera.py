@@ -314,9 +314,14 @@ def test_a_split_cast_gives_the_single_casts_image_and_raises_the_workers_error(
     model, data = make(visor_m=0.5)  # ground, boxes and the camera's own visor: several geoms
     split = RayCastDepth(model, "depth", SPEC, exclude_body="cam_body", split=True)
     single = RayCastDepth(model, "depth", SPEC, exclude_body="cam_body", split=False)
-    for _ in range(3):  # the worker thread serves frame after frame
-        np.testing.assert_array_equal(split.render(data), single.render(data))
+    images = []
+    for k in range(3):  # the worker thread serves frame after frame, each scene another
+        model.geom_pos[1:, 0] += 0.05 * k  # every geom but the ground moves
+        mujoco.mj_forward(model, data)
+        images.append(split.render(data))
+        np.testing.assert_array_equal(images[-1], single.render(data))
         np.testing.assert_array_equal(split.geomid, single.geomid)
+    assert not np.array_equal(images[0], images[2])  # the frames compared are not one frame
     assert (single.geomid >= 0).mean() > 0.3
     # four rays, directions for three: the first half (two) is whole, the worker's is short,
     # so only the worker's cast fails, and its error is raised in the caller's thread
